@@ -1,0 +1,79 @@
+"""Build the pythonfmu FMUs into dist/python/.
+
+Each FMU gets the runtime package copied into its resources under a name of its own
+(`<model_identifier>_rt`), so two flexlink FMUs never share a module in one process, and
+the installed `flexlink` package is never needed at run time. The modelDescription is
+replaced by ours (units, InitialUnknowns, deterministic GUID).
+"""
+from __future__ import annotations
+
+import shutil
+import sys
+import tempfile
+import zipfile
+from pathlib import Path
+
+from pythonfmu import FmuBuilder
+
+from .catalog import MODELS
+from .model_description import deterministic_guid, model_description
+
+REPO = Path(__file__).resolve().parents[2]
+RUNTIME = Path(__file__).resolve().parent / "runtime"
+FMU_SCRIPTS = REPO / "fmus"
+REQUIREMENTS = "numpy\n"
+
+
+def runtime_package_name(model_identifier: str) -> str:
+    return f"{model_identifier}_rt"
+
+
+def _stage_runtime(model_identifier: str, staging: Path) -> Path:
+    package = staging / runtime_package_name(model_identifier)
+    shutil.copytree(RUNTIME, package, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    return package
+
+
+def _replace_model_description(fmu: Path, model_identifier: str) -> None:
+    with zipfile.ZipFile(fmu) as archive:
+        entries = {name: archive.read(name) for name in sorted(archive.namelist())
+                   if name != "modelDescription.xml"}
+    sources = [entries[name] for name in entries if name.startswith("resources/")
+               and name.endswith((".py", ".txt"))]
+    interface = MODELS[model_identifier].interface
+    xml = model_description(interface, guid=deterministic_guid(*sources),
+                            model_identifier=model_identifier,
+                            generation_tool="flexlink-fmu (pythonfmu 0.7.0 backend)",
+                            needs_execution_tool=True)
+    temporary = fmu.with_suffix(".tmp")
+    with zipfile.ZipFile(temporary, "w", zipfile.ZIP_DEFLATED) as archive:
+        archive.writestr("modelDescription.xml", xml)
+        for name, content in entries.items():
+            archive.writestr(name, content)
+    temporary.replace(fmu)
+
+
+def build_python_fmu(model_identifier: str, out_dir: Path) -> Path:
+    """Build one pythonfmu FMU; returns its path."""
+    script = FMU_SCRIPTS / f"{model_identifier}.py"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="flexlink_build_") as tmp:
+        staging = Path(tmp)
+        package = _stage_runtime(model_identifier, staging)
+        requirements = staging / "requirements.txt"
+        requirements.write_text(REQUIREMENTS)
+        sys.path.insert(0, str(staging))
+        try:
+            fmu = FmuBuilder.build_FMU(script, dest=out_dir / f"{model_identifier}.fmu",
+                                       project_files=[package, requirements])
+        finally:
+            sys.path.remove(str(staging))
+            for name in [n for n in sys.modules if n.split(".")[0] in
+                         (package.name, script.stem)]:
+                del sys.modules[name]
+    _replace_model_description(Path(fmu), model_identifier)
+    return Path(fmu)
+
+
+def build_all(out_dir: Path, models: list[str] | None = None) -> list[Path]:
+    return [build_python_fmu(m, Path(out_dir) / "python") for m in (models or MODELS)]

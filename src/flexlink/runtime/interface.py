@@ -1,0 +1,152 @@
+"""The one definition of each model's FMI interface.
+
+Every backend reads these objects: the pythonfmu slaves register their variables from them,
+the modelDescription generator writes them out, the native C backend generates its header
+from them, and the harness checks scenario files against them. Nothing here imports numpy,
+so the module is equally at home inside an FMU's resources and at build time.
+
+Value references are explicit and must never change once published: users wire them into
+their tools. Add new variables with new value references; never renumber.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+DEG_PER_RAD = 180.0 / math.pi
+
+# SI base-unit exponents of every unit the models use (FMI 2.0 BaseUnit attributes).
+UNITS: dict[str, dict[str, int]] = {
+    "1": {},
+    "s": {"s": 1},
+    "m": {"m": 1},
+    "kg": {"kg": 1},
+    "rad": {"rad": 1},
+    "rad/s": {"rad": 1, "s": -1},
+    "rad/s2": {"rad": 1, "s": -2},
+    "1/s": {"s": -1},
+    "1/s2": {"s": -2},
+    "V": {"kg": 1, "m": 2, "s": -3, "A": -1},
+    "A": {"A": 1},
+    "Ohm": {"kg": 1, "m": 2, "s": -3, "A": -2},
+    "N.m": {"kg": 1, "m": 2, "s": -2},
+    "N.m/A": {"kg": 1, "m": 2, "s": -2, "A": -1},
+    "V.s/rad": {"kg": 1, "m": 2, "s": -2, "A": -1, "rad": -1},
+    "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},
+    "N.m/rad": {"kg": 1, "m": 2, "s": -2, "rad": -1},
+    "N.m2": {"kg": 1, "m": 3, "s": -2},
+    "kg.m2": {"kg": 1, "m": 2},
+    "kg/m": {"kg": 1, "m": -1},
+    "rad/(s2.V)": {"rad": 1, "s": 1, "kg": -1, "m": -2, "A": 1},
+}
+
+# displayUnit name -> (unit it belongs to, factor); FMI: display = factor * value.
+DISPLAY_UNITS: dict[str, tuple[str, float]] = {
+    "deg": ("rad", DEG_PER_RAD),
+    "deg/s": ("rad/s", DEG_PER_RAD),
+}
+
+CAUSALITIES = ("parameter", "input", "output", "local")
+VARIABILITIES = ("fixed", "tunable", "continuous", "discrete")
+
+
+@dataclass(frozen=True)
+class Variable:
+    """One FMI scalar variable. `start` is in SI units; `provenance` says where a default
+    comes from (written into the README, not into the FMU)."""
+
+    name: str
+    value_reference: int
+    causality: str
+    unit: str
+    description: str
+    start: float | int | None = None
+    variability: str = "continuous"
+    min: float | None = None
+    max: float | None = None
+    display_unit: str | None = None
+    type: str = "Real"
+    provenance: str = ""
+
+    def __post_init__(self):
+        if self.causality not in CAUSALITIES:
+            raise ValueError(f"{self.name}: unknown causality {self.causality!r}")
+        if self.variability not in VARIABILITIES:
+            raise ValueError(f"{self.name}: unknown variability {self.variability!r}")
+        if self.unit not in UNITS:
+            raise ValueError(f"{self.name}: unit {self.unit!r} is not in UNITS")
+        if self.display_unit is not None and DISPLAY_UNITS[self.display_unit][0] != self.unit:
+            raise ValueError(f"{self.name}: display unit {self.display_unit} does not fit {self.unit}")
+        if self.causality in ("parameter", "input") and self.start is None:
+            raise ValueError(f"{self.name}: a {self.causality} needs a start value")
+
+
+def parameter(name, vr, unit, description, start, *, min=None, max=None, display_unit=None,
+              provenance="", type="Real", variability="fixed") -> Variable:
+    return Variable(name, vr, "parameter", unit, description, start, variability, min, max,
+                    display_unit, type, provenance)
+
+
+def input_(name, vr, unit, description, start=0.0, *, min=None, max=None) -> Variable:
+    return Variable(name, vr, "input", unit, description, start, "continuous", min, max)
+
+
+def output(name, vr, unit, description, *, display_unit=None) -> Variable:
+    return Variable(name, vr, "output", unit, description, display_unit=display_unit)
+
+
+def local(name, vr, unit, description, *, display_unit=None) -> Variable:
+    return Variable(name, vr, "local", unit, description, display_unit=display_unit)
+
+
+def angle_display(unit: str) -> str | None:
+    return {"rad": "deg", "rad/s": "deg/s"}.get(unit)
+
+
+@dataclass(frozen=True)
+class ModelInterface:
+    """Everything a tool sees of one model: identity, variables and default experiment."""
+
+    model_identifier: str
+    model_name: str
+    description: str
+    variables: tuple[Variable, ...]
+    default_stop_time: float = 5.0
+    default_step_size: float = 1e-3
+    default_tolerance: float | None = None
+    needs_tolerance: bool = False  # True for models that integrate with error control
+    _by_name: dict = field(default=None, init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        names = [v.name for v in self.variables]
+        refs = [v.value_reference for v in self.variables]
+        if len(set(names)) != len(names):
+            raise ValueError(f"{self.model_identifier}: duplicate variable names")
+        if len(set(refs)) != len(refs):
+            raise ValueError(f"{self.model_identifier}: duplicate value references")
+        object.__setattr__(self, "_by_name", {v.name: v for v in self.variables})
+
+    def __getitem__(self, name: str) -> Variable:
+        return self._by_name[name]
+
+    def __contains__(self, name: str) -> bool:
+        return name in self._by_name
+
+    def with_causality(self, causality: str) -> list[Variable]:
+        return [v for v in self.variables if v.causality == causality]
+
+    @property
+    def parameters(self) -> list[Variable]:
+        return self.with_causality("parameter")
+
+    @property
+    def inputs(self) -> list[Variable]:
+        return self.with_causality("input")
+
+    @property
+    def outputs(self) -> list[Variable]:
+        return self.with_causality("output")
+
+    def defaults(self) -> dict[str, float]:
+        """Start values of all parameters, by name (SI)."""
+        return {v.name: v.start for v in self.parameters}
