@@ -1,0 +1,132 @@
+"""Which FMU runs which scenario: FMU discovery, pairing and the variable checks.
+
+A dist FMU applies to a scenario model when its model identifier is the model's or the model's
+with a variant suffix (`flexlink_slfm_native` for `flexlink_slfm`). A foreign FMU given with
+`--fmu` and no identifier match applies where it has the variables the scenario uses.
+"""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..catalog import MODELS
+from .errors import HarnessInputError, at_key
+from .refdata import ReferenceSet
+from .scenario import Scenario
+
+
+@dataclass(frozen=True)
+class FmuInfo:
+    path: Path
+    label: str                       # how reports name it, e.g. "python/flexlink_slfm"
+    identifier: str | None = None    # co-simulation model identifier
+    inputs: frozenset[str] = frozenset()
+    outputs: frozenset[str] = frozenset()
+    parameters: frozenset[str] = frozenset()
+    load_error: str | None = None    # why its modelDescription could not be read
+
+
+@dataclass(frozen=True)
+class Case:
+    scenario: Scenario
+    model: str
+    fmu: FmuInfo
+    reference: ReferenceSet | None = None
+
+    @property
+    def id(self) -> str:
+        return f"{self.scenario.name}[{self.fmu.label}]"
+
+    @property
+    def slug(self) -> str:
+        """A file-name-safe id for the report folder."""
+        return re.sub(r"[^A-Za-z0-9_.-]+", "-", f"{self.scenario.name}__{self.fmu.label}")
+
+
+def fmu_info(path: Path, label: str | None = None) -> FmuInfo:
+    path = Path(path)
+    label = label or path.stem
+    try:
+        from fmpy import read_model_description
+        description = read_model_description(str(path))
+    except Exception as error:  # fmpy raises many kinds; the case reports the message
+        return FmuInfo(path, label, load_error=f"{type(error).__name__}: {error}")
+    by = lambda c: frozenset(v.name for v in description.modelVariables if v.causality == c)
+    identifier = description.coSimulation.modelIdentifier if description.coSimulation else None
+    return FmuInfo(path, label, identifier, by("input"), by("output"), by("parameter"))
+
+
+def dist_fmus(dist: Path) -> list[FmuInfo]:
+    """Every FMU under dist/, labelled by its variant folder (python/, native/)."""
+    paths = sorted(Path(dist).rglob("*.fmu"))
+    return [fmu_info(p, str(p.relative_to(dist).with_suffix(""))) for p in paths]
+
+
+def identifier_matches(identifier: str | None, model: str) -> bool:
+    if identifier is None:
+        return False
+    return identifier == model or re.fullmatch(re.escape(model) + r"_[A-Za-z0-9]+", identifier) is not None
+
+
+def _fits(fmu: FmuInfo, scenario: Scenario, model: str) -> bool:
+    used_inputs = {s.name for s in scenario.inputs_of(model)}
+    return used_inputs <= fmu.inputs and set(scenario.tolerances) <= fmu.outputs
+
+
+def _model_for(fmu: FmuInfo, scenario: Scenario, by_variables: bool) -> str | None:
+    for model in scenario.models:
+        if identifier_matches(fmu.identifier, model):
+            return model
+        stem_matches = fmu.load_error and identifier_matches(fmu.path.stem, model)
+        if stem_matches:
+            return model
+    if by_variables and fmu.load_error is None:
+        return next((m for m in scenario.models if _fits(fmu, scenario, m)), None)
+    return None
+
+
+def pair(fmus: list[FmuInfo], scenarios: list[Scenario], explicit: bool, foreign: bool) -> list[Case]:
+    """Cases for every (scenario, FMU) that apply. `explicit`: the user named the scenarios,
+    so every FMU must run every one of them. `foreign`: FMUs given with --fmu may match by
+    variables."""
+    cases = []
+    for fmu in fmus:
+        matched = []
+        for scenario in scenarios:
+            model = _model_for(fmu, scenario, by_variables=foreign)
+            if model is None and explicit and foreign:
+                model = scenario.models[0]
+            if model is not None:
+                matched.append(Case(scenario, model, fmu))
+        if not matched and fmu.load_error:
+            raise HarnessInputError(fmu.path, f"cannot be read ({fmu.load_error}) and no scenario "
+                                    "names it; pass --scenario to run it anyway")
+        if not matched and foreign:
+            raise HarnessInputError(fmu.path, "no scenario applies: its variables do not cover any "
+                                    "scenario's inputs and checked outputs")
+        cases += matched
+    for case in cases:
+        check_variables(case)
+    return cases
+
+
+def check_variables(case: Case) -> None:
+    """An FMU lacking a variable the scenario uses is unusable input (exit 2), not a failure."""
+    fmu, scenario = case.fmu, case.scenario
+    if fmu.load_error:
+        return  # the case itself fails with fmpy's message
+    for signal in scenario.inputs_of(case.model):
+        if signal.name not in fmu.inputs:
+            raise HarnessInputError(at_key(scenario.path, f"inputs.{signal.name}"),
+                                    f"FMU {fmu.path} has no input {signal.name!r} "
+                                    f"(inputs: {', '.join(sorted(fmu.inputs)) or 'none'})")
+    for name in scenario.tolerances:
+        if name not in fmu.outputs:
+            raise HarnessInputError(at_key(scenario.path, f"outputs.{name}"),
+                                    f"FMU {fmu.path} has no output {name!r} "
+                                    f"(outputs: {', '.join(sorted(fmu.outputs)) or 'none'})")
+    for name in scenario.start_values:
+        if name not in fmu.parameters:
+            raise HarnessInputError(at_key(scenario.path, "start_values", name),
+                                    f"FMU {fmu.path} has no parameter {name!r}")

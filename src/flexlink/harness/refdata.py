@@ -1,0 +1,100 @@
+"""Reference sets on disk: `<case>/<stem>_in.csv`, `<stem>_ref.csv`, `<stem>_ref.opt` and a
+README per case, where <stem> is the model identifier (or the scenario's `reference` key, for
+one measured set shared by several models)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..catalog import MODELS
+from .csvio import read_csv, read_opt, write_csv, write_opt
+from .errors import HarnessInputError
+from .reference import continuous_model, reference_result
+from .scenario import Scenario
+
+
+@dataclass(frozen=True)
+class ReferenceSet:
+    path: Path              # the _ref.csv file
+    data: np.ndarray        # structured array, "time" first
+
+
+def files(folder: Path, stem: str) -> dict[str, Path]:
+    return {kind: Path(folder) / f"{stem}_{kind}" for kind in ("in.csv", "ref.csv", "ref.opt")}
+
+
+def load_reference(scenario: Scenario, model: str, root: Path | None = None) -> ReferenceSet:
+    """Read and check one model's reference for a scenario. `root` holds one folder per case
+    (default: the folder of the scenario itself)."""
+    folder = Path(root) / scenario.name if root else scenario.folder
+    paths = files(folder, scenario.reference_stem(model))
+    data = read_csv(paths["ref.csv"], required=list(scenario.tolerances))
+    if paths["ref.opt"].exists():
+        _check_opt(paths["ref.opt"], scenario)
+    if paths["in.csv"].exists():
+        _check_inputs(paths["in.csv"], scenario, model)
+    return ReferenceSet(paths["ref.csv"], data)
+
+
+def _check_opt(path: Path, scenario: Scenario) -> None:
+    opt = read_opt(path)
+    grid = scenario.grid
+    for key, value in (("StartTime", grid.start), ("StopTime", grid.stop), ("StepSize", grid.step)):
+        if abs(opt[key] - value) > 1e-12 * max(1.0, abs(value)):
+            raise HarnessInputError(path, f"{key} = {opt[key]!r} but {scenario.path} says {value!r}")
+
+
+def _check_inputs(path: Path, scenario: Scenario, model: str) -> None:
+    """The reference must have been made with the scenario's input; otherwise comparing is
+    meaningless (the scenario was edited and the reference not regenerated)."""
+    from .signals import input_table
+    expected = input_table(scenario.inputs_of(model), scenario.grid)
+    names = [n for n in expected.dtype.names if n != "time"]
+    recorded = read_csv(path, required=names)
+    same = len(recorded) == len(expected) and all(np.allclose(recorded[n], expected[n], rtol=1e-12, atol=1e-12)
+                                                 for n in ("time", *names))
+    if not same:
+        raise HarnessInputError(path, f"inputs differ from {scenario.path}; regenerate the reference "
+                                f"with `flexlink reference --update-reference`")
+
+
+def describe(scenario: Scenario, model: str) -> str:
+    continuous = continuous_model(model, scenario.start_values)
+    overrides = ", ".join(f"{k} = {v!r}" for k, v in scenario.start_values.items()) or "none"
+    stem = scenario.reference_stem(model)
+    return f"""# Reference data: {scenario.name}
+
+{scenario.description}
+
+Files: `{stem}_in.csv` (the input table given to fmpy), `{stem}_ref.csv` (reference outputs at
+every communication point), `{stem}_ref.opt` (start, stop, step; RelTol is the reference
+solver's relative tolerance). Layout and CSV rules of the FMI cross-check; SI units.
+
+How the data were made (`flexlink reference --update-reference`):
+
+- model: `{model}`, {MODELS[model].interface.model_name}; parameters at the interface's
+  defaults (src/flexlink/runtime), overridden: {overrides};
+- the continuous model integrated with scipy `solve_ivp`, method {continuous.method},
+  rtol {continuous.rtol:g}, atol {continuous.atol:g}, one call per interval between the input's
+  edges, so that no step straddles a discontinuity; no FMU stepping code is used;
+- input: the piecewise-constant signal fmpy applies. Every edge lies on a communication point
+  and the value after an edge holds from that point (a repeated time in `{stem}_in.csv` marks
+  the edge); the solver uses fmpy's own sampling of that table at each communication point.
+"""
+
+
+def write_reference(scenario: Scenario, model: str, folder: Path) -> dict[str, Path]:
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    table, reference = reference_result(scenario, model)
+    continuous = continuous_model(model, scenario.start_values)
+    paths = files(folder, scenario.reference_stem(model))
+    write_csv(paths["in.csv"], table)
+    write_csv(paths["ref.csv"], reference)
+    grid = scenario.grid
+    write_opt(paths["ref.opt"], grid.start, grid.stop, grid.step, continuous.rtol)
+    (folder / "README.md").write_text("\n".join(describe(scenario, m) for m in scenario.models)
+                                      if len(scenario.models) > 1 else describe(scenario, model))
+    return paths

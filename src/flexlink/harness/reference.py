@@ -1,0 +1,101 @@
+"""Reference outputs from an independent solver path.
+
+The continuous model (state_space for the linear models, the continuous right-hand side for
+the AMM) is integrated with scipy's solve_ivp at tight tolerance, one interval at a time
+between the input's edges, with exactly the sampled input the FMU sees. No FMU stepping code
+(matrix exponential, embedded Runge-Kutta of the FMU) is used.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from ..catalog import MODELS
+from .scenario import Scenario
+from .signals import input_table, sampled_inputs
+
+
+@dataclass(frozen=True)
+class ContinuousModel:
+    """x' = rhs(t, x, u); outputs(x) gives the model's outputs in `output_names` order."""
+
+    output_names: tuple[str, ...]
+    initial_state: np.ndarray
+    rhs: Callable[[float, np.ndarray, np.ndarray], np.ndarray]
+    outputs: Callable[[np.ndarray], np.ndarray]
+    method: str
+    rtol: float
+    atol: float
+    jacobian: Callable | None = None
+
+
+def _linear(model_class, state_space, parameters) -> ContinuousModel:
+    a, b = state_space(parameters)
+    names = tuple(v.name for v in model_class.interface.outputs)
+    if len(names) != a.shape[0]:
+        raise ValueError(f"{model_class.interface.model_identifier}: outputs are not the states")
+    x0 = np.array([parameters[n] for n in model_class.state_parameters], dtype=float)
+    return ContinuousModel(names, x0, lambda t, x, u: a @ x + b @ u, lambda x: x,
+                           method="DOP853", rtol=1e-12, atol=1e-14, jacobian=lambda t, x, u: a)
+
+
+def _slfm(parameters):
+    from ..runtime.slfm import SLFM, state_space
+    return _linear(SLFM, state_space, parameters)
+
+
+def _tlfm_decoupled(parameters):
+    from ..runtime.tlfm_decoupled import TLFMDecoupled, state_space
+    return _linear(TLFMDecoupled, state_space, parameters)
+
+
+CONTINUOUS = {"flexlink_slfm": _slfm, "flexlink_tlfm_decoupled": _tlfm_decoupled}
+
+
+def continuous_model(model: str, start_values: dict[str, float]) -> ContinuousModel:
+    parameters = {**MODELS[model].interface.defaults(), **start_values}
+    return CONTINUOUS[model](parameters)
+
+
+def _segments(u: np.ndarray) -> list[tuple[int, int]]:
+    """(first, last) communication indices of each run of constant input; the run covers
+    [t_first, t_last]."""
+    changes = [0] + [k for k in range(1, len(u)) if not np.array_equal(u[k], u[k - 1])] + [len(u)]
+    return list(zip(changes[:-1], changes[1:]))
+
+
+def integrate(model: ContinuousModel, times: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """States at every communication point; u[k] is held over [times[k], times[k+1])."""
+    states = np.empty((len(times), len(model.initial_state)))
+    states[0] = model.initial_state
+    for first, last in _segments(u):
+        u_held = u[first]
+        solution = solve_ivp(model.rhs, (times[first], times[last]), states[first],
+                             method=model.method, t_eval=times[first:last + 1], args=(u_held,),
+                             rtol=model.rtol, atol=model.atol, dense_output=False)
+        if not solution.success:
+            raise RuntimeError(f"reference integration failed on [{times[first]}, {times[last]}]: "
+                               f"{solution.message}")
+        states[first + 1:last + 1] = solution.y.T[1:]
+    return states
+
+
+def reference_result(scenario: Scenario, model: str) -> tuple[np.ndarray, np.ndarray]:
+    """(input table, reference table) for one model of a scenario, as structured arrays
+    in the cross-check layout (the reference holds every output of the model)."""
+    grid = scenario.grid
+    table = input_table(scenario.inputs_of(model), grid)
+    u = sampled_inputs(table, grid)
+    continuous = continuous_model(model, scenario.start_values)
+    times = grid.times()
+    states = integrate(continuous, times, u)
+    outputs = np.array([continuous.outputs(x) for x in states])
+    names = ("time",) + continuous.output_names
+    reference = np.empty(len(times), dtype=[(n, float) for n in names])
+    reference["time"] = times
+    for j, name in enumerate(continuous.output_names):
+        reference[name] = outputs[:, j]
+    return table, reference

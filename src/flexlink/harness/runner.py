@@ -1,0 +1,215 @@
+"""Running cases: each in its own worker process, a few at a time, with a timeout.
+
+A worker simulates its case with fmpy (debug logging on, every message to the case's log
+file, together with anything the FMU prints on stdout/stderr), computes the metrics and
+writes the case's CSV and plot. An FMU that aborts or hangs takes down only its worker; the
+parent turns that into a failed case with the log's tail.
+"""
+from __future__ import annotations
+
+import multiprocessing
+import os
+import signal
+import sys
+import time
+import traceback
+from dataclasses import dataclass, field
+from multiprocessing.connection import wait
+from pathlib import Path
+
+import numpy as np
+
+from .cases import Case
+
+LOG_TAIL_LINES = 30
+
+
+@dataclass
+class CaseResult:
+    case: Case
+    status: str                      # "pass", "fail" or "error" (did not produce a result)
+    message: str = ""
+    outputs: list = field(default_factory=list)   # OutputMetrics, in scenario order
+    wall_time: float = 0.0
+    folder: Path | None = None       # the case's report folder
+    log: str = ""                    # tail of the FMU's log, kept when the case did not pass
+
+    @property
+    def passed(self) -> bool:
+        return self.status == "pass"
+
+    def worst(self):
+        """The output with the largest error relative to its bound."""
+        if not self.outputs:
+            return None
+        bound = self.case.scenario.tolerances
+        return max(self.outputs, key=lambda m: m.max_abs / bound[m.name].max_abs)
+
+
+def simulate(case: Case, log) -> np.ndarray:
+    from fmpy import simulate_fmu
+    from .signals import input_table
+    grid = case.scenario.grid
+
+    def logger(environment, instance, status, category, message):
+        text = message.decode(errors="replace") if isinstance(message, bytes) else str(message)
+        category = category.decode(errors="replace") if isinstance(category, bytes) else category
+        log.write(f"[{category}] status {status}: {text}\n")
+        log.flush()
+
+    return simulate_fmu(str(case.fmu.path), start_time=grid.start, stop_time=grid.stop,
+                        output_interval=grid.step, input=input_table(case.scenario.inputs_of(case.model), grid),
+                        start_values=dict(case.scenario.start_values), output=list(case.scenario.tolerances),
+                        debug_logging=True, logger=logger)
+
+
+def evaluate(case: Case, result: np.ndarray) -> tuple[str, str, list]:
+    from .metrics import compare
+    grid = case.scenario.grid
+    t = np.asarray(result["time"], dtype=float)
+    if len(t) == 0 or t[-1] < grid.stop - 0.5 * grid.step:
+        last = t[-1] if len(t) else grid.start
+        return "fail", f"the simulation stopped at t = {last:g} s before stop = {grid.stop:g} s", []
+    ref = case.reference.data
+    metrics = [compare(name, t, np.asarray(result[name], dtype=float), ref["time"], ref[name], tolerance)
+               for name, tolerance in case.scenario.tolerances.items()]
+    failed = [m for m in metrics if not m.passed]
+    message = "; ".join(f"{m.name}: {', '.join(m.reasons)}" for m in failed)
+    return ("fail" if failed else "pass"), message, metrics
+
+
+def execute(case: Case, folder: Path, log) -> CaseResult:
+    """Everything a worker does for one case; runs inside the worker process."""
+    from .report import write_case_files
+    start = time.perf_counter()
+    try:
+        result = simulate(case, log)
+    except Exception as error:
+        log.write(traceback.format_exc())
+        log.flush()
+        return CaseResult(case, "error", f"fmpy: {type(error).__name__}: {error}",
+                          wall_time=time.perf_counter() - start, folder=folder)
+    wall = time.perf_counter() - start
+    status, message, metrics = evaluate(case, result)
+    write_case_files(case, result, metrics, folder)
+    return CaseResult(case, status, message, metrics, wall, folder)
+
+
+def _worker(case: Case, folder: Path, connection) -> None:
+    folder.mkdir(parents=True, exist_ok=True)
+    log = open(folder / "fmu.log", "w", buffering=1)
+    # the FMU's own prints and a C library's abort message land in the case log
+    os.dup2(log.fileno(), 1)
+    os.dup2(log.fileno(), 2)
+    try:
+        outcome = execute(case, folder, log)
+    except BaseException as error:  # a harness bug must still come back as a result
+        log.write(traceback.format_exc())
+        outcome = CaseResult(case, "error", f"harness: {type(error).__name__}: {error}", folder=folder)
+    log.flush()
+    # the parent has the case already; sending it back would copy the reference data
+    outcome.case = None
+    connection.send(outcome)
+    connection.close()
+    # skip interpreter teardown: pythonfmu FMUs can abort at exit (GUIDE section 2), and the
+    # result is already safe with the parent
+    os._exit(0)
+
+
+def log_tail(folder: Path) -> str:
+    try:
+        lines = (folder / "fmu.log").read_text(errors="replace").splitlines()
+    except OSError:
+        return ""
+    return "\n".join(lines[-LOG_TAIL_LINES:])
+
+
+def _died(case: Case, folder: Path, exitcode: int | None, wall: float) -> CaseResult:
+    if exitcode is not None and exitcode < 0:
+        how = f"killed by {signal.Signals(-exitcode).name}"
+    else:
+        how = f"exited with status {exitcode}"
+    return CaseResult(case, "error", f"worker process {how} without a result", wall_time=wall, folder=folder)
+
+
+@dataclass
+class _Running:
+    case: Case
+    process: multiprocessing.Process
+    connection: object
+    started: float
+    deadline: float
+
+
+def run_cases(cases: list[Case], report: Path, jobs: int = 2, timeout: float | None = None,
+              progress=None) -> list[CaseResult]:
+    """Results in the order of `cases`. `timeout` overrides each scenario's own."""
+    context = multiprocessing.get_context("fork")
+    pending = list(enumerate(cases))
+    running: dict[int, _Running] = {}
+    results: dict[int, CaseResult] = {}
+    while pending or running:
+        while pending and len(running) < max(1, jobs):
+            index, case = pending.pop(0)
+            running[index] = _start(context, case, report, timeout)
+        _collect(running, results, report, progress)
+    return [results[i] for i in range(len(cases))]
+
+
+def _start(context, case, report, timeout) -> _Running:
+    receive, send = context.Pipe(duplex=False)
+    process = context.Process(target=_worker, args=(case, report / case.slug, send), daemon=True)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    process.start()
+    send.close()
+    now = time.monotonic()
+    return _Running(case, process, receive, now, now + (timeout or case.scenario.timeout))
+
+
+def _collect(running, results, report, progress) -> None:
+    waitables = [r.connection for r in running.values()] + [r.process.sentinel for r in running.values()]
+    next_deadline = min(r.deadline for r in running.values())
+    wait(waitables, timeout=max(0.0, next_deadline - time.monotonic()))
+    for index, item in list(running.items()):
+        result = _poll(item, report)
+        if result is not None:
+            results[index] = result
+            del running[index]
+            if progress:
+                progress(result)
+
+
+def _poll(item: _Running, report: Path) -> CaseResult | None:
+    result = _outcome(item, report)
+    if result is not None:
+        result.case = item.case
+        if not result.passed:
+            result.log = log_tail(report / item.case.slug)
+    return result
+
+
+def _outcome(item: _Running, report: Path) -> CaseResult | None:
+    folder = report / item.case.slug
+    wall = time.monotonic() - item.started
+    if item.connection.poll():
+        try:
+            result = item.connection.recv()
+        except EOFError:
+            result = None
+        item.process.join(5)
+        if item.process.is_alive():
+            item.process.kill()
+        if result is not None:
+            return result
+        return _died(item.case, folder, item.process.exitcode, wall)
+    if not item.process.is_alive():
+        item.process.join()
+        return _died(item.case, folder, item.process.exitcode, wall)
+    if time.monotonic() >= item.deadline:
+        item.process.kill()
+        item.process.join()
+        return CaseResult(item.case, "error", f"timed out after {wall:.1f} s (limit "
+                          f"{item.deadline - item.started:g} s); worker killed", wall_time=wall,
+                          folder=folder)
+    return None

@@ -1,0 +1,106 @@
+"""`flexlink validate` and `flexlink reference`: the glue between options, data and reports."""
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+from ..build import REPO
+from .cases import dist_fmus, fmu_info, pair
+from .errors import HarnessInputError
+from .junit import write_junit
+from .progress import Progress
+from .refdata import load_reference, write_reference
+from .report import failure_details, side_by_side, summary_table, write_index
+from .runner import run_cases
+from .scenario import Scenario, find_scenarios, load_scenario
+
+HARNESS = REPO / "harness"
+EXIT_PASS, EXIT_FAIL, EXIT_UNUSABLE = 0, 1, 2
+
+
+def load_scenarios(paths: list[str] | None, root: Path = HARNESS) -> list[Scenario]:
+    """The named scenario files (or case folders), else every case under `root`."""
+    if paths:
+        files = [Path(p) / "scenario.toml" if Path(p).is_dir() else Path(p) for p in paths]
+    else:
+        files = find_scenarios(root)
+        if not files:
+            raise HarnessInputError(root, "no */scenario.toml found")
+    return [load_scenario(f) for f in files]
+
+
+def _inside(path: Path, folder: Path) -> bool:
+    return path.resolve().is_relative_to(folder.resolve())
+
+
+def check_output_location(path: Path, protected: list[Path], what: str) -> None:
+    """A validation run never writes into harness/, dist/ or a reference set."""
+    for folder in protected:
+        if _inside(path, folder):
+            raise HarnessInputError(path, f"{what} would be written inside {folder}, which a "
+                                    "validation run never modifies; choose another folder")
+
+
+def plan(scenarios, fmu_paths, dist: Path, reference_root: Path | None):
+    if fmu_paths:
+        fmus = [fmu_info(Path(p)) for p in fmu_paths]
+    else:
+        fmus = dist_fmus(dist)
+        if not fmus:
+            raise HarnessInputError(dist, "no FMUs found; run `flexlink build` first or pass --fmu")
+    cases = pair(fmus, scenarios, explicit=bool(fmu_paths), foreign=bool(fmu_paths))
+    if not cases:
+        raise HarnessInputError(dist, "no FMU applies to any selected scenario")
+    return [replace(c, reference=load_reference(c.scenario, c.model, reference_root)) for c in cases]
+
+
+def validate(scenario_paths=None, fmu_paths=None, dist="dist", reference=None, report="report",
+             junit=None, jobs=2, timeout=None, harness=HARNESS, out=print) -> int:
+    scenarios = load_scenarios(scenario_paths, Path(harness))
+    reference_root = Path(reference) if reference else None
+    report = Path(report)
+    protected = [Path(harness), Path(dist)] + [s.folder for s in scenarios]
+    protected += [reference_root] if reference_root else []
+    check_output_location(report, protected, "the report")
+    if junit:
+        check_output_location(Path(junit), protected, "the JUnit file")
+    cases = plan(scenarios, fmu_paths, Path(dist), reference_root)
+    report.mkdir(parents=True, exist_ok=True)
+    results = run_cases(cases, report, jobs=jobs, timeout=timeout, progress=Progress(len(cases)))
+    index = write_index(results, report)
+    if junit:
+        write_junit(results, Path(junit))
+    out(summary_table(results))
+    # the seed's Table 2.3: several models against one measured set
+    comparison = side_by_side(results) if reference_root else ""
+    for text in (failure_details(results), comparison):
+        if text:
+            out("\n" + text)
+    passed = sum(r.passed for r in results)
+    out(f"\n{passed} passed, {len(results) - passed} failed; report: {index}")
+    return EXIT_PASS if passed == len(results) else EXIT_FAIL
+
+
+def regenerate(scenario_paths=None, update=False, out_dir="build/reference", harness=HARNESS,
+               out=print) -> int:
+    """Write reference data: into each case folder with `update`, else into `out_dir`, and
+    say how far the fresh data are from the committed ones."""
+    import numpy as np
+    scenarios = load_scenarios(scenario_paths, Path(harness))
+    if not update:
+        check_output_location(Path(out_dir), [Path(harness)] + [s.folder for s in scenarios],
+                              "regenerated reference data (without --update-reference)")
+    for scenario in scenarios:
+        for model in scenario.models:
+            folder = scenario.folder if update else Path(out_dir) / scenario.name
+            paths = write_reference(scenario, model, folder)
+            line = f"{scenario.name} ({model}): wrote {paths['ref.csv']}"
+            committed = scenario.folder / paths["ref.csv"].name
+            if not update and committed.exists():
+                from .csvio import read_csv
+                new, old = read_csv(paths["ref.csv"]), read_csv(committed)
+                diff = max(float(np.max(np.abs(new[n] - old[n]))) for n in new.dtype.names
+                           if n in old.dtype.names) if len(new) == len(old) else float("inf")
+                line += f"; max difference from the committed reference {diff:.3g}"
+            out(line)
+    return EXIT_PASS
