@@ -1,4 +1,4 @@
-"""Build the pythonfmu FMUs into dist/python/.
+"""Build the pythonfmu FMUs into dist/python/ (and, through flexlink.native, the native ones).
 
 Each FMU gets the runtime package copied into its resources under a name of its own
 (`<model_identifier>_rt`), so two flexlink FMUs never share a module in one process, and
@@ -17,10 +17,11 @@ from pythonfmu import FmuBuilder
 
 from .catalog import MODELS
 from .model_description import deterministic_guid, model_description
+from .native import build_native_fmu
 
 REPO = Path(__file__).resolve().parents[2]
 RUNTIME = Path(__file__).resolve().parent / "runtime"
-FMU_SCRIPTS = REPO / "fmus"
+SLAVE_TEMPLATE = REPO / "fmus" / "slave.py.in"
 REQUIREMENTS = "numpy\n"
 
 
@@ -53,13 +54,23 @@ def _replace_model_description(fmu: Path, model_identifier: str) -> None:
     temporary.replace(fmu)
 
 
+def _write_slave_script(model_identifier: str, staging: Path) -> Path:
+    model = MODELS[model_identifier]
+    script = staging / "script" / f"{model_identifier}.py"
+    script.parent.mkdir()
+    script.write_text(SLAVE_TEMPLATE.read_text().format(
+        model_identifier=model_identifier, runtime_package=runtime_package_name(model_identifier),
+        model_module=model.__module__.rsplit(".", 1)[-1], model_class=model.__name__))
+    return script
+
+
 def build_python_fmu(model_identifier: str, out_dir: Path) -> Path:
     """Build one pythonfmu FMU; returns its path."""
-    script = FMU_SCRIPTS / f"{model_identifier}.py"
     out_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="flexlink_build_") as tmp:
         staging = Path(tmp)
         package = _stage_runtime(model_identifier, staging)
+        script = _write_slave_script(model_identifier, staging)
         requirements = staging / "requirements.txt"
         requirements.write_text(REQUIREMENTS)
         sys.path.insert(0, str(staging))
@@ -76,4 +87,7 @@ def build_python_fmu(model_identifier: str, out_dir: Path) -> Path:
 
 
 def build_all(out_dir: Path, models: list[str] | None = None) -> list[Path]:
-    return [build_python_fmu(m, Path(out_dir) / "python") for m in (models or MODELS)]
+    """Both variants of every model: dist/python/<id>.fmu and dist/native/<id>_native.fmu."""
+    models = models or list(MODELS)
+    return ([build_python_fmu(m, Path(out_dir) / "python") for m in models]
+            + [build_native_fmu(m, Path(out_dir) / "native") for m in models])

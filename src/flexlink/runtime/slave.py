@@ -1,89 +1,102 @@
-"""The one pythonfmu slave behind every flexlink FMU; each FMU script only names its model.
+"""The behaviour behind every flexlink pythonfmu FMU.
 
-It keeps the FMI contract that pythonfmu leaves to us: the calling sequence, checks on
-inputs, time and step size, a full and exact FMU state, and errors that are reported with
-a log message instead of exceptions (pythonfmu turns a Python exception into fmi2Fatal,
-which would end the host's use of the instance).
+Two pythonfmu 0.7.0 facts shape this module:
+- Any Python exception becomes fmi2Fatal, and the instance's later fmi2FreeInstance then
+  crashes the host (the wrapper releases its Python objects twice). So nothing here
+  raises: every error is logged and reported by the next fmi2DoStep as fmi2Discard, with
+  the state kept at its last good value. exitInitializationMode cannot return an error at
+  all (the wrapper ignores the result), so rejected parameters surface at the first doStep.
+- A slave class that inherits from, or borrows methods of, another module crashes the host
+  on a second fmi2Instantiate. So each FMU's script (generated from fmus/slave.py.in)
+  defines its own Fmi2Slave subclass that only delegates to a SlaveCore.
 """
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
-from pythonfmu.enums import Fmi2Causality, Fmi2Status, Fmi2Variability
-from pythonfmu.fmi2slave import Fmi2Slave
-from pythonfmu.variables import Integer, Real
+from pythonfmu.enums import Fmi2Status
 
-from .errors import StepError
+from .errors import ParameterError, StepError
 from .model import Model
 
 # A master's time may differ from ours by accumulated rounding; more than this is a mismatch.
 TIME_TOLERANCE = 1e-9
 
 
-class FlexlinkSlave(Fmi2Slave):
-    model_class: type[Model]
-
-    def __init__(self, **kwargs):
-        super().__init__(**kwargs)
-        interface = self.model_class.interface
-        self.modelName = interface.model_identifier
-        self.description = interface.description
-        self._values = {v.name: float(v.start) for v in interface.variables if v.start is not None}
-        self._observed = self.model_class.observed_names()
-        self._input_names = [v.name for v in interface.inputs]
+class SlaveCore:
+    def __init__(self, slave, model_class: type[Model]):
+        self.slave = slave
+        self.model_class = model_class
+        self.interface = model_class.interface
+        slave.modelName = self.interface.model_identifier
+        self._by_reference = {v.value_reference: v for v in self.interface.variables}
+        self._values = {v.name: float(v.start) for v in self.interface.variables
+                        if v.start is not None}
+        self._observed = model_class.observed_names()
+        self._input_names = [v.name for v in self.interface.inputs]
         self._model: Model | None = None
         self._time = 0.0
         self._tolerance = None
-        self._failed_setting = None
+        self._error: str | None = None  # reported by the next doStep
         default_model = self._build_model()
         self._state = default_model.initial_state()
         self._publish(default_model)
-        for variable in interface.variables:
-            self._register(variable)
 
-    # --- variables -------------------------------------------------------------------
+    # --- errors ----------------------------------------------------------------------
 
-    def _register(self, variable):
-        name = variable.name
-        kind = Integer if variable.type == "Integer" else Real
-        scalar = kind(name, causality=getattr(Fmi2Causality, variable.causality),
-                      variability=getattr(Fmi2Variability, variable.variability),
-                      description=variable.description,
-                      getter=lambda: self._values[name],
-                      setter=lambda value: self._set(variable, value))
-        scalar.value_reference = variable.value_reference
-        self.vars[variable.value_reference] = scalar
+    def _fail(self, message: str) -> None:
+        self._error = message
+        self.slave.log(message, Fmi2Status.error)
 
-    def _set(self, variable, value):
-        # Errors are reported at the next doStep/exitInitializationMode: a raise here would
-        # be fatal in pythonfmu. The bad value is never stored.
-        value = float(value)
+    def _take_error(self) -> str | None:
+        message, self._error = self._error, None
+        return message
+
+    # --- get and set -----------------------------------------------------------------
+
+    def _variable(self, reference, type_name):
+        variable = self._by_reference.get(reference)
+        if variable is None:
+            self._fail(f"unknown value reference {reference}")
+        elif variable.type != type_name:
+            self._fail(f"{variable.name} (value reference {reference}) is a {variable.type}, "
+                       f"not a {type_name}")
+            variable = None
+        return variable
+
+    def get(self, references, type_name):
+        values = []
+        for reference in references:
+            variable = self._variable(reference, type_name)
+            value = self._values[variable.name] if variable else 0.0
+            values.append(int(value) if type_name == "Integer" else float(value))
+        return values
+
+    def set(self, references, values, type_name):
+        for reference, value in zip(references, values):
+            variable = self._variable(reference, type_name)
+            if variable is not None:
+                self._set(variable, float(value))
+
+    def _set(self, variable, value: float):
+        current = self._values.get(variable.name)
         if variable.causality in ("output", "local"):
-            self._reject(f"{variable.name} is an {variable.causality} and cannot be set")
+            self._fail(f"{variable.name} is an {variable.causality} and cannot be set")
         elif variable.causality == "parameter" and self._model is not None:
-            self._reject(f"parameter {variable.name} is fixed after initialisation; "
-                         f"the value {value!r} was ignored")
+            self._fail(f"parameter {variable.name} is fixed after initialisation; the value "
+                       f"{value!r} was ignored")
         elif not math.isfinite(value):
-            self._reject(f"{variable.causality} {variable.name} = {value!r} is not finite; "
-                         f"it keeps its last good value {self._values[variable.name]!r}")
-        elif variable.type == "Integer" and value != int(value):
-            self._reject(f"{variable.name} = {value!r} must be a whole number")
+            self._fail(f"{variable.causality} {variable.name} = {value!r} is not finite; it "
+                       f"keeps its last good value {current!r}")
         else:
             self._values[variable.name] = value
-
-    def _reject(self, message):
-        self._failed_setting = message
-        self.log(message, Fmi2Status.error)
-
-    def _pending_error(self) -> bool:
-        message, self._failed_setting = self._failed_setting, None
-        return message is not None
 
     # --- model lifecycle -------------------------------------------------------------
 
     def _build_model(self) -> Model:
-        parameters = {v.name: self._values[v.name] for v in self.model_class.interface.parameters}
+        parameters = {v.name: self._values[v.name] for v in self.interface.parameters}
         return self.model_class(parameters, tolerance=self._tolerance)
 
     def _publish(self, model: Model):
@@ -95,36 +108,30 @@ class FlexlinkSlave(Fmi2Slave):
         self._tolerance = tolerance if tolerance and tolerance > 0 else None
 
     def exit_initialization_mode(self):
-        # pythonfmu ignores this method's return value; raising is the only way to reject
-        # the parameters here, and pythonfmu reports it as fmi2Fatal with our message.
-        if self._failed_setting:
-            raise ValueError(self._failed_setting)
-        model = self._build_model()
+        try:
+            model = self._build_model()
+        except ParameterError as error:
+            self._fail(f"exitInitializationMode rejected the parameters: {error}")
+            return
         self._model = model
         self._state = model.initial_state()
         self._publish(model)
-        return True
 
-    def do_step(self, current_time, step_size):
-        if self._model is None:
-            self.log("doStep called before a successful exitInitializationMode", Fmi2Status.error)
-            return False
-        if self._pending_error():
-            return False
-        problem = self._check_step(current_time, step_size)
+    def do_step(self, current_time, step_size) -> bool:
+        problem = self._take_error() or self._check_step(current_time, step_size)
         if problem:
-            self.log(problem, Fmi2Status.error)
+            self.slave.log(f"doStep at t = {current_time!r} refused: {problem}", Fmi2Status.error)
             return False
         inputs = np.array([self._values[name] for name in self._input_names])
         try:
             state = self._model.step(self._state, inputs, step_size)
         except StepError as error:
-            self.log(f"step at t = {current_time!r} with h = {step_size!r} failed: {error}",
-                     Fmi2Status.error)
+            self.slave.log(f"step at t = {current_time!r} with h = {step_size!r} failed: "
+                           f"{error}", Fmi2Status.error)
             return False
         if not np.all(np.isfinite(state)):
-            self.log(f"step at t = {current_time!r} gave a non-finite state; kept the last good one",
-                     Fmi2Status.error)
+            self.slave.log(f"step at t = {current_time!r} gave a non-finite state; kept the "
+                           "last good one", Fmi2Status.error)
             return False
         self._state = state
         self._time = current_time + step_size
@@ -132,33 +139,54 @@ class FlexlinkSlave(Fmi2Slave):
         return True
 
     def _check_step(self, current_time, step_size) -> str | None:
+        if self._model is None:
+            return "the FMU has not been initialised (no successful exitInitializationMode)"
         if not (math.isfinite(step_size) and step_size > 0):
             return f"communication step size {step_size!r} must be positive and finite"
         if not math.isfinite(current_time) or abs(current_time - self._time) > TIME_TOLERANCE * max(
                 1.0, abs(self._time)):
-            return f"currentCommunicationPoint {current_time!r} does not match the FMU time {self._time!r}"
+            return (f"currentCommunicationPoint {current_time!r} does not match the FMU time "
+                    f"{self._time!r}")
         return None
 
     # --- FMU state: everything, so a rollback replays bit-identically ------------------
 
-    def _get_fmu_state(self):
+    def get_fmu_state(self) -> dict:
         return {
+            "model": self.interface.model_identifier,
             "values": dict(self._values),
             "state": self._state.tolist(),
             "time": self._time,
             "initialized": self._model is not None,
             "memory": self._model.get_memory() if self._model is not None else [],
-            "model": self.model_class.interface.model_identifier,
         }
 
-    def _set_fmu_state(self, saved):
-        if saved.get("model") != self.model_class.interface.model_identifier:
-            self.log(f"FMU state of {saved.get('model')!r} cannot be restored into "
-                     f"{self.model_class.interface.model_identifier}", Fmi2Status.error)
+    def set_fmu_state(self, saved) -> None:
+        if not isinstance(saved, dict) or saved.get("model") != self.interface.model_identifier:
+            found = saved.get("model") if isinstance(saved, dict) else type(saved).__name__
+            self._fail(f"cannot restore an FMU state of {found!r} into "
+                       f"{self.interface.model_identifier}; the state is unchanged")
             return
+        model = self._model
+        if saved["initialized"] and model is None:
+            model = self.model_class({v.name: saved["values"][v.name]
+                                      for v in self.interface.parameters}, self._tolerance)
         self._values = dict(saved["values"])
         self._time = saved["time"]
         self._state = np.array(saved["state"], dtype=float)
-        self._model = self._build_model() if saved["initialized"] else None
+        self._model = model if saved["initialized"] else None
         if self._model is not None:
             self._model.set_memory(list(saved["memory"]))
+
+
+def state_to_bytes(state: dict) -> bytes:
+    # repr-exact floats: JSON round-trips doubles bit for bit
+    return json.dumps(state).encode("utf-8")
+
+
+def state_from_bytes(blob: bytes):
+    """The saved state, or a marker that set_fmu_state rejects with a message."""
+    try:
+        return json.loads(bytes(blob).decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as error:
+        return {"model": f"<unreadable serialized state: {error}>"}
