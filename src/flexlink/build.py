@@ -1,4 +1,4 @@
-"""Build the pythonfmu FMUs into dist/python/ (and, through flexlink.native, the native ones).
+"""Build the pythonfmu FMUs into dist/python/.
 
 Each FMU gets the runtime package copied into its resources under a name of its own
 (`<model_identifier>_rt`), so two flexlink FMUs never share a module in one process, and
@@ -17,7 +17,6 @@ from pythonfmu import FmuBuilder
 
 from .catalog import MODELS
 from .model_description import deterministic_guid, model_description
-from .native import build_native_fmu
 
 REPO = Path(__file__).resolve().parents[2]
 RUNTIME = Path(__file__).resolve().parent / "runtime"
@@ -87,7 +86,4 @@ def build_python_fmu(model_identifier: str, out_dir: Path) -> Path:
 
 
 def build_all(out_dir: Path, models: list[str] | None = None) -> list[Path]:
-    """Both variants of every model: dist/python/<id>.fmu and dist/native/<id>_native.fmu."""
-    models = models or list(MODELS)
-    return ([build_python_fmu(m, Path(out_dir) / "python") for m in models]
-            + [build_native_fmu(m, Path(out_dir) / "native") for m in models])
+    return [build_python_fmu(m, Path(out_dir) / "python") for m in (models or MODELS)]
