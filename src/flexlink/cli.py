@@ -30,6 +30,13 @@ def _reference(args) -> int:
     return regenerate(scenario_paths=args.scenario, update=args.update_reference, out_dir=args.out)
 
 
+def _docs(args) -> int:
+    from .docs import update_readme
+    changed = update_readme(Path(args.readme))
+    print(f"{args.readme}: {'interface tables updated' if changed else 'up to date'}")
+    return 0
+
+
 def _harness_errors(run):
     """Unusable input (a bad scenario, CSV or option) is one clear message and exit 2."""
     def guarded(args) -> int:
@@ -46,7 +53,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="flexlink", description=__doc__)
     commands = parser.add_subparsers(dest="command", required=True)
 
-    build = commands.add_parser("build", help="build every FMU into DIR (default dist/)")
+    build = commands.add_parser(
+        "build", help="build every FMU: pythonfmu into OUT/python/, native C into OUT/native/")
     build.add_argument("--out", default="dist", help="output folder (default: dist)")
     build.add_argument("--model", action="append", help="build only this model identifier")
     build.set_defaults(run=_build)
@@ -75,6 +83,10 @@ def main(argv: list[str] | None = None) -> int:
     reference.add_argument("--out", default="build/reference",
                            help="where to write without --update-reference (default: build/reference)")
     reference.set_defaults(run=_harness_errors(_reference))
+
+    docs = commands.add_parser("docs", help="regenerate the README's interface tables")
+    docs.add_argument("--readme", default="README.md")
+    docs.set_defaults(run=_docs)
 
     args = parser.parse_args(argv)
     return args.run(args)
