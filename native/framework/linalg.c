@@ -1,0 +1,117 @@
+#include <math.h>
+#include <string.h>
+
+#include "linalg.h"
+
+/* Pade(6,6) coefficients; scaling until ||M||_1 <= 0.5 keeps the truncation below 1e-16. */
+static const double PADE6[7] = {1.0, 1.0 / 2, 5.0 / 44, 1.0 / 66, 1.0 / 792, 1.0 / 15840, 1.0 / 665280};
+#define SCALED_NORM 0.5
+
+static double norm1(int n, const double *a) {
+    double largest = 0.0;
+    int i, j;
+    for (j = 0; j < n; j++) {
+        double column = 0.0;
+        for (i = 0; i < n; i++) column += fabs(a[i * n + j]);
+        if (column > largest) largest = column;
+    }
+    return largest;
+}
+
+static void multiply(int n, const double *a, const double *b, double *product) {
+    int i, j, k;
+    for (i = 0; i < n; i++)
+        for (j = 0; j < n; j++) {
+            double sum = 0.0;
+            for (k = 0; k < n; k++) sum += a[i * n + k] * b[k * n + j];
+            product[i * n + j] = sum;
+        }
+}
+
+int lu_solve(int n, double *a, double *b, int nrhs) {
+    int i, j, k;
+    for (k = 0; k < n; k++) {
+        int pivot = k;
+        for (i = k + 1; i < n; i++)
+            if (fabs(a[i * n + k]) > fabs(a[pivot * n + k])) pivot = i;
+        if (a[pivot * n + k] == 0.0) return 0;
+        if (pivot != k) {
+            for (j = 0; j < n; j++) {
+                double t = a[k * n + j]; a[k * n + j] = a[pivot * n + j]; a[pivot * n + j] = t;
+            }
+            for (j = 0; j < nrhs; j++) {
+                double t = b[k * nrhs + j]; b[k * nrhs + j] = b[pivot * nrhs + j]; b[pivot * nrhs + j] = t;
+            }
+        }
+        for (i = k + 1; i < n; i++) {
+            double factor = a[i * n + k] / a[k * n + k];
+            for (j = k; j < n; j++) a[i * n + j] -= factor * a[k * n + j];
+            for (j = 0; j < nrhs; j++) b[i * nrhs + j] -= factor * b[k * nrhs + j];
+        }
+    }
+    for (k = n - 1; k >= 0; k--)
+        for (j = 0; j < nrhs; j++) {
+            double sum = b[k * nrhs + j];
+            for (i = k + 1; i < n; i++) sum -= a[k * n + i] * b[i * nrhs + j];
+            b[k * nrhs + j] = sum / a[k * n + k];
+        }
+    return 1;
+}
+
+int expm(int n, const double *a, double *result) {
+    double scaled[EXPM_MAX * EXPM_MAX], power[EXPM_MAX * EXPM_MAX], next[EXPM_MAX * EXPM_MAX];
+    double denominator[EXPM_MAX * EXPM_MAX];
+    double norm = norm1(n, a);
+    int squarings = norm > 0.0 ? (int)ceil(log2(norm / SCALED_NORM)) : 0;
+    int i, k;
+    if (n > EXPM_MAX || !isfinite(norm)) return 0;
+    if (squarings < 0) squarings = 0;
+    for (i = 0; i < n * n; i++) scaled[i] = a[i] / ldexp(1.0, squarings);
+    for (i = 0; i < n * n; i++) power[i] = result[i] = denominator[i] = (i % (n + 1) == 0) ? 1.0 : 0.0;
+    for (k = 1; k <= 6; k++) {
+        multiply(n, power, scaled, next);
+        memcpy(power, next, sizeof(double) * n * n);
+        for (i = 0; i < n * n; i++) {
+            result[i] += PADE6[k] * power[i];
+            denominator[i] += (k % 2 ? -PADE6[k] : PADE6[k]) * power[i];
+        }
+    }
+    if (!lu_solve(n, denominator, result, n)) return 0;
+    for (k = 0; k < squarings; k++) {
+        multiply(n, result, result, next);
+        memcpy(result, next, sizeof(double) * n * n);
+    }
+    for (i = 0; i < n * n; i++)
+        if (!isfinite(result[i])) return 0;
+    return 1;
+}
+
+int cholesky(int n, double *a) {
+    int i, j, k;
+    for (j = 0; j < n; j++) {
+        double diagonal = a[j * n + j];
+        for (k = 0; k < j; k++) diagonal -= a[j * n + k] * a[j * n + k];
+        if (!(diagonal > 0.0)) return 0;
+        a[j * n + j] = sqrt(diagonal);
+        for (i = j + 1; i < n; i++) {
+            double sum = a[i * n + j];
+            for (k = 0; k < j; k++) sum -= a[i * n + k] * a[j * n + k];
+            a[i * n + j] = sum / a[j * n + j];
+        }
+    }
+    return 1;
+}
+
+void cholesky_solve(int n, const double *l, double *b) {
+    int i, k;
+    for (i = 0; i < n; i++) {
+        double sum = b[i];
+        for (k = 0; k < i; k++) sum -= l[i * n + k] * b[k];
+        b[i] = sum / l[i * n + i];
+    }
+    for (i = n - 1; i >= 0; i--) {
+        double sum = b[i];
+        for (k = i + 1; k < n; k++) sum -= l[k * n + i] * b[k];
+        b[i] = sum / l[i * n + i];
+    }
+}

@@ -1,0 +1,64 @@
+#include <math.h>
+#include <string.h>
+
+#include "linalg.h"
+#include "linear.h"
+
+#define N LINEAR_STATES
+#define AUGMENTED (LINEAR_STATES + 1)
+
+void linear_init(LinearSystem *system, const double *a, const double *b, const double *x0) {
+    memset(system, 0, sizeof *system);
+    memcpy(system->a, a, sizeof system->a);
+    memcpy(system->b, b, sizeof system->b);
+    memcpy(system->x, x0, sizeof system->x);
+}
+
+/* Phi(h) and Gamma(h) from the exponential of the augmented matrix [[A, B], [0, 0]] h. */
+static int discretise(const LinearSystem *system, double h, Transition *transition) {
+    double augmented[AUGMENTED * AUGMENTED] = {0}, exponential[AUGMENTED * AUGMENTED];
+    int i, j;
+    for (i = 0; i < N; i++) {
+        for (j = 0; j < N; j++) augmented[i * AUGMENTED + j] = system->a[i * N + j] * h;
+        augmented[i * AUGMENTED + N] = system->b[i] * h;
+    }
+    if (!expm(AUGMENTED, augmented, exponential)) return 0;
+    for (i = 0; i < N; i++) {
+        for (j = 0; j < N; j++) transition->phi[i * N + j] = exponential[i * AUGMENTED + j];
+        transition->gamma[i] = exponential[i * AUGMENTED + N];
+    }
+    transition->h = h;
+    return 1;
+}
+
+static const Transition *transition_for(const ModelInstance *comp, LinearSystem *system, double h) {
+    Transition *slot;
+    int i;
+    for (i = 0; i < LINEAR_CACHE; i++)
+        if (system->cache[i].h == h) return &system->cache[i];
+    slot = &system->cache[system->next_slot];
+    if (!discretise(system, h, slot)) {
+        slot->h = 0.0;
+        log_message(comp, fmi2Error, "the transition matrix for step size %g is not finite", h);
+        return NULL;
+    }
+    system->next_slot = (system->next_slot + 1) % LINEAR_CACHE;
+    return slot;
+}
+
+fmi2Status linear_advance(const ModelInstance *comp, LinearSystem *system, double u, double h,
+                          double next[LINEAR_STATES]) {
+    const Transition *transition = transition_for(comp, system, h);
+    int i, j;
+    if (transition == NULL) return fmi2Error;
+    for (i = 0; i < N; i++) {
+        double sum = transition->gamma[i] * u;
+        for (j = 0; j < N; j++) sum += transition->phi[i * N + j] * system->x[j];
+        if (!isfinite(sum)) {
+            log_message(comp, fmi2Error, "the step with h = %g gave a non-finite state; kept the last good one", h);
+            return fmi2Error;
+        }
+        next[i] = sum;
+    }
+    return fmi2OK;
+}

@@ -1,0 +1,44 @@
+/* Exact stepping of x' = A x + B u under a held input (flexlink.runtime.linear in C):
+ * x(t+h) = Phi(h) x(t) + Gamma(h) u with [[Phi, Gamma], [0, I]] = expm([[A, B], [0, 0]] h).
+ * Phi and Gamma are cached for a few step sizes: a fixed-step master pays for the
+ * exponential once, a variable-step one recomputes it for each new size. */
+#ifndef FLEXLINK_LINEAR_H
+#define FLEXLINK_LINEAR_H
+
+#include "fmu.h"
+
+#if defined(__GNUC__)
+#pragma GCC visibility push(hidden)
+#endif
+
+#define LINEAR_STATES 4
+#define LINEAR_CACHE 4
+
+typedef struct {
+    double h; /* 0 for an empty slot */
+    double phi[LINEAR_STATES * LINEAR_STATES];
+    double gamma[LINEAR_STATES];
+} Transition;
+
+/* One 4-state, single-input system: plain old data, so it is part of the FMU state. */
+typedef struct {
+    double a[LINEAR_STATES * LINEAR_STATES];
+    double b[LINEAR_STATES];
+    double x[LINEAR_STATES];
+    Transition cache[LINEAR_CACHE];
+    int next_slot; /* the slot a new step size replaces (round robin) */
+} LinearSystem;
+
+void linear_init(LinearSystem *system, const double *a, const double *b, const double *x0);
+
+/* The state after a step of h with input u, into `next` (system->x stays: a model with
+ * several systems commits only when all succeeded). Returns fmi2Error when the transition
+ * or the new state is not finite. Only the transition cache changes. */
+fmi2Status linear_advance(const ModelInstance *comp, LinearSystem *system, double u, double h,
+                          double next[LINEAR_STATES]);
+
+#if defined(__GNUC__)
+#pragma GCC visibility pop
+#endif
+
+#endif

@@ -1,0 +1,481 @@
+/* A minimal FMI 2.0 co-simulation host: proof that the native FMUs serve tools without
+ * Python, and the harness of their C-level tests and benchmark.
+ *
+ *   host SCENARIO run     steps the scenario, prints time and outputs as CSV, then checks
+ *                         that a rollback (get/set FMU state), a serialised state and a reset
+ *                         replay the same outputs bit for bit
+ *   host SCENARIO misuse  calls the FMU wrongly in every way FMI lets it check and prints
+ *                         one line per case: name, status, log messages received
+ *   host SCENARIO bench   prints the median cost of a doStep and of a full cycle
+ *                         (set inputs, doStep, get outputs) in nanoseconds
+ *
+ * SCENARIO is a text file of lines `key values...`:
+ *   library PATH.so | guid GUID | resources URI | step H | steps N | tolerance TOL
+ *   param VR VALUE    set before initialisation
+ *   output VR         recorded after every step
+ *   input VR          an input; `at K VR VALUE` sets it from step K on (default 0)
+ *   invalid VR VALUE  (misuse) a non-physical parameter value
+ *   fixed VR          (misuse) a fixed parameter
+ *   foreign PATH.so GUID  (misuse) another model, whose state must be refused
+ */
+#define _POSIX_C_SOURCE 200809L
+
+#include <dlfcn.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "fmi2Functions.h"
+
+#define MAX_ITEMS 64
+
+typedef struct {
+    void *library;
+    fmi2InstantiateTYPE *instantiate;
+    fmi2FreeInstanceTYPE *free_instance;
+    fmi2SetupExperimentTYPE *setup_experiment;
+    fmi2EnterInitializationModeTYPE *enter_initialization;
+    fmi2ExitInitializationModeTYPE *exit_initialization;
+    fmi2TerminateTYPE *terminate;
+    fmi2ResetTYPE *reset;
+    fmi2GetRealTYPE *get_real;
+    fmi2SetRealTYPE *set_real;
+    fmi2GetIntegerTYPE *get_integer;
+    fmi2SetBooleanTYPE *set_boolean;
+    fmi2DoStepTYPE *do_step;
+    fmi2GetFMUstateTYPE *get_state;
+    fmi2SetFMUstateTYPE *set_state;
+    fmi2FreeFMUstateTYPE *free_state;
+    fmi2SerializedFMUstateSizeTYPE *serialized_size;
+    fmi2SerializeFMUstateTYPE *serialize;
+    fmi2DeSerializeFMUstateTYPE *deserialize;
+} Api;
+
+typedef struct {
+    char library[1024], guid[128], resources[1024], foreign_library[1024], foreign_guid[128];
+    double step, tolerance;
+    long steps;
+    size_t n_params, n_outputs, n_inputs, n_events, n_invalid, n_fixed;
+    fmi2ValueReference param_vr[MAX_ITEMS], output_vr[MAX_ITEMS], input_vr[MAX_ITEMS];
+    double param_value[MAX_ITEMS];
+    long event_step[MAX_ITEMS];
+    fmi2ValueReference event_vr[MAX_ITEMS];
+    double event_value[MAX_ITEMS];
+    fmi2ValueReference invalid_vr[MAX_ITEMS], fixed_vr[MAX_ITEMS];
+    double invalid_value[MAX_ITEMS];
+} Scenario;
+
+static int log_count;
+
+static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
+                   fmi2String message, ...) {
+    va_list args;
+    (void)env;
+    log_count++;
+    fprintf(stderr, "[%s %d %s] ", name, (int)status, category);
+    va_start(args, message);
+    vfprintf(stderr, message, args);
+    va_end(args);
+    fputc('\n', stderr);
+}
+
+static const fmi2CallbackFunctions CALLBACKS = {logger, NULL, NULL, NULL, NULL};
+
+static void fail(const char *format, ...) {
+    va_list args;
+    va_start(args, format);
+    vfprintf(stderr, format, args);
+    va_end(args);
+    fputc('\n', stderr);
+    exit(1);
+}
+
+/* --- loading -------------------------------------------------------------------------- */
+
+static void *symbol(void *library, const char *name) {
+    void *address = dlsym(library, name);
+    if (address == NULL) fail("missing symbol %s", name);
+    return address;
+}
+
+/* dlsym returns void *; POSIX guarantees it converts to a function pointer. */
+#define LOAD(api, field, name) (*(void **)&(api)->field = symbol((api)->library, name))
+
+static void load(Api *api, const char *path) {
+    api->library = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (api->library == NULL) fail("dlopen %s: %s", path, dlerror());
+    LOAD(api, instantiate, "fmi2Instantiate");
+    LOAD(api, free_instance, "fmi2FreeInstance");
+    LOAD(api, setup_experiment, "fmi2SetupExperiment");
+    LOAD(api, enter_initialization, "fmi2EnterInitializationMode");
+    LOAD(api, exit_initialization, "fmi2ExitInitializationMode");
+    LOAD(api, terminate, "fmi2Terminate");
+    LOAD(api, reset, "fmi2Reset");
+    LOAD(api, get_real, "fmi2GetReal");
+    LOAD(api, set_real, "fmi2SetReal");
+    LOAD(api, get_integer, "fmi2GetInteger");
+    LOAD(api, set_boolean, "fmi2SetBoolean");
+    LOAD(api, do_step, "fmi2DoStep");
+    LOAD(api, get_state, "fmi2GetFMUstate");
+    LOAD(api, set_state, "fmi2SetFMUstate");
+    LOAD(api, free_state, "fmi2FreeFMUstate");
+    LOAD(api, serialized_size, "fmi2SerializedFMUstateSize");
+    LOAD(api, serialize, "fmi2SerializeFMUstate");
+    LOAD(api, deserialize, "fmi2DeSerializeFMUstate");
+}
+
+/* --- the scenario file ---------------------------------------------------------------- */
+
+static size_t add(size_t *count, const char *what) {
+    if (*count >= MAX_ITEMS) fail("too many %s lines", what);
+    return (*count)++;
+}
+
+static void parse_line(Scenario *s, const char *line) {
+    char key[32];
+    unsigned vr;
+    double value;
+    long k;
+    size_t i;
+    if (sscanf(line, "%31s", key) != 1 || key[0] == '#') return;
+    if (strcmp(key, "library") == 0 && sscanf(line, "%*s %1023s", s->library) == 1) return;
+    if (strcmp(key, "guid") == 0 && sscanf(line, "%*s %127s", s->guid) == 1) return;
+    if (strcmp(key, "resources") == 0 && sscanf(line, "%*s %1023s", s->resources) == 1) return;
+    if (strcmp(key, "step") == 0 && sscanf(line, "%*s %lf", &s->step) == 1) return;
+    if (strcmp(key, "steps") == 0 && sscanf(line, "%*s %ld", &s->steps) == 1) return;
+    if (strcmp(key, "tolerance") == 0 && sscanf(line, "%*s %lf", &s->tolerance) == 1) return;
+    if (strcmp(key, "foreign") == 0 && sscanf(line, "%*s %1023s %127s", s->foreign_library, s->foreign_guid) == 2)
+        return;
+    if (strcmp(key, "param") == 0 && sscanf(line, "%*s %u %lf", &vr, &value) == 2) {
+        i = add(&s->n_params, key);
+        s->param_vr[i] = vr, s->param_value[i] = value;
+    } else if (strcmp(key, "output") == 0 && sscanf(line, "%*s %u", &vr) == 1) {
+        s->output_vr[add(&s->n_outputs, key)] = vr;
+    } else if (strcmp(key, "input") == 0 && sscanf(line, "%*s %u", &vr) == 1) {
+        s->input_vr[add(&s->n_inputs, key)] = vr;
+    } else if (strcmp(key, "at") == 0 && sscanf(line, "%*s %ld %u %lf", &k, &vr, &value) == 3) {
+        i = add(&s->n_events, key);
+        s->event_step[i] = k, s->event_vr[i] = vr, s->event_value[i] = value;
+    } else if (strcmp(key, "invalid") == 0 && sscanf(line, "%*s %u %lf", &vr, &value) == 2) {
+        i = add(&s->n_invalid, key);
+        s->invalid_vr[i] = vr, s->invalid_value[i] = value;
+    } else if (strcmp(key, "fixed") == 0 && sscanf(line, "%*s %u", &vr) == 1) {
+        s->fixed_vr[add(&s->n_fixed, key)] = vr;
+    } else {
+        fail("cannot read scenario line: %s", line);
+    }
+}
+
+static void read_scenario(Scenario *s, const char *path) {
+    char line[2048];
+    FILE *file = fopen(path, "r");
+    if (file == NULL) fail("cannot open %s", path);
+    memset(s, 0, sizeof *s);
+    while (fgets(line, sizeof line, file)) parse_line(s, line);
+    fclose(file);
+    if (!s->library[0] || !s->guid[0] || !(s->step > 0) || s->steps <= 0) fail("incomplete scenario %s", path);
+}
+
+/* The value of every input at step k: the last `at` line at or before k. */
+static void inputs_at(const Scenario *s, long k, double *values) {
+    size_t i, e;
+    for (i = 0; i < s->n_inputs; i++) {
+        values[i] = 0.0;
+        for (e = 0; e < s->n_events; e++)
+            if (s->event_vr[e] == s->input_vr[i] && s->event_step[e] <= k) values[i] = s->event_value[e];
+    }
+}
+
+/* --- driving the FMU ------------------------------------------------------------------ */
+
+static void check(fmi2Status status, const char *what) {
+    if (status != fmi2OK) fail("%s returned status %d", what, (int)status);
+}
+
+static fmi2Component instantiate(const Api *api, const Scenario *s) {
+    fmi2Component c = api->instantiate("host", fmi2CoSimulation, s->guid, s->resources[0] ? s->resources : NULL,
+                                       &CALLBACKS, fmi2False, fmi2False);
+    if (c == NULL) fail("fmi2Instantiate failed");
+    return c;
+}
+
+static void initialise(const Api *api, const Scenario *s, fmi2Component c) {
+    check(api->setup_experiment(c, s->tolerance > 0, s->tolerance, 0.0, fmi2False, 0.0), "fmi2SetupExperiment");
+    check(api->enter_initialization(c), "fmi2EnterInitializationMode");
+    check(api->set_real(c, s->param_vr, s->n_params, s->param_value), "fmi2SetReal (parameters)");
+    check(api->exit_initialization(c), "fmi2ExitInitializationMode");
+}
+
+/* Steps first..last-1, writing the outputs after step k into rows[k + 1]. */
+static void run_steps(const Api *api, const Scenario *s, fmi2Component c, long first, long last, double *rows) {
+    double inputs[MAX_ITEMS];
+    long k;
+    for (k = first; k < last; k++) {
+        inputs_at(s, k, inputs);
+        check(api->set_real(c, s->input_vr, s->n_inputs, inputs), "fmi2SetReal (inputs)");
+        check(api->do_step(c, k * s->step, s->step, fmi2True), "fmi2DoStep");
+        check(api->get_real(c, s->output_vr, s->n_outputs, rows + (k + 1) * s->n_outputs), "fmi2GetReal");
+    }
+}
+
+static void replay_matches(const Api *api, const Scenario *s, fmi2Component c, long first, long last,
+                           const double *rows, const char *what) {
+    size_t width = s->n_outputs * sizeof(double);
+    double *replay = calloc((size_t)s->steps + 1, width);
+    if (replay == NULL) fail("out of memory");
+    run_steps(api, s, c, first, last, replay);
+    if (memcmp(replay + (first + 1) * s->n_outputs, rows + (first + 1) * s->n_outputs,
+               (size_t)(last - first) * width) != 0)
+        fail("%s did not replay the outputs bit for bit", what);
+    printf("# %s replays bit for bit\n", what);
+    free(replay);
+}
+
+static void print_rows(const Scenario *s, const double *rows) {
+    long k;
+    size_t j;
+    printf("time");
+    for (j = 0; j < s->n_outputs; j++) printf(",%u", (unsigned)s->output_vr[j]);
+    printf("\n");
+    for (k = 0; k <= s->steps; k++) {
+        printf("%.17g", k * s->step);
+        for (j = 0; j < s->n_outputs; j++) printf(",%.17g", rows[k * s->n_outputs + j]);
+        printf("\n");
+    }
+}
+
+static int run(const Api *api, const Scenario *s) {
+    long middle = s->steps / 2;
+    fmi2Component c = instantiate(api, s);
+    fmi2FMUstate saved = NULL, restored = NULL;
+    fmi2Byte *bytes;
+    size_t size;
+    double *rows = calloc((size_t)s->steps + 1, s->n_outputs * sizeof(double));
+    if (rows == NULL) fail("out of memory");
+    initialise(api, s, c);
+    check(api->get_real(c, s->output_vr, s->n_outputs, rows), "fmi2GetReal");
+    run_steps(api, s, c, 0, middle, rows);
+    check(api->get_state(c, &saved), "fmi2GetFMUstate");
+    run_steps(api, s, c, middle, s->steps, rows);
+    print_rows(s, rows);
+
+    check(api->set_state(c, saved), "fmi2SetFMUstate");
+    replay_matches(api, s, c, middle, s->steps, rows, "rollback to the saved state");
+
+    check(api->serialized_size(c, saved, &size), "fmi2SerializedFMUstateSize");
+    bytes = malloc(size);
+    if (bytes == NULL) fail("out of memory");
+    check(api->serialize(c, saved, bytes, size), "fmi2SerializeFMUstate");
+    check(api->deserialize(c, bytes, size, &restored), "fmi2DeSerializeFMUstate");
+    check(api->set_state(c, restored), "fmi2SetFMUstate (deserialised)");
+    replay_matches(api, s, c, middle, s->steps, rows, "the deserialised state");
+
+    check(api->reset(c), "fmi2Reset");
+    initialise(api, s, c);
+    replay_matches(api, s, c, 0, middle, rows, "a reset");
+
+    free(bytes);
+    check(api->free_state(c, &saved), "fmi2FreeFMUstate");
+    check(api->free_state(c, &restored), "fmi2FreeFMUstate");
+    check(api->terminate(c), "fmi2Terminate");
+    api->free_instance(c);
+    free(rows);
+    return 0;
+}
+
+/* --- misuse --------------------------------------------------------------------------- */
+
+/* One line per case: its name, the status the FMU returned and how many messages it logged. */
+static void report(const char *name, fmi2Status status, int logs_before) {
+    printf("%s %d %d\n", name, (int)status, log_count - logs_before);
+}
+
+#define CASE(name, call)                       \
+    do {                                       \
+        int before_ = log_count;               \
+        report(name, (call), before_);         \
+    } while (0)
+
+static void misuse_before_initialisation(const Api *api, const Scenario *s, fmi2Component c) {
+    fmi2ValueReference unknown = 999999;
+    double value = 0.0;
+    CASE("do_step_before_initialisation", api->do_step(c, 0.0, s->step, fmi2True));
+    CASE("exit_initialisation_before_enter", api->exit_initialization(c));
+    check(api->setup_experiment(c, s->tolerance > 0, s->tolerance, 0.0, fmi2False, 0.0), "fmi2SetupExperiment");
+    check(api->enter_initialization(c), "fmi2EnterInitializationMode");
+    CASE("setup_experiment_in_initialisation", api->setup_experiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0));
+    CASE("get_unknown_vr", api->get_real(c, &unknown, 1, &value));
+    CASE("set_unknown_vr", api->set_real(c, &unknown, 1, &value));
+}
+
+static void misuse_parameters(const Api *api, const Scenario *s, fmi2Component c) {
+    size_t i;
+    char name[64];
+    for (i = 0; i < s->n_invalid; i++) {
+        snprintf(name, sizeof name, "invalid_parameter_%u", (unsigned)s->invalid_vr[i]);
+        check(api->set_real(c, &s->invalid_vr[i], 1, &s->invalid_value[i]), "fmi2SetReal (invalid parameter)");
+        CASE(name, api->exit_initialization(c));
+        /* put the start value back: a corrected parameter must then be accepted */
+        check(api->reset(c), "fmi2Reset");
+        check(api->setup_experiment(c, s->tolerance > 0, s->tolerance, 0.0, fmi2False, 0.0), "fmi2SetupExperiment");
+        check(api->enter_initialization(c), "fmi2EnterInitializationMode");
+    }
+    check(api->set_real(c, s->param_vr, s->n_params, s->param_value), "fmi2SetReal (parameters)");
+    CASE("exit_initialisation_after_correction", api->exit_initialization(c));
+}
+
+static void misuse_inputs_and_steps(const Api *api, const Scenario *s, fmi2Component c) {
+    double nan = NAN, inf = INFINITY, kept = 0.0, value = 1.0;
+    fmi2Integer integer = 0;
+    fmi2Boolean boolean = fmi2False;
+    CASE("set_nan_input", api->set_real(c, s->input_vr, 1, &nan));
+    CASE("set_inf_input", api->set_real(c, s->input_vr, 1, &inf));
+    check(api->get_real(c, s->input_vr, 1, &kept), "fmi2GetReal");
+    printf("input_after_rejections %.17g\n", kept);
+    CASE("set_fixed_parameter_after_initialisation", api->set_real(c, s->fixed_vr, 1, &value));
+    CASE("set_output", api->set_real(c, s->output_vr, 1, &value));
+    CASE("get_integer_of_real", api->get_integer(c, s->output_vr, 1, &integer));
+    CASE("set_boolean", api->set_boolean(c, s->input_vr, 1, &boolean));
+    CASE("zero_step", api->do_step(c, 0.0, 0.0, fmi2True));
+    CASE("negative_step", api->do_step(c, 0.0, -s->step, fmi2True));
+    CASE("nan_step", api->do_step(c, 0.0, nan, fmi2True));
+    CASE("time_mismatch", api->do_step(c, 1.0, s->step, fmi2True));
+    CASE("null_instance", api->do_step(NULL, 0.0, s->step, fmi2True));
+    CASE("null_vr", api->get_real(c, NULL, 1, &value));
+    CASE("null_value", api->get_real(c, s->output_vr, 1, NULL));
+    CASE("null_state_pointer", api->get_state(c, NULL));
+    CASE("set_null_state", api->set_state(c, NULL));
+}
+
+static void misuse_states(const Api *api, const Scenario *s, fmi2Component c) {
+    fmi2FMUstate state = NULL, restored = NULL, foreign_state = NULL;
+    fmi2Byte *bytes, *foreign_bytes;
+    size_t size, foreign_size;
+    Api foreign;
+    fmi2Component other;
+    Scenario other_scenario = *s;
+    check(api->get_state(c, &state), "fmi2GetFMUstate");
+    check(api->serialized_size(c, state, &size), "fmi2SerializedFMUstateSize");
+    bytes = malloc(size);
+    if (bytes == NULL) fail("out of memory");
+    check(api->serialize(c, state, bytes, size), "fmi2SerializeFMUstate");
+    CASE("serialize_into_null", api->serialize(c, state, NULL, size));
+    CASE("serialize_into_short_buffer", api->serialize(c, state, bytes, size - 1));
+    CASE("deserialize_truncated", api->deserialize(c, bytes, size - 8, &restored));
+    CASE("deserialize_header_only", api->deserialize(c, bytes, 16, &restored));
+    load(&foreign, s->foreign_library);
+    strcpy(other_scenario.guid, s->foreign_guid);
+    other = instantiate(&foreign, &other_scenario);
+    check(foreign.get_state(other, &foreign_state), "fmi2GetFMUstate (foreign)");
+    check(foreign.serialized_size(other, foreign_state, &foreign_size), "fmi2SerializedFMUstateSize (foreign)");
+    foreign_bytes = malloc(foreign_size);
+    if (foreign_bytes == NULL) fail("out of memory");
+    check(foreign.serialize(other, foreign_state, foreign_bytes, foreign_size), "fmi2SerializeFMUstate (foreign)");
+    CASE("deserialize_foreign", api->deserialize(c, foreign_bytes, foreign_size, &restored));
+    CASE("set_foreign_state", api->set_state(c, foreign_state));
+    printf("restored_is_null %d\n", restored == NULL);
+    check(foreign.free_state(other, &foreign_state), "fmi2FreeFMUstate (foreign)");
+    foreign.free_instance(other);
+    dlclose(foreign.library);
+    free(foreign_bytes);
+    /* after every refusal the instance still restores its own state and steps */
+    CASE("deserialize_own", api->deserialize(c, bytes, size, &restored));
+    CASE("set_own_state", api->set_state(c, restored));
+    CASE("step_after_misuse", api->do_step(c, 0.0, s->step, fmi2True));
+    check(api->free_state(c, &state), "fmi2FreeFMUstate");
+    check(api->free_state(c, &restored), "fmi2FreeFMUstate");
+    free(bytes);
+}
+
+static int misuse(const Api *api, const Scenario *s) {
+    fmi2Component c;
+    int before = log_count;
+    report("instantiate_null_callbacks",
+           api->instantiate("host", fmi2CoSimulation, s->guid, NULL, NULL, fmi2False, fmi2False) == NULL
+               ? fmi2Error : fmi2OK, before);
+    before = log_count;
+    report("instantiate_wrong_guid",
+           api->instantiate("host", fmi2CoSimulation, "{wrong}", NULL, &CALLBACKS, fmi2False, fmi2False) == NULL
+               ? fmi2Error : fmi2OK, before);
+    before = log_count;
+    report("instantiate_model_exchange",
+           api->instantiate("host", fmi2ModelExchange, s->guid, NULL, &CALLBACKS, fmi2False, fmi2False) == NULL
+               ? fmi2Error : fmi2OK, before);
+    c = instantiate(api, s);
+    misuse_before_initialisation(api, s, c);
+    misuse_parameters(api, s, c);
+    misuse_inputs_and_steps(api, s, c);
+    misuse_states(api, s, c);
+    api->free_instance(c);
+    return 0;
+}
+
+/* --- benchmark ------------------------------------------------------------------------ */
+
+static double now_ns(void) {
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return t.tv_sec * 1e9 + t.tv_nsec;
+}
+
+static int compare_doubles(const void *a, const void *b) {
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+/* One pass through the scenario from a fresh initialisation; returns nanoseconds per step.
+ * A cycle sets the inputs, steps and gets the outputs, as a master does; with cycle false
+ * the inputs stay held and only doStep is timed (no clock call inside the loop). */
+static double timed_pass(const Api *api, const Scenario *s, fmi2Component c, int cycle) {
+    double inputs[MAX_ITEMS], outputs[MAX_ITEMS], start;
+    long k;
+    check(api->reset(c), "fmi2Reset");
+    initialise(api, s, c);
+    inputs_at(s, 0, inputs);
+    check(api->set_real(c, s->input_vr, s->n_inputs, inputs), "fmi2SetReal");
+    start = now_ns();
+    for (k = 0; k < s->steps; k++) {
+        if (cycle) {
+            inputs_at(s, k, inputs);
+            check(api->set_real(c, s->input_vr, s->n_inputs, inputs), "fmi2SetReal");
+        }
+        check(api->do_step(c, k * s->step, s->step, fmi2True), "fmi2DoStep");
+        if (cycle) check(api->get_real(c, s->output_vr, s->n_outputs, outputs), "fmi2GetReal");
+    }
+    return (now_ns() - start) / s->steps;
+}
+
+/* Medians over repeated passes. */
+static int bench(const Api *api, const Scenario *s) {
+    enum { REPEATS = 15 };
+    double step_ns[REPEATS], cycle_ns[REPEATS];
+    fmi2Component c = instantiate(api, s);
+    int r;
+    for (r = 0; r < REPEATS; r++) {
+        step_ns[r] = timed_pass(api, s, c, 0);
+        cycle_ns[r] = timed_pass(api, s, c, 1);
+    }
+    qsort(step_ns, REPEATS, sizeof(double), compare_doubles);
+    qsort(cycle_ns, REPEATS, sizeof(double), compare_doubles);
+    printf("do_step_ns %.1f\ncycle_ns %.1f\n", step_ns[REPEATS / 2], cycle_ns[REPEATS / 2]);
+    api->free_instance(c);
+    return 0;
+}
+
+int main(int argc, char **argv) {
+    Scenario scenario;
+    Api api;
+    int status;
+    if (argc != 3) fail("usage: host SCENARIO run|misuse|bench");
+    read_scenario(&scenario, argv[1]);
+    load(&api, scenario.library);
+    if (strcmp(argv[2], "run") == 0) status = run(&api, &scenario);
+    else if (strcmp(argv[2], "misuse") == 0) status = misuse(&api, &scenario);
+    else if (strcmp(argv[2], "bench") == 0) status = bench(&api, &scenario);
+    else fail("unknown mode %s", argv[2]);
+    dlclose(api.library);
+    return status;
+}

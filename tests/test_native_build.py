@@ -1,0 +1,118 @@
+"""The native FMUs as files: what a tool reads before it runs anything, their independence
+from Python, reproducibility, recompilation from the shipped sources, and agreement with
+the pythonfmu variant."""
+from __future__ import annotations
+
+import re
+import subprocess
+import zipfile
+
+import numpy as np
+import pytest
+from fmpy import read_model_description, simulate_fmu
+from fmpy.build import build_platform_binary
+from fmpy.validation import validate_fmu
+
+from flexlink.catalog import MODELS
+from flexlink.native import build_native_fmu, native_identifier, unpack
+
+C_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
+
+
+def pulse_input(model: str) -> np.ndarray:
+    """1 V on every input for 0 <= t < 0.5 s, then 0 (a repeated time marks the edge)."""
+    names = [v.name for v in MODELS[model].interface.inputs]
+    rows = [(0.0, 1.0), (0.5, 1.0), (0.5, 0.0), (3.0, 0.0)]
+    return np.array([(t,) + (u,) * len(names) for t, u in rows],
+                    dtype=[("time", float)] + [(n, float) for n in names])
+
+
+def simulate_pulse(fmu) -> np.ndarray:
+    model = read_model_description(str(fmu)).modelName
+    identifier = next(m for m in MODELS if MODELS[m].interface.model_name == model)
+    return simulate_fmu(str(fmu), stop_time=3.0, output_interval=1e-3, input=pulse_input(identifier))
+
+
+@pytest.mark.parametrize("model", sorted(MODELS))
+def test_validates_and_describes_a_self_contained_fmu(model, native_fmus):
+    fmu = native_fmus[model]
+    assert validate_fmu(str(fmu)) == []
+    description = read_model_description(str(fmu))
+    cosim = description.coSimulation
+    assert cosim.modelIdentifier == native_identifier(model) and C_IDENTIFIER.match(cosim.modelIdentifier)
+    assert cosim.needsExecutionTool is False
+    assert cosim.canBeInstantiatedOnlyOncePerProcess is False
+    assert cosim.canGetAndSetFMUstate is True and cosim.canSerializeFMUstate is True
+    assert float(description.defaultExperiment.stepSize) == MODELS[model].interface.default_step_size
+    with zipfile.ZipFile(fmu) as archive:
+        names = set(archive.namelist())
+    sources = description.buildConfigurations[0].sourceFileSets[0].sourceFiles
+    assert {"fmi2.c", "interface.c", "linalg.c", "linear.c"} <= set(sources)
+    assert {f"sources/{name}" for name in sources} <= names
+    assert f"binaries/linux64/{cosim.modelIdentifier}.so" in names
+
+
+@pytest.mark.parametrize("model", sorted(MODELS))
+def test_same_variables_as_the_python_variant(model, native_fmus, python_fmus):
+    native = read_model_description(str(native_fmus[model]))
+    python = read_model_description(str(python_fmus[model]))
+
+    def table(description):
+        return [(v.name, v.valueReference, v.type, v.causality, v.variability, v.unit, v.start, v.min,
+                 v.max) for v in description.modelVariables]
+
+    assert table(native) == table(python)
+    assert native.coSimulation.modelIdentifier != python.coSimulation.modelIdentifier
+    assert native.guid != python.guid
+
+
+@pytest.mark.parametrize("model", sorted(MODELS))
+def test_binary_needs_no_python(model, native_fmus, tmp_path):
+    binary = unpack(native_fmus[model], tmp_path)[0]
+    linked = subprocess.run(["ldd", str(binary)], capture_output=True, text=True, check=True).stdout
+    assert "python" not in linked.lower()
+    libraries = {line.split()[0] for line in linked.splitlines() if line.strip()}
+    assert {name.split(".so")[0] for name in libraries} <= {"linux-vdso", "libm", "libc", "/lib64/ld-linux-x86-64"}
+
+
+def test_build_is_reproducible(native_fmus, tmp_path):
+    model = "flexlink_slfm"
+    again = build_native_fmu(model, tmp_path)
+    assert again.read_bytes() == native_fmus[model].read_bytes()
+
+
+def test_guid_follows_the_sources(native_fmus, tmp_path):
+    """The GUID in the generated header is the modelDescription's, so a binary refuses to be
+    instantiated with another build's description."""
+    for model, fmu in native_fmus.items():
+        folder = tmp_path / model
+        guid = unpack(fmu, folder)[1]
+        assert f'#define MODEL_GUID "{guid}"' in (folder / "sources" / "interface.h").read_text()
+    guids = {read_model_description(str(fmu)).guid for fmu in native_fmus.values()}
+    assert len(guids) == len(native_fmus)
+
+
+@pytest.mark.parametrize("model", sorted(MODELS))
+def test_recompiles_from_its_sources(model, native_fmus, tmp_path):
+    """What `fmpy compile` does on another platform: CMake from sources/ alone."""
+    folder = tmp_path / "fmu"
+    binary = unpack(native_fmus[model], folder)[0]
+    shipped = simulate_pulse(folder)
+    binary.unlink()
+    (tmp_path / "cmake").mkdir()
+    build_platform_binary(folder, build_dir=tmp_path / "cmake")
+    assert binary.exists()
+    rebuilt = simulate_pulse(folder)
+    for name in shipped.dtype.names:
+        assert np.max(np.abs(rebuilt[name] - shipped[name])) < 1e-12, name
+
+
+@pytest.mark.parametrize("model", sorted(MODELS))
+def test_native_and_python_variants_agree(model, native_fmus, python_fmus):
+    native = simulate_pulse(native_fmus[model])
+    python = simulate_pulse(python_fmus[model])
+    assert len(native) == len(python) == 3001
+    for variable in MODELS[model].interface.outputs:
+        bound = 1e-10 if variable.unit == "rad" else 1e-9
+        assert np.max(np.abs(native[variable.name] - python[variable.name])) < bound, variable.name
+    assert np.max(np.abs(native[MODELS[model].interface.outputs[0].name])) > 0.1

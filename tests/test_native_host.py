@@ -1,0 +1,155 @@
+"""The native FMUs in a C host with no Python in the process, under valgrind memcheck.
+
+The host (native/host/host.c) dlopens each binary, initialises, steps the pulse scenario,
+rolls back, restores a serialised state, resets and frees. Its outputs are compared with an
+independent reference: scipy's solve_ivp on x' = A x + B u at tight tolerance, restarted
+at the input's edge. In a second mode it calls the FMU wrongly in every way the issue lists.
+"""
+from __future__ import annotations
+
+import subprocess
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from flexlink.catalog import MODELS
+from flexlink.native import HostScenario, compile_host, unpack
+from flexlink.runtime.errors import ParameterError
+
+STEP = 1e-3
+STEPS = 3000
+PULSE_END = 500  # step index: 1 V for 0 <= t < 0.5 s, then 0 V
+VALGRIND = ["valgrind", "--quiet", "--error-exitcode=1", "--leak-check=full",
+            "--errors-for-leak-kinds=definite,indirect"]
+FMI_OK, FMI_ERROR = 0, 3
+
+# Non-physical parameter values; each is checked to be refused by the Python model too.
+INVALID = {
+    "flexlink_slfm": {"gear_efficiency": 1.5, "link_inertia": 0.0, "armature_resistance": -1.0,
+                      "viscous_damping": -0.1},
+    "flexlink_tlfm_decoupled": {"shoulder_hub_acc_per_deflection": -1.0,
+                                "elbow_deflection_acc_per_deflection": 1.0,
+                                "shoulder_hub_acc_per_hub_rate": 1.0},
+}
+
+
+@pytest.fixture(scope="session")
+def host(tmp_path_factory):
+    return compile_host(tmp_path_factory.mktemp("host") / "host")
+
+
+@pytest.fixture(scope="session")
+def unpacked(native_fmus, tmp_path_factory):
+    """model -> (binary, GUID) of each native FMU, extracted once."""
+    root = tmp_path_factory.mktemp("unpacked")
+    return {model: unpack(fmu, root / model)[:2] for model, fmu in native_fmus.items()}
+
+
+def pulse_scenario(model: str, binary, guid) -> HostScenario:
+    interface = MODELS[model].interface
+    inputs = [v.value_reference for v in interface.inputs]
+    events = [(0, vr, 1.0) for vr in inputs] + [(PULSE_END, vr, 0.0) for vr in inputs]
+    return HostScenario(binary, guid, STEP, STEPS, inputs,
+                        [v.value_reference for v in interface.outputs], events)
+
+
+def run_host(host, scenario: HostScenario, mode: str, folder) -> str:
+    path = scenario.write(folder / f"{mode}.txt")
+    result = subprocess.run(VALGRIND + [str(host), str(path), mode], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr[-3000:]
+    return result.stdout
+
+
+def reference_pulse(model: str) -> np.ndarray:
+    """States at every communication point, integrated without any FMU code."""
+    runtime = MODELS[model](MODELS[model].interface.defaults())
+    a, b = runtime.a, runtime.b
+    times = np.arange(STEPS + 1) * STEP
+    states = np.zeros((STEPS + 1, a.shape[0]))
+    edge = PULSE_END * STEP
+    x = np.zeros(a.shape[0])
+    for start, stop, volts in ((0.0, edge, 1.0), (edge, times[-1], 0.0)):
+        inside = (times >= start) & (times <= stop)
+        u = np.full(b.shape[1], volts)
+        solution = solve_ivp(lambda t, y: a @ y + b @ u, (start, stop), x, method="DOP853",
+                             t_eval=times[inside], rtol=1e-12, atol=1e-14)
+        states[inside] = solution.y.T
+        x = solution.y[:, -1]
+    return states
+
+
+@pytest.mark.parametrize("model", sorted(MODELS))
+def test_host_run_matches_reference_and_replays(model, host, unpacked, tmp_path):
+    scenario = pulse_scenario(model, *unpacked[model])
+    lines = run_host(host, scenario, "run", tmp_path).splitlines()
+    checks = [line for line in lines if line.startswith("#")]
+    assert checks == ["# rollback to the saved state replays bit for bit",
+                      "# the deserialised state replays bit for bit",
+                      "# a reset replays bit for bit"]
+    table = np.array([[float(x) for x in line.split(",")] for line in lines[1:] if not line.startswith("#")])
+    assert table.shape == (STEPS + 1, 1 + len(scenario.outputs))
+    assert np.allclose(table[:, 0], np.arange(STEPS + 1) * STEP, rtol=0, atol=1e-12)
+    reference = reference_pulse(model)
+    units = [v.unit for v in MODELS[model].interface.outputs]
+    for column, unit in enumerate(units):
+        error = np.max(np.abs(table[:, 1 + column] - reference[:, column]))
+        assert error < (1e-8 if unit == "rad" else 1e-7), (scenario.outputs[column], error)
+    # the pulse moved the hub: a comparison of zeros would prove nothing
+    assert np.max(np.abs(table[:, 1])) > 0.1
+
+
+def misuse_scenario(model: str, unpacked) -> HostScenario:
+    interface = MODELS[model].interface
+    scenario = pulse_scenario(model, *unpacked[model])
+    scenario.invalid = [(interface[name].value_reference, value) for name, value in INVALID[model].items()]
+    scenario.fixed = [interface.parameters[0].value_reference]
+    other = next(m for m in sorted(unpacked) if m != model)
+    scenario.foreign = unpacked[other]
+    return scenario
+
+
+@pytest.mark.parametrize("model", sorted(MODELS))
+def test_invalid_parameters_are_invalid_for_the_python_model_too(model):
+    for name, value in INVALID[model].items():
+        parameters = MODELS[model].interface.defaults() | {name: value}
+        with pytest.raises(ParameterError):
+            MODELS[model](parameters)
+
+
+# cases that must succeed, and refusals that cannot be logged (no instance to log through)
+SUCCEEDS = {"exit_initialisation_after_correction", "deserialize_own", "set_own_state", "step_after_misuse"}
+SILENT = {"instantiate_null_callbacks", "null_instance"}
+
+
+@pytest.mark.parametrize("model", sorted(MODELS))
+def test_host_misuse_is_refused_with_a_message(model, host, unpacked, tmp_path):
+    scenario = misuse_scenario(model, unpacked)
+    output = run_host(host, scenario, "misuse", tmp_path)
+    results = {}
+    for line in output.splitlines():
+        name, *numbers = line.split()
+        results[name] = [float(n) for n in numbers]
+    invalid_cases = {f"invalid_parameter_{vr}" for vr, _ in scenario.invalid}
+    expected_cases = {
+        "instantiate_null_callbacks", "instantiate_wrong_guid", "instantiate_model_exchange",
+        "do_step_before_initialisation", "exit_initialisation_before_enter",
+        "setup_experiment_in_initialisation", "get_unknown_vr", "set_unknown_vr",
+        "exit_initialisation_after_correction", "set_nan_input", "set_inf_input",
+        "set_fixed_parameter_after_initialisation", "set_output", "get_integer_of_real", "set_boolean",
+        "zero_step", "negative_step", "nan_step", "time_mismatch", "null_instance", "null_vr",
+        "null_value", "null_state_pointer", "set_null_state", "serialize_into_null",
+        "serialize_into_short_buffer", "deserialize_truncated", "deserialize_header_only",
+        "deserialize_foreign", "set_foreign_state", "deserialize_own", "set_own_state",
+        "step_after_misuse"} | invalid_cases
+    statuses = {name: values for name, values in results.items() if len(values) == 2}
+    assert set(statuses) == expected_cases
+    for name, (status, logs) in statuses.items():
+        if name in SUCCEEDS:
+            assert status == FMI_OK, name
+        else:
+            assert status == FMI_ERROR, name
+            assert logs >= (0 if name in SILENT else 1), name
+    # the rejected NaN and inf never reached the input, which keeps its start value
+    assert results["input_after_rejections"] == [0.0]
+    assert results["restored_is_null"] == [1.0]
