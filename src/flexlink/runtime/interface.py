@@ -38,6 +38,9 @@ UNITS: dict[str, dict[str, int]] = {
     "kg.m2": {"kg": 1, "m": 2},
     "kg/m": {"kg": 1, "m": -1},
     "rad/(s2.V)": {"rad": 1, "s": 1, "kg": -1, "m": -2, "A": 1},
+    "m/s": {"m": 1, "s": -1},
+    "Hz": {"s": -1},
+    "J": {"kg": 1, "m": 2, "s": -2},
 }
 
 # displayUnit name -> (unit it belongs to, factor); FMI: display = factor * value.

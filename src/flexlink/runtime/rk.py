@@ -1,0 +1,127 @@
+"""Embedded Dormand-Prince 5(4) integration with error control (pure numpy, reusable).
+
+`integrate` advances y' = f(y) (autonomous: inputs are held over a co-simulation step) from
+0 to `span`, taking as many internal steps as the tolerance needs and landing exactly on
+`span`. Local extrapolation: the 5th-order solution is propagated, the 4th-order one only
+estimates the error (Hairer, Norsett and Wanner, Solving ODEs I, section II.4 and II.5).
+
+Error norm: the root mean square of e_i / (atol_i + rtol max(|y_i|, |y_new_i|)); a step is
+accepted when it is at most 1. Step-size controller: h_new = h min(5, max(0.2,
+0.9 err^(-1/5))), no growth right after a rejection. A trial that gives a non-finite value
+counts as a rejection with a step ten times smaller.
+
+Failures raise IntegrationError with the cause: step size below `h_min`, or more than
+`max_steps` attempted steps (accepted plus rejected).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+# Butcher tableau of DOPRI5 (Dormand and Prince 1980).
+A = np.array([
+    [0, 0, 0, 0, 0, 0],
+    [1 / 5, 0, 0, 0, 0, 0],
+    [3 / 40, 9 / 40, 0, 0, 0, 0],
+    [44 / 45, -56 / 15, 32 / 9, 0, 0, 0],
+    [19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729, 0, 0],
+    [9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656, 0],
+])
+B5 = np.array([35 / 384, 0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84])
+# error weights b5 - b4, including the FSAL stage k7 = f(y_new)
+E = np.array([71 / 57600, 0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40])
+
+SAFETY = 0.9
+FACTOR_MIN = 0.2
+FACTOR_MAX = 5.0
+ORDER_EXPONENT = -1.0 / 5.0
+
+
+class IntegrationError(RuntimeError):
+    """The integrator could not reach the end of the span; the message says why."""
+
+
+@dataclass(frozen=True)
+class Result:
+    y: np.ndarray          # solution at the end of the span
+    f_end: np.ndarray      # f(y) at the end (first stage of a following step)
+    next_step: float       # step size to try next: the integrator's memory
+    accepted: int
+    rejected: int
+
+
+def error_norm(error: np.ndarray, y: np.ndarray, y_new: np.ndarray, rtol: float,
+               atol: np.ndarray) -> float:
+    scale = atol + rtol * np.maximum(np.abs(y), np.abs(y_new))
+    return math.sqrt(float(np.mean((error / scale) ** 2)))
+
+
+def dopri_step(f, y: np.ndarray, k1: np.ndarray, h: float):
+    """One DOPRI5 step of size h: (y_new, f(y_new), error estimate)."""
+    k = np.empty((7, y.size))
+    k[0] = k1
+    for stage in range(1, 6):
+        k[stage] = f(y + h * (A[stage, :stage] @ k[:stage]))
+    y_new = y + h * (B5 @ k[:6])
+    k[6] = f(y_new)
+    return y_new, k[6], h * (E @ k)
+
+
+def initial_step(f0: np.ndarray, y: np.ndarray, rtol: float, atol: np.ndarray,
+                 span: float) -> float:
+    """A first guess when no memory exists (Hairer's h0 = 0.01 ||y|| / ||f||, capped)."""
+    scale = atol + rtol * np.abs(y)
+    with np.errstate(all="ignore"):
+        d0 = math.sqrt(float(np.mean((y / scale) ** 2)))
+        d1 = math.sqrt(float(np.mean((f0 / scale) ** 2)))
+    h = 1e-6 if d0 < 1e-5 or d1 < 1e-5 else 0.01 * d0 / d1
+    return min(h, span) if math.isfinite(h) else span
+
+
+def integrate(f, y0: np.ndarray, span: float, *, rtol: float, atol: np.ndarray,
+              h_start: float | None, h_min: float, max_steps: int,
+              f0: np.ndarray | None = None) -> Result:
+    """Integrate y' = f(y) from 0 to span. `h_start` is the memory of the previous call
+    (None for the first); `f0` may pass f(y0) if the caller knows it (FSAL)."""
+    y = y0
+    k1 = f(y) if f0 is None else f0
+    h_wanted = h_start if h_start else initial_step(k1, y, rtol, atol, span)
+    t = 0.0
+    accepted = rejected = 0
+    just_rejected = False
+    while True:
+        remaining = span - t
+        last = h_wanted >= remaining * (1.0 - 1e-12)
+        h = remaining if last else h_wanted
+        if h < h_min:
+            raise IntegrationError(f"step size {h:.3g} s fell below the minimum {h_min:.3g} s "
+                                   f"at {t:.6g} s into the step")
+        if accepted + rejected >= max_steps:
+            raise IntegrationError(f"more than {max_steps} internal steps were needed")
+        with np.errstate(all="ignore"):
+            y_new, k_new, error = dopri_step(f, y, k1, h)
+            err = error_norm(error, y, y_new, rtol, atol)
+        if not (math.isfinite(err) and np.all(np.isfinite(y_new))):
+            rejected += 1
+            just_rejected = True
+            h_wanted = 0.1 * h
+            continue
+        factor = SAFETY * err ** ORDER_EXPONENT if err > 0.0 else FACTOR_MAX
+        if err <= 1.0:
+            accepted += 1
+            factor = min(FACTOR_MAX, max(FACTOR_MIN, factor))
+            if just_rejected:
+                factor = min(1.0, factor)
+            just_rejected = False
+            y, k1, t = y_new, k_new, t + h
+            # a step shortened to land on the span end says little about the next one
+            h_next = max(h * factor, h_wanted) if last else h * factor
+            if last:
+                return Result(y, k1, h_next, accepted, rejected)
+            h_wanted = h_next
+        else:
+            rejected += 1
+            just_rejected = True
+            h_wanted = h * max(FACTOR_MIN, factor)

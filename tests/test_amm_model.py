@@ -1,0 +1,212 @@
+"""The AMM model against the printed matrices (seed section 2.5.4), the frequencies of the
+GUIDE, an independent sympy derivation and energy physics."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import quad
+
+from amm_reference import christoffel_h, lagrangian_model
+from flexlink.runtime.amm import INTERFACE, TLFMAmm, tip_bodies
+from flexlink.runtime.amm_modes import (ModeError, bisect, frequency_roots,
+                                        link_modes)
+from flexlink.runtime.errors import ParameterError, StepError
+
+# Printed in seed section 2.5.4.
+PRINTED_B1 = [[0.6171, 0.1713], [0.1713, 0.1338]]
+PRINTED_B2 = [[0.2401, 0.0532, 0.1181, 0.0307], [0.1018, -0.0588, 0.0575, 0.0071]]
+PRINTED_B4 = [[0.1183, 0.0028, 0.0603, 0.0134], [0.0028, 0.0819, -0.0061, 0.0061],
+              [0.0603, -0.0061, 0.1000, 0], [0.0134, 0.0061, 0, 0.1000]]
+PRINTED_K = [0.9096, 12.7910, 18.7617, 999.3097]
+PRINTED_D = [0.0954, 0.3576, 0.4331, 3.1612]
+# GUIDE section 1: link 1 modes, then link 2 modes
+FREQUENCIES_HZ = [0.4797, 1.7966, 2.1783, 15.9145]
+
+
+def model(**changes) -> TLFMAmm:
+    p = INTERFACE.defaults()
+    p.update(changes)
+    return TLFMAmm(p)
+
+
+@pytest.fixture(scope="module")
+def default_model():
+    return model()
+
+
+def test_printed_inertia_at_rest(default_model):
+    b = default_model.dynamics.inertia(np.zeros(6))
+    np.testing.assert_allclose(b[:2, :2], PRINTED_B1, rtol=0, atol=6e-4)
+    np.testing.assert_allclose(b[:2, 2:], PRINTED_B2, rtol=0, atol=6e-4)
+    np.testing.assert_allclose(b[2:, :2], np.transpose(PRINTED_B2), rtol=0, atol=6e-4)
+    np.testing.assert_allclose(b[2:, 2:], PRINTED_B4, rtol=0, atol=6e-4)
+
+
+def test_printed_stiffness_and_damping(default_model):
+    np.testing.assert_allclose(default_model.dynamics.stiffness, PRINTED_K, rtol=5e-3)
+    np.testing.assert_allclose(default_model.dynamics.damping, PRINTED_D, rtol=0, atol=1e-3)
+    # the default damping ratio is exactly the printed rule D = 0.1 sqrt(K)
+    np.testing.assert_allclose(default_model.dynamics.damping,
+                               0.1 * np.sqrt(default_model.dynamics.stiffness), rtol=1e-12)
+
+
+def test_natural_frequencies(default_model):
+    hz = np.concatenate([default_model.link1.omega, default_model.link2.omega]) / (2 * math.pi)
+    np.testing.assert_allclose(hz, FREQUENCIES_HZ, rtol=0, atol=0.002)
+
+
+def printed_frequency_equation(z, mu, kappa):
+    """Equation 2.46 exactly as printed, in z = beta l (not scaled)."""
+    s, c, sh, ch = math.sin(z), math.cos(z), math.sinh(z), math.cosh(z)
+    return ((1 + c * ch) - mu * z * (s * ch - c * sh) - kappa * z**3 * (s * ch + c * sh)
+            + mu * kappa * z**4 * (1 - c * ch))
+
+
+@pytest.mark.parametrize("count", [1, 2, 3])
+def test_roots_and_boundary_conditions(count):
+    p = INTERFACE.defaults()
+    for link_index, tip in zip((1, 2), tip_bodies(p)):
+        length, rho, ei = 0.5, 0.2, 1.0
+        link = link_modes(count, length, rho, ei, tip)
+        mu, kappa = tip.mass / (rho * length), tip.inertia / (rho * length**3)
+        end = np.array([length])
+        for j, z in enumerate(link.z):
+            scale = 1 + mu * z + kappa * z**3 + mu * kappa * z**4
+            assert abs(printed_frequency_equation(z, mu, kappa)) / (scale * math.cosh(z)) < 1e-12
+            omega2 = link.omega[j] ** 2
+            phi, d1, d2, d3 = (link.shape(end, k)[j, 0] for k in range(4))
+            # clamped root, tip moment and shear balances
+            assert abs(link.shape(np.array([0.0]), 0)[j, 0]) < 1e-14
+            assert abs(link.shape(np.array([0.0]), 1)[j, 0]) < 1e-12
+            assert abs(ei * d2 - tip.inertia * omega2 * d1) < 1e-9 * max(1, abs(ei * d2))
+            assert abs(ei * d3 + tip.mass * omega2 * phi) < 1e-9 * max(1, abs(ei * d3))
+        # no root skipped: the residual has exactly `count` sign changes below the last root
+        grid = np.linspace(1e-3, link.z[-1] + 1e-9, 200001)
+        values = [printed_frequency_equation(z, mu, kappa) for z in grid[::50]]
+        assert np.count_nonzero(np.diff(np.sign(values))) == count
+
+
+def test_normalisation_and_orthogonality_by_quadrature(default_model):
+    for link in (default_model.link1, default_model.link2):
+        n, l, end = link.count, link.length, np.array([link.length])
+
+        def integral(f):
+            return quad(f, 0, l, epsabs=1e-13, epsrel=1e-11, limit=200)[0]
+
+        for j in range(n):
+            phi_j = lambda x, j=j, k=0: link.shape(np.array([x]), k)[j, 0]
+            assert integral(lambda x: link.density * phi_j(x)) > 0
+            for k in range(n):
+                phi_k = lambda x, k=k, d=0: link.shape(np.array([x]), d)[k, 0]
+                mass = (integral(lambda x: link.density * phi_j(x) * phi_k(x))
+                        + link.tip.mass * link.shape(end, 0)[j, 0] * link.shape(end, 0)[k, 0]
+                        + link.tip.inertia * link.shape(end, 1)[j, 0] * link.shape(end, 1)[k, 0])
+                stiffness = integral(lambda x: link.rigidity * phi_j(x, k=2) * phi_k(x, d=2))
+                expected = link.density * l if j == k else 0.0
+                assert abs(mass - expected) < 1e-10
+                assert abs(stiffness - link.omega[j] ** 2 * expected) < 1e-7 * max(
+                    1, link.omega[j] ** 2 * link.density * l)
+
+
+@pytest.fixture(scope="module")
+def sympy_model(default_model):
+    return lagrangian_model(INTERFACE.defaults(), default_model.link1, default_model.link2)
+
+
+def test_closed_form_agrees_with_sympy_lagrangian(default_model, sympy_model):
+    rng = np.random.default_rng(20240503)
+    dynamics = default_model.dynamics
+    worst_b = worst_h = 0.0
+    for _ in range(120):
+        q = np.concatenate([rng.uniform(-math.pi, math.pi, 2), rng.uniform(-0.03, 0.03, 4)])
+        q_dot = np.concatenate([rng.uniform(-10, 10, 2), rng.uniform(-1, 1, 4)])
+        b_ref = np.array(sympy_model.inertia_truncated(q), dtype=float)
+        h_ref = christoffel_h(sympy_model, q, q_dot)
+        b = dynamics.inertia(q)
+        assert np.allclose(b, b.T, rtol=0, atol=1e-15)
+        assert np.all(np.linalg.eigvalsh(b) > 0)
+        worst_b = max(worst_b, np.abs(b - b_ref).max())
+        worst_h = max(worst_h, np.abs(dynamics.coriolis(np.concatenate([q, q_dot])) - h_ref).max())
+    assert worst_b < 1e-9
+    assert worst_h < 1e-9
+
+
+def test_h_vanishes_at_rest_configuration(default_model):
+    y = np.concatenate([[0.7, 0.0, 0, 0, 0, 0], [3.0, -2.0, 0.5, 0.1, -0.4, 0.2]])
+    assert np.abs(default_model.dynamics.coriolis(y)).max() < 1e-15
+
+
+def energy_history(m: TLFMAmm, steps: int, h: float) -> np.ndarray:
+    y = m.initial_state()
+    energies = [m.dynamics.energy(y)]
+    for _ in range(steps):
+        y = m.step(y, np.zeros(2), h)
+        energies.append(m.dynamics.energy(y))
+    return np.array(energies)
+
+
+DEFLECTED = dict(delta11_start=0.02, delta21_start=0.01, delta12_start=-0.003,
+                 theta1_dot_start=1.0, theta2_dot_start=-2.0, theta2_start=0.4)
+
+
+def test_energy_conserved_without_damping():
+    energies = energy_history(model(modal_damping_ratio=0.0, **DEFLECTED), 200, 0.01)
+    assert np.abs(energies - energies[0]).max() / energies[0] < 1e-8
+
+
+def test_energy_never_increases_with_damping():
+    energies = energy_history(model(**DEFLECTED), 1000, 0.002)
+    assert np.all(np.diff(energies) <= 1e-14 * energies[0])
+    assert energies[-1] < energies[0]
+
+
+def test_modal_outputs_and_unused_modes():
+    m = model(modes_link1=1, modes_link2=3, delta11_start=0.01, delta23_start=1e-4)
+    values = dict(zip(m.observed_names(), m.observed(m.initial_state())))
+    assert values["delta11"] == 0.01 and values["delta12"] == 0.0 and values["delta13"] == 0.0
+    assert values["delta23"] == 1e-4
+    assert values["natural_frequency12"] == 0.0 and values["natural_frequency23"] > 15.9
+    assert values["alpha1"] == pytest.approx(0.01 * m.link1.tip_value[0] / 0.5, rel=1e-15)
+    assert values["tip_x"] == pytest.approx(1.0, abs=1e-3)
+
+
+@pytest.mark.parametrize("name, value", [
+    ("link1_length", 0.0), ("link2_length", -1.0), ("link1_density", 0.0),
+    ("link2_flexural_rigidity", 0.0), ("modes_link1", 0), ("modes_link2", 4),
+    ("modes_link1", 1.5), ("payload_mass", -0.1), ("hub1_inertia", -1e-3),
+    ("relative_tolerance", 0.0), ("hub2_mass", math.nan), ("delta13_start", 0.01),
+])
+def test_invalid_parameters_are_named(name, value):
+    with pytest.raises(ParameterError, match=name):
+        model(**{name: value})
+
+
+def test_root_finding_failure_is_a_parameter_error():
+    # a density this small makes the dimensionless tip loads overflow equation 2.46
+    with pytest.raises(ModeError, match="link 1"):
+        model(link1_density=1e-310)
+    # the clamped-free beam (no tip load) has the textbook roots 1.8751, 4.6941, 7.8548
+    np.testing.assert_allclose(frequency_roots(3, 0.0, 0.0), [1.8751041, 4.6940911, 7.8547574],
+                               atol=1e-7)
+    assert bisect(lambda z: z - 1.5, 1.0, 2.0) == 1.5
+
+
+def test_step_faults_keep_nothing():
+    m = model()
+    state = m.initial_state()
+    with pytest.raises(StepError, match="not finite"):
+        m.step(np.full_like(state, np.nan), np.zeros(2), 1e-3)
+    with pytest.raises(StepError, match="internal steps"):
+        model(max_internal_steps=3).step(state, np.array([0.2, 0.2]), 0.5)
+    with pytest.raises(StepError, match="minimum"):
+        model(theta1_dot_start=1e160).step(model(theta1_dot_start=1e160).initial_state(),
+                                           np.zeros(2), 1e-3)
+    assert np.all(state == 0.0)
+
+
+def test_tolerance_argument_takes_precedence():
+    assert model().rtol == 1e-8
+    p = INTERFACE.defaults()
+    assert TLFMAmm(p, tolerance=1e-6).rtol == 1e-6
