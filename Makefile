@@ -18,7 +18,7 @@ fmus: $(STAMP)
 	$(BIN)/flexlink build --out dist
 
 validate: fmus
-	$(BIN)/flexlink smoke --dist dist
+	$(BIN)/flexlink validate --dist dist --report report --junit report/junit.xml
 
 test: $(STAMP)
 	$(BIN)/pytest -q

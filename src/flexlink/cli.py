@@ -13,11 +13,6 @@ def _build(args) -> int:
     return 0
 
 
-def _smoke(args) -> int:
-    from .smoke import smoke_all
-    return smoke_all(Path(args.dist))
-
-
 def _validate(args) -> int:
     from .harness.validate import validate
     return validate(scenario_paths=args.scenario, fmu_paths=args.fmu, dist=args.dist,
@@ -58,10 +53,6 @@ def main(argv: list[str] | None = None) -> int:
     build.add_argument("--out", default="dist", help="output folder (default: dist)")
     build.add_argument("--model", action="append", help="build only this model identifier")
     build.set_defaults(run=_build)
-
-    smoke = commands.add_parser("smoke", help="run every built FMU once on a short input")
-    smoke.add_argument("--dist", default="dist")
-    smoke.set_defaults(run=_smoke)
 
     validate = commands.add_parser("validate", help="run every FMU on every validation scenario "
                                    "and compare with the reference data (exit 0 pass, 1 fail, 2 unusable input)")

@@ -49,7 +49,7 @@ def plot_case(case, result: np.ndarray, path: Path) -> None:
         top.plot(ref["time"], factor * ref[name], color="0.6", linewidth=3, label="reference")
         top.plot(t, factor * y, color="C0", linewidth=1, label=case.fmu.label)
         top.set_ylabel(f"{name} [{unit}]")
-        top.legend(loc="best", fontsize="small")
+        top.legend(loc="upper right", fontsize="small")  # "best" costs a search over every point
         top.grid(True, alpha=0.3)
         bottom.plot(t, factor * (y - reference_at(t, ref["time"], ref[name])), color="C3", linewidth=1)
         bottom.set_ylabel(f"error [{unit}]")
@@ -60,7 +60,10 @@ def plot_case(case, result: np.ndarray, path: Path) -> None:
         axes[2 * (j // columns), j % columns].set_visible(False)
         axes[2 * (j // columns) + 1, j % columns].set_visible(False)
     figure.suptitle(f"{case.id}: {case.scenario.description}", fontsize="medium")
-    figure.tight_layout()
+    # fixed margins: tight_layout would draw the whole figure once more
+    height = figure.get_figheight()
+    figure.subplots_adjust(left=0.1, right=0.98, bottom=0.55 / height, top=1 - 0.45 / height,
+                           wspace=0.3, hspace=0.3)
     figure.savefig(path, dpi=80)
     pyplot.close(figure)
 

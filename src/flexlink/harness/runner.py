@@ -30,7 +30,8 @@ class CaseResult:
     status: str                      # "pass", "fail" or "error" (did not produce a result)
     message: str = ""
     outputs: list = field(default_factory=list)   # OutputMetrics, in scenario order
-    wall_time: float = 0.0
+    wall_time: float = 0.0           # the whole case: worker start to result (s)
+    simulation_time: float = 0.0     # of which simulate_fmu (s)
     folder: Path | None = None       # the case's report folder
     log: str = ""                    # tail of the FMU's log, kept when the case did not pass
 
@@ -88,11 +89,11 @@ def execute(case: Case, folder: Path, log) -> CaseResult:
         log.write(traceback.format_exc())
         log.flush()
         return CaseResult(case, "error", f"fmpy: {type(error).__name__}: {error}",
-                          wall_time=time.perf_counter() - start, folder=folder)
-    wall = time.perf_counter() - start
+                          simulation_time=time.perf_counter() - start, folder=folder)
+    simulation_time = time.perf_counter() - start
     status, message, metrics = evaluate(case, result)
     write_case_files(case, result, metrics, folder)
-    return CaseResult(case, status, message, metrics, wall, folder)
+    return CaseResult(case, status, message, metrics, simulation_time=simulation_time, folder=folder)
 
 
 def _worker(case: Case, folder: Path, connection) -> None:
@@ -141,9 +142,21 @@ class _Running:
     deadline: float
 
 
+def _preload() -> None:
+    """Import what every worker needs once, before forking, so that each worker does not pay
+    for matplotlib, fmpy and scipy again. No FMU is loaded in the parent."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import fmpy.simulation  # noqa: F401
+    import fmpy.util  # noqa: F401
+    import matplotlib.pyplot  # noqa: F401
+    import scipy.ndimage  # noqa: F401  (fmpy's validate_signal)
+
+
 def run_cases(cases: list[Case], report: Path, jobs: int = 2, timeout: float | None = None,
               progress=None) -> list[CaseResult]:
     """Results in the order of `cases`. `timeout` overrides each scenario's own."""
+    _preload()
     context = multiprocessing.get_context("fork")
     pending = list(enumerate(cases))
     running: dict[int, _Running] = {}
@@ -184,6 +197,7 @@ def _poll(item: _Running, report: Path) -> CaseResult | None:
     result = _outcome(item, report)
     if result is not None:
         result.case = item.case
+        result.wall_time = time.monotonic() - item.started
         if not result.passed:
             result.log = log_tail(report / item.case.slug)
     return result

@@ -4,7 +4,6 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
-from ..build import REPO
 from .cases import dist_fmus, fmu_info, pair
 from .errors import HarnessInputError
 from .junit import write_junit
@@ -14,7 +13,7 @@ from .report import failure_details, side_by_side, summary_table, write_index
 from .runner import run_cases
 from .scenario import Scenario, find_scenarios, load_scenario
 
-HARNESS = REPO / "harness"
+HARNESS = Path(__file__).resolve().parents[3] / "harness"
 EXIT_PASS, EXIT_FAIL, EXIT_UNUSABLE = 0, 1, 2
 
 

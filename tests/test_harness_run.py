@@ -1,0 +1,168 @@
+"""The committed reference data pass for every FMU, and the reports a run leaves behind."""
+from __future__ import annotations
+
+import hashlib
+import re
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+from flexlink.harness.csvio import read_csv
+from flexlink.harness.reference import continuous_model
+from flexlink.harness.scenario import find_scenarios, load_scenario
+from flexlink.harness.signals import input_table, sampled_inputs
+from harness_support import HARNESS, run_cli
+
+SCENARIOS = [load_scenario(p) for p in find_scenarios(HARNESS)]
+
+
+def tree_digest(folder: Path) -> dict[str, str]:
+    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+@pytest.fixture(scope="module")
+def native_fmus(tmp_path_factory) -> dict[str, Path]:
+    """The native variant of every model that has one yet (the C AMM may come later)."""
+    from flexlink.catalog import MODELS
+    from flexlink.native import build_native_fmu, model_source
+    out = tmp_path_factory.mktemp("native")
+    return {m: build_native_fmu(m, out) for m in MODELS if model_source(m).exists()}
+
+
+@pytest.fixture(scope="module")
+def full_run(python_fmus, native_fmus, tmp_path_factory):
+    """One validation of every FMU variant on every scenario, from a dist-like folder."""
+    root = tmp_path_factory.mktemp("validate")
+    dist = root / "dist"
+    for variant, fmus in (("python", python_fmus), ("native", native_fmus)):
+        (dist / variant).mkdir(parents=True)
+        for path in fmus.values():
+            (dist / variant / path.name).symlink_to(path)
+    before = tree_digest(HARNESS), tree_digest(dist)
+    from flexlink.cli import main
+    code = main(["validate", "--dist", str(dist), "--report", str(root / "report"),
+                 "--junit", str(root / "junit.xml")])
+    return dict(code=code, root=root, dist=dist, before=before)
+
+
+def expected_cases(python_fmus, native_fmus):
+    return {(s.name, variants[m].stem) for s in SCENARIOS for m in s.models
+            for variants in (python_fmus, native_fmus) if m in variants}
+
+
+def test_committed_reference_passes_for_every_fmu(full_run):
+    assert full_run["code"] == 0
+
+
+def test_every_scenario_ran_on_both_variants(full_run, python_fmus, native_fmus):
+    index = (full_run["root"] / "report" / "index.html").read_text()
+    ran = set(re.findall(r'<td><a href="#[^"]+">(\w+)\[\w+/(\w+)\]</a></td><td class="pass">', index))
+    assert ran == expected_cases(python_fmus, native_fmus)
+
+
+def test_junit_has_one_testcase_per_scenario_fmu_and_output(full_run, python_fmus, native_fmus):
+    suites = ET.parse(full_run["root"] / "junit.xml").getroot()
+    cases = suites.findall("./testsuite/testcase")
+    expected = sum(len(s.tolerances) for s in SCENARIOS for m in s.models
+                   for variants in (python_fmus, native_fmus) if m in variants)
+    assert len(cases) == expected
+    assert not suites.findall(".//failure") and not suites.findall(".//error")
+    assert {c.get("name") for c in cases} == {n for s in SCENARIOS for n in s.tolerances}
+
+
+def test_html_references_existing_plots_and_files(full_run):
+    report = full_run["root"] / "report"
+    index = (report / "index.html").read_text()
+    images = re.findall(r'<img src="([^"]+)"', index)
+    links = re.findall(r'<a href="([^"#][^"]*)"', index)
+    assert len(images) == len(list(report.glob("*/plot.png"))) > 0
+    for link in images + links:
+        assert not link.startswith("/") and "://" not in link  # viewable without a server
+        assert (report / link).is_file(), link
+    assert all(link.endswith(".png") for link in images)
+
+
+def test_result_csv_holds_the_simulated_outputs(full_run):
+    report = full_run["root"] / "report"
+    for scenario in SCENARIOS:
+        for folder in report.glob(f"{scenario.name}__*"):
+            result = read_csv(folder / "result.csv", required=list(scenario.tolerances))
+            assert len(result) == scenario.grid.count + 1
+
+
+def test_a_run_writes_nothing_into_harness_or_dist(full_run):
+    assert (tree_digest(HARNESS), tree_digest(full_run["dist"])) == full_run["before"]
+
+
+@pytest.mark.parametrize("scenario", SCENARIOS, ids=lambda s: s.name)
+def test_fmpy_sampling_gives_the_intended_piecewise_constant_input(scenario):
+    """The convention: the value after an edge holds from that communication point on."""
+    for model in scenario.models:
+        signals = scenario.inputs_of(model)
+        u = sampled_inputs(input_table(signals, scenario.grid), scenario.grid)
+        intended = np.array([[s.value_at_index(k) for s in signals] for k in range(scenario.grid.count)])
+        np.testing.assert_array_equal(u, intended)
+
+
+def test_pulse_and_square_edges_fall_where_the_issue_says():
+    by_name = {s.name: s for s in SCENARIOS}
+    pulse = by_name["slfm_pulse"].inputs["V_m"]
+    assert [pulse.value_at_index(k) for k in (0, 499, 500, 2999)] == [1.0, 1.0, 0.0, 0.0]
+    square = by_name["slfm_square"].inputs["V_m"]
+    assert [square.value_at_index(k) for k in (0, 499, 500, 999, 1000, 4999)] == [1, 1, -1, -1, 1, -1]
+
+
+@pytest.mark.parametrize("scenario", [s for s in SCENARIOS if s.models[0] in
+                                      ("flexlink_slfm", "flexlink_tlfm_decoupled")], ids=lambda s: s.name)
+def test_linear_reference_agrees_with_the_exact_solution(scenario):
+    """The committed reference is within 1e-9 of the exact solution of x' = Ax + Bu (scipy's
+    expm, not the FMU's), far inside the 1e-8 rad / 1e-7 rad/s bounds."""
+    model = scenario.models[0]
+    continuous = continuous_model(model, scenario.start_values)
+    a = continuous.jacobian(0.0, None, None)
+    grid = scenario.grid
+    u = sampled_inputs(input_table(scenario.inputs_of(model), grid), grid)
+    b = (np.array([continuous.rhs(0.0, np.zeros(len(a)), e) for e in np.eye(u.shape[1])]).T)
+    n, m = b.shape
+    augmented = np.zeros((n + m, n + m))
+    augmented[:n, :n], augmented[:n, n:] = a, b
+    transition = expm(augmented * grid.step)
+    x = continuous.initial_state.copy()
+    exact = [x]
+    for k in range(grid.count):
+        x = transition[:n, :n] @ x + transition[:n, n:] @ u[k]
+        exact.append(x)
+    committed = read_csv(scenario.folder / f"{model}_ref.csv")
+    for j, name in enumerate(continuous.output_names):
+        assert np.max(np.abs(committed[name] - np.array(exact)[:, j])) < 1e-9, name
+
+
+def test_reference_without_update_leaves_harness_alone(tmp_path, capsys):
+    before = tree_digest(HARNESS)
+    code, out, _ = run_cli(capsys, "reference", "--scenario", HARNESS / "slfm_pulse", "--out", tmp_path)
+    assert code == 0 and tree_digest(HARNESS) == before
+    fresh = read_csv(tmp_path / "slfm_pulse" / "flexlink_slfm_ref.csv")
+    committed = read_csv(HARNESS / "slfm_pulse" / "flexlink_slfm_ref.csv")
+    for name in committed.dtype.names:
+        np.testing.assert_allclose(fresh[name], committed[name], rtol=0, atol=1e-12)
+    assert "max difference from the committed reference" in out
+
+
+def test_reference_refuses_to_write_into_harness_without_update(capsys):
+    code, _, err = run_cli(capsys, "reference", "--scenario", HARNESS / "slfm_pulse",
+                           "--out", HARNESS / "slfm_pulse")
+    assert code == 2 and "--update-reference" in err
+
+
+def test_update_reference_rewrites_the_case_folder(tmp_path, capsys):
+    from harness_support import copy_case
+    case = copy_case("slfm_pulse", tmp_path)
+    (case / "flexlink_slfm_ref.csv").write_text('"time","theta"\n0.0,0.0\n')
+    code, _, _ = run_cli(capsys, "reference", "--update-reference", "--scenario", case)
+    assert code == 0
+    assert (case / "flexlink_slfm_ref.csv").read_bytes() == (HARNESS / "slfm_pulse" / "flexlink_slfm_ref.csv").read_bytes()
+    assert (case / "README.md").read_text() == (HARNESS / "slfm_pulse" / "README.md").read_text()
