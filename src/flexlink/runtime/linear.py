@@ -44,10 +44,11 @@ def zero_order_hold(a: np.ndarray, b: np.ndarray, h: float) -> tuple[np.ndarray,
 
 
 class LinearStepper:
-    """Steps x' = A x + B u exactly, caching Phi and Gamma per step size.
+    """Steps x' = A x + B u exactly, caching [Phi Gamma] per step size.
 
     The cache is small and bounded: a master with variable steps recomputes, one with a fixed
-    step pays for the exponential once.
+    step pays for the exponential once. The last step size is checked first because doStep
+    is the hot path and a fixed step is the common case.
     """
 
     CACHE_SIZE = 32
@@ -55,19 +56,23 @@ class LinearStepper:
     def __init__(self, a: np.ndarray, b: np.ndarray):
         self.a = np.asarray(a, dtype=float)
         self.b = np.asarray(b, dtype=float)
-        self._cache: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+        self._cache: dict[float, np.ndarray] = {}
+        self._last_h = None
+        self._last_transition = None
 
-    def discretise(self, h: float) -> tuple[np.ndarray, np.ndarray]:
-        cached = self._cache.get(h)
-        if cached is None:
+    def transition(self, h: float) -> np.ndarray:
+        """[Phi(h) Gamma(h)], the map from (x, u) to x(t+h)."""
+        transition = self._cache.get(h)
+        if transition is None:
             if len(self._cache) >= self.CACHE_SIZE:
                 self._cache.pop(next(iter(self._cache)))
-            cached = zero_order_hold(self.a, self.b, h)
-            if not (np.all(np.isfinite(cached[0])) and np.all(np.isfinite(cached[1]))):
+            phi, gamma = zero_order_hold(self.a, self.b, h)
+            if not (np.all(np.isfinite(phi)) and np.all(np.isfinite(gamma))):
                 raise StepError(f"the transition matrix for step size {h!r} is not finite")
-            self._cache[h] = cached
-        return cached
+            transition = self._cache[h] = np.hstack((phi, gamma))
+        self._last_h, self._last_transition = h, transition
+        return transition
 
     def step(self, state: np.ndarray, inputs: np.ndarray, h: float) -> np.ndarray:
-        phi, gamma = self.discretise(h)
-        return phi @ state + gamma @ inputs
+        transition = self._last_transition if h == self._last_h else self.transition(h)
+        return transition.dot(np.concatenate((state, inputs)))

@@ -30,7 +30,6 @@ class SlaveCore:
         self.slave = slave
         self.model_class = model_class
         self.interface = model_class.interface
-        slave.modelName = self.interface.model_identifier
         self._by_reference = {v.value_reference: v for v in self.interface.variables}
         self._values = {v.name: float(v.start) for v in self.interface.variables
                         if v.start is not None}
@@ -129,7 +128,7 @@ class SlaveCore:
             self.slave.log(f"step at t = {current_time!r} with h = {step_size!r} failed: "
                            f"{error}", Fmi2Status.error)
             return False
-        if not np.all(np.isfinite(state)):
+        if not math.isfinite(state.sum()):  # NaN and inf propagate into the sum
             self.slave.log(f"step at t = {current_time!r} gave a non-finite state; kept the "
                            "last good one", Fmi2Status.error)
             return False
