@@ -29,19 +29,20 @@ def runtime_package_name(model_identifier: str) -> str:
     return f"{model_identifier}_rt"
 
 
-def _stage_runtime(model_identifier: str, staging: Path) -> Path:
+def _stage_runtime(model_identifier: str, staging: Path, extra_modules=()) -> Path:
     package = staging / runtime_package_name(model_identifier)
     shutil.copytree(RUNTIME, package, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    for module in extra_modules:
+        shutil.copy2(module, package)
     return package
 
 
-def _replace_model_description(fmu: Path, model_identifier: str) -> None:
+def _replace_model_description(fmu: Path, model_identifier: str, interface) -> None:
     with zipfile.ZipFile(fmu) as archive:
         entries = {name: archive.read(name) for name in sorted(archive.namelist())
                    if name != "modelDescription.xml"}
     sources = [entries[name] for name in entries if name.startswith("resources/")
                and name.endswith((".py", ".txt"))]
-    interface = MODELS[model_identifier].interface
     xml = model_description(interface, guid=deterministic_guid(*sources),
                             model_identifier=model_identifier,
                             generation_tool="flexlink-fmu (pythonfmu 0.7.0 backend)",
@@ -54,8 +55,7 @@ def _replace_model_description(fmu: Path, model_identifier: str) -> None:
     temporary.replace(fmu)
 
 
-def _write_slave_script(model_identifier: str, staging: Path) -> Path:
-    model = MODELS[model_identifier]
+def _write_slave_script(model_identifier: str, model, staging: Path) -> Path:
     script = staging / "script" / f"{model_identifier}.py"
     script.parent.mkdir()
     script.write_text(SLAVE_TEMPLATE.read_text().format(
@@ -64,13 +64,20 @@ def _write_slave_script(model_identifier: str, staging: Path) -> Path:
     return script
 
 
-def build_python_fmu(model_identifier: str, out_dir: Path) -> Path:
-    """Build one pythonfmu FMU; returns its path."""
+def build_python_fmu(model_identifier: str, out_dir: Path, model=None,
+                     extra_runtime_modules=()) -> Path:
+    """Build one pythonfmu FMU; returns its path.
+
+    `model` defaults to the catalog's model of that identifier; a variant (the benchmark's
+    empty model) passes its class and the module file(s) that define it, which are staged
+    into the runtime package beside the shipped models.
+    """
+    model = model or MODELS[model_identifier]
     out_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="flexlink_build_") as tmp:
         staging = Path(tmp)
-        package = _stage_runtime(model_identifier, staging)
-        script = _write_slave_script(model_identifier, staging)
+        package = _stage_runtime(model_identifier, staging, extra_runtime_modules)
+        script = _write_slave_script(model_identifier, model, staging)
         requirements = staging / "requirements.txt"
         requirements.write_text(REQUIREMENTS)
         sys.path.insert(0, str(staging))
@@ -82,7 +89,7 @@ def build_python_fmu(model_identifier: str, out_dir: Path) -> Path:
             for name in [n for n in sys.modules if n.split(".")[0] in
                          (package.name, script.stem)]:
                 del sys.modules[name]
-    _replace_model_description(Path(fmu), model_identifier)
+    _replace_model_description(Path(fmu), model_identifier, model.interface)
     return Path(fmu)
 
 
