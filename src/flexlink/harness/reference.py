@@ -52,7 +52,28 @@ def _tlfm_decoupled(parameters):
     return _linear(TLFMDecoupled, state_space, parameters)
 
 
-CONTINUOUS = {"flexlink_slfm": _slfm, "flexlink_tlfm_decoupled": _tlfm_decoupled}
+def _tlfm_amm(parameters):
+    """The AMM's continuous right-hand side (modes, B(q), h, K, D) and its output map; its
+    FMU integrator (the DOPRI5 in runtime/rk.py) is not used."""
+    from ..runtime.amm import TLFMAmm
+    model = TLFMAmm(parameters)
+    observed = model.observed_names()
+    names = tuple(v.name for v in TLFMAmm.interface.outputs)
+    picks = [observed.index(n) for n in names]
+    n = model.dynamics.n
+
+    def rhs(t, y, u):
+        force = np.zeros(n)
+        force[:2] = u
+        return model.dynamics.rhs(y, force)
+
+    return ContinuousModel(names, model.initial_state(), rhs,
+                           lambda y: np.asarray(model.observed(y))[picks],
+                           method="DOP853", rtol=1e-11, atol=1e-13)
+
+
+CONTINUOUS = {"flexlink_slfm": _slfm, "flexlink_tlfm_decoupled": _tlfm_decoupled,
+              "flexlink_tlfm_amm": _tlfm_amm}
 
 
 def continuous_model(model: str, start_values: dict[str, float]) -> ContinuousModel:
