@@ -185,7 +185,7 @@ def test_invalid_parameters_are_named(name, value):
 
 def test_root_finding_failure_is_a_parameter_error():
     # a density this small makes the dimensionless tip loads overflow equation 2.46
-    with pytest.raises(ModeError, match="link 1"):
+    with pytest.raises(ModeError, match="link1_density"):
         model(link1_density=1e-310)
     # the clamped-free beam (no tip load) has the textbook roots 1.8751, 4.6941, 7.8548
     np.testing.assert_allclose(frequency_roots(3, 0.0, 0.0), [1.8751041, 4.6940911, 7.8547574],

@@ -192,7 +192,7 @@ def tip_bodies(p: dict[str, float]) -> tuple[TipBody, TipBody]:
 def modes(p: dict[str, float]) -> tuple[LinkModes, LinkModes]:
     tip1, tip2 = tip_bodies(p)
     return tuple(link_modes(int(p[f"modes_link{i}"]), p[f"link{i}_length"], p[f"link{i}_density"],
-                            p[f"link{i}_flexural_rigidity"], tip, link=f"link {i}")
+                            p[f"link{i}_flexural_rigidity"], tip, link=f"link{i}")
                  for i, tip in zip(LINKS, (tip1, tip2)))
 
 
@@ -319,8 +319,9 @@ class Dynamics:
     def energy(self, y: np.ndarray) -> float:
         """T + U of the truncated model (what the equations conserve without damping)."""
         q, q_dot = y[:self.n], y[self.n:]
-        kinetic = 0.5 * q_dot @ self.inertia(q) @ q_dot
-        return float(kinetic + 0.5 * self.stiffness @ q[2:] ** 2)
+        with np.errstate(all="ignore"):  # an overflowing state reports inf, not a warning
+            kinetic = 0.5 * q_dot @ self.inertia(q) @ q_dot
+            return float(kinetic + 0.5 * self.stiffness @ q[2:] ** 2)
 
 
 def constant_inertia(p: dict[str, float], link1: LinkModes, link2: LinkModes, n: int) -> np.ndarray:

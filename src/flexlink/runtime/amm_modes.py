@@ -157,12 +157,12 @@ def frequency_roots(count: int, mu: float, kappa: float, link: str = "link") -> 
     with np.errstate(all="ignore"):
         values = frequency_residual(grid, mu, kappa)
     if not np.all(np.isfinite(values)):
-        raise ModeError(f"{link} tip loads", (mu, kappa),
+        raise ModeError(f"{link}_length/{link}_density and the tip loads", (mu, kappa),
                         "the frequency equation 2.46 is not finite on [0, (n+1) pi] for these "
                         "dimensionless tip mass and inertia (M/(rho l), J/(rho l^3))")
     brackets = np.nonzero(np.signbit(values[:-1]) != np.signbit(values[1:]))[0][:count]
     if len(brackets) < count:
-        raise ModeError(f"modes of {link}", count,
+        raise ModeError(f"modes_{link}", count,
                         f"only {len(brackets)} roots of the frequency equation 2.46 found "
                         f"below z = {z_max:.3f}")
     roots = []
@@ -171,7 +171,7 @@ def frequency_roots(count: int, mu: float, kappa: float, link: str = "link") -> 
                       grid[index + 1])
         residual = abs(float(frequency_residual(root, mu, kappa)))
         if not residual <= ROOT_RESIDUAL_LIMIT:
-            raise ModeError(f"modes of {link}", count,
+            raise ModeError(f"modes_{link}", count,
                             f"the sign change of equation 2.46 near z = {root!r} is not a root "
                             f"(residual {residual:.3g})")
         roots.append(root)
