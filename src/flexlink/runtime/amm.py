@@ -250,6 +250,16 @@ class Dynamics:
         elastic[2:, 2:n] = np.diag(self.stiffness)
         elastic[2:, n + 2:] = np.diag(self.damping)
         self.elastic = elastic
+        # one product gives the six scalars and the elastic forces K delta + D delta_dot
+        self.linear = np.vstack([forms, elastic])
+        # B = b0 + sum_rc C[r, c] (v_r u_c^T + u_c v_r^T) with v = (P, T1), u = (Om, S2, Th):
+        # one product of the coefficients with these precomputed symmetric outer products
+        pieces = [self.b0]
+        for v in (self.P, self.T1):
+            for u in self.basis_b:
+                outer = np.outer(v, u)
+                pieces.append(outer + outer.T)
+        self.inertia_pieces = np.array(pieces).reshape(len(pieces), n * n)
 
     # --- the inertia matrix and its pieces ------------------------------------------------
 
@@ -268,8 +278,9 @@ class Dynamics:
         return self._inertia(y, math.cos(q[1]), math.sin(q[1]), *self._scalars(y)[:3])
 
     def _inertia(self, y, c, s, w, e, ws):
-        x = self.PT @ (np.array(self._b_coefficients(c, s, w, e, ws)) @ self.basis_b)
-        return self.b0 + x + x.T
+        (u_om, u_s2, u_th), (w_om, w_s2, w_th) = self._b_coefficients(c, s, w, e, ws)
+        weights = np.array([1.0, u_om, u_s2, u_th, w_om, w_s2, w_th])
+        return (weights @ self.inertia_pieces).reshape(self.n, self.n)
 
     def coriolis(self, y: np.ndarray) -> np.ndarray:
         """h(q, q_dot) of the truncated B, by the Christoffel symbols."""
@@ -310,10 +321,11 @@ class Dynamics:
     def rhs(self, y: np.ndarray, generalized_force: np.ndarray) -> np.ndarray:
         """y' for y = (q, q_dot); generalized_force = (tau1, tau2, 0, ...)."""
         c, s = math.cos(y[1]), math.sin(y[1])
-        scalars = self._scalars(y)
+        linear = self.linear @ y
+        scalars = linear[:6].tolist()
         b = self._inertia(y, c, s, *scalars[:3])
         h = self.basis_h @ self._coriolis_coefficients(y, c, s, *scalars)
-        force = generalized_force - h - self.elastic @ y
+        force = generalized_force - h - linear[6:]
         return np.concatenate([y[self.n:], cholesky_solve(b, force)])
 
     def energy(self, y: np.ndarray) -> float:

@@ -33,6 +33,8 @@ B5 = np.array([35 / 384, 0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84])
 # error weights b5 - b4, including the FSAL stage k7 = f(y_new)
 E = np.array([71 / 57600, 0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40])
 
+_A_ROWS = [A[stage, :stage].copy() for stage in range(6)]
+
 SAFETY = 0.9
 FACTOR_MIN = 0.2
 FACTOR_MAX = 5.0
@@ -63,7 +65,7 @@ def dopri_step(f, y: np.ndarray, k1: np.ndarray, h: float):
     k = np.empty((7, y.size))
     k[0] = k1
     for stage in range(1, 6):
-        k[stage] = f(y + h * (A[stage, :stage] @ k[:stage]))
+        k[stage] = f(y + (h * _A_ROWS[stage]) @ k[:stage])
     y_new = y + h * (B5 @ k[:6])
     k[6] = f(y_new)
     return y_new, k[6], h * (E @ k)
