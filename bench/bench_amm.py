@@ -1,0 +1,117 @@
+"""Benchmark of the flexlink_tlfm_amm pythonfmu FMU (not a test).
+
+Prints medians, in microseconds:
+- doStep of the AMM FMU on the seed's square wave (+-0.2 N.m, 1 Hz, both joints) at 1 ms
+  communication steps and the default tolerance, timed around each raw fmi2DoStep call
+  (fmpy's FMU2Slave; the Python loop, the input setReal and the output getReal are outside
+  the timed region);
+- the same for the SLFM FMU (an exact 4-state linear step): the floor of one raw doStep
+  through ctypes, pythonfmu and the shared slave, i.e. what is not the AMM's own cost;
+- the model's step and right-hand side called in-process (no FMI at all).
+
+Usage: .venv/bin/python bench/bench_amm.py [--stop 5] [--fmus DIR]
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "src"))
+
+from flexlink.build import build_python_fmu  # noqa: E402
+from flexlink.runtime.amm import INTERFACE, TLFMAmm  # noqa: E402
+
+H = 1e-3
+
+
+def square(t: float) -> float:
+    return 0.2 if int(np.floor(2.0 * t + 1e-9)) % 2 == 0 else -0.2
+
+
+def time_do_steps(fmu: Path, inputs: list[str], stop: float) -> list[float]:
+    md = read_model_description(str(fmu))
+    refs = {v.name: v.valueReference for v in md.modelVariables}
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu)),
+                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName="bench")
+    slave.instantiate()
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    slave.exitInitializationMode()
+    input_refs = [refs[name] for name in inputs]
+    out_ref = [refs[md.modelVariables[-1].name]]
+    do_step = slave.fmi2DoStep  # the raw ctypes call, without fmpy's Python wrapper
+    component = slave.component
+    durations = []
+    for k in range(int(round(stop / H))):
+        t = k * H
+        slave.setReal(input_refs, [square(t)] * len(input_refs))
+        start = time.perf_counter()
+        status = do_step(component, t, H, 1)
+        durations.append(time.perf_counter() - start)
+        if status != 0:
+            raise RuntimeError(f"doStep at t = {t} returned status {status}")
+        slave.getReal(out_ref)
+    slave.terminate()
+    slave.freeInstance()
+    return durations
+
+
+def time_in_process(stop: float) -> tuple[list[float], float, float]:
+    model = TLFMAmm(INTERFACE.defaults())
+    state = model.initial_state()
+    steps = []
+    for k in range(int(round(stop / H))):
+        u = np.full(2, square(k * H))
+        start = time.perf_counter()
+        state = model.step(state, u, H)
+        steps.append(time.perf_counter() - start)
+    force = np.zeros(model.dynamics.n)
+    force[:2] = 0.2
+    rhs_times = []
+    for _ in range(20000):
+        start = time.perf_counter()
+        model.dynamics.rhs(state, force)
+        rhs_times.append(time.perf_counter() - start)
+    model = TLFMAmm(INTERFACE.defaults())
+    return steps, statistics.median(rhs_times), model.rtol
+
+
+def us(seconds: float) -> str:
+    return f"{seconds * 1e6:8.1f} us"
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--stop", type=float, default=5.0)
+    parser.add_argument("--fmus", help="folder with built python FMUs (default: build afresh)")
+    args = parser.parse_args()
+    out = Path(args.fmus) if args.fmus else Path(tempfile.mkdtemp(prefix="bench_amm_"))
+    amm = out / "flexlink_tlfm_amm.fmu"
+    slfm = out / "flexlink_slfm.fmu"
+    if not args.fmus:
+        amm, slfm = build_python_fmu("flexlink_tlfm_amm", out), build_python_fmu("flexlink_slfm", out)
+    amm_steps = time_do_steps(amm, ["tau1", "tau2"], args.stop)
+    floor_steps = time_do_steps(slfm, ["V_m"], args.stop)
+    steps, rhs, rtol = time_in_process(args.stop)
+    amm_median, floor_median = statistics.median(amm_steps), statistics.median(floor_steps)
+    print(f"square wave, {args.stop:g} s at {H * 1e3:g} ms, relative tolerance {rtol:g}")
+    print(f"AMM FMU raw doStep, median          {us(amm_median)}   (p90 "
+          f"{us(float(np.percentile(amm_steps, 90)))})")
+    print(f"SLFM FMU raw doStep, median (floor) {us(floor_median)}")
+    print(f"AMM model step in-process, median   {us(statistics.median(steps))}")
+    print(f"AMM right-hand side, median         {us(rhs)}")
+    print(f"AMM model cost per 1 ms step (AMM doStep - SLFM doStep) {us(amm_median - floor_median)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
