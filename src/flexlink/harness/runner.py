@@ -7,6 +7,7 @@ parent turns that into a failed case with the log's tail.
 """
 from __future__ import annotations
 
+import faulthandler
 import multiprocessing
 import os
 import signal
@@ -22,6 +23,7 @@ import numpy as np
 from .cases import Case
 
 LOG_TAIL_LINES = 30
+LOG_LINE_CHARS = 200
 
 
 @dataclass
@@ -102,6 +104,10 @@ def _worker(case: Case, folder: Path, connection) -> None:
     # the FMU's own prints and a C library's abort message land in the case log
     os.dup2(log.fileno(), 1)
     os.dup2(log.fileno(), 2)
+    sys.stdout = sys.stderr = log  # Python-level prints too, whatever the parent had there
+    # no Python stack dump on a fatal signal (pytest enables one on its own copy of stderr):
+    # the log's tail should show the FMU's last messages, not a page of harness frames
+    faulthandler.disable()
     try:
         outcome = execute(case, folder, log)
     except BaseException as error:  # a harness bug must still come back as a result
@@ -122,7 +128,8 @@ def log_tail(folder: Path) -> str:
         lines = (folder / "fmu.log").read_text(errors="replace").splitlines()
     except OSError:
         return ""
-    return "\n".join(lines[-LOG_TAIL_LINES:])
+    return "\n".join(line if len(line) <= LOG_LINE_CHARS else line[:LOG_LINE_CHARS] + " ..."
+                     for line in lines[-LOG_TAIL_LINES:])
 
 
 def _died(case: Case, folder: Path, exitcode: int | None, wall: float) -> CaseResult:
