@@ -23,3 +23,19 @@ def native_fmus(tmp_path_factory) -> dict[str, Path]:
     """model identifier -> path of a freshly built native (C) FMU."""
     out = tmp_path_factory.mktemp("dist") / "native"
     return {model: build_native_fmu(model, out) for model in MODELS}
+
+
+@pytest.fixture
+def open_fmu(python_fmus):
+    """open_fmu(model, name) -> an FmuSession on that pythonfmu FMU; all closed after the test."""
+    from fmi_session import FmuSession
+    opened = []
+
+    def open_(model: str, name: str = "instance") -> FmuSession:
+        session = FmuSession(python_fmus[model], name)
+        opened.append(session)
+        return session
+
+    yield open_
+    for session in opened:
+        session.close()

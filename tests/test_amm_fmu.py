@@ -59,17 +59,8 @@ def references():
 
 
 @pytest.fixture
-def session(python_fmus):
-    opened = []
-
-    def open_(name="amm"):
-        s = FmuSession(python_fmus[MODEL], name)
-        opened.append(s)
-        return s
-
-    yield open_
-    for s in opened:
-        s.close()
+def session(open_fmu):
+    return lambda name="amm": open_fmu(MODEL, name)
 
 
 def initialize_with_integers(fmu: FmuSession, integers: dict[str, int]) -> None:

@@ -4,17 +4,14 @@ import os
 import subprocess
 import sys
 import zipfile
-from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
 from flexlink.catalog import MODELS
 from flexlink.runtime import slfm, tlfm_decoupled
 
-from fmi_session import FmuSession
 from reference import held_input_solution, linear_rhs
 
 LINEAR = {"flexlink_slfm": slfm, "flexlink_tlfm_decoupled": tlfm_decoupled}
@@ -55,17 +52,8 @@ def variable_steps(seed=3, stop=STOP):
 
 
 @pytest.fixture
-def session(python_fmus, request):
-    opened = []
-
-    def open_(model, name="instance"):
-        s = FmuSession(python_fmus[model], name)
-        opened.append(s)
-        return s
-
-    yield open_
-    for s in opened:
-        s.close()
+def session(open_fmu):
+    return open_fmu
 
 
 @pytest.mark.parametrize("model", LINEAR)
