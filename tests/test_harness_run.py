@@ -100,12 +100,14 @@ def test_a_run_writes_nothing_into_harness_or_dist(full_run):
 
 @pytest.mark.parametrize("scenario", SCENARIOS, ids=lambda s: s.name)
 def test_fmpy_sampling_gives_the_intended_piecewise_constant_input(scenario):
-    """The convention: the value after an edge holds from that communication point on."""
+    """The convention: the value after an edge holds from that communication point on. fmpy
+    interpolates linearly between two equal table values, which can be 1 ulp off (0.42 comes
+    back as 0.41999999999999993); the reference uses fmpy's values, so both see the same bits."""
     for model in scenario.models:
         signals = scenario.inputs_of(model)
         u = sampled_inputs(input_table(signals, scenario.grid), scenario.grid)
         intended = np.array([[s.value_at_index(k) for s in signals] for k in range(scenario.grid.count)])
-        np.testing.assert_array_equal(u, intended)
+        np.testing.assert_allclose(u, intended, rtol=4 * np.finfo(float).eps, atol=0)
 
 
 def test_pulse_and_square_edges_fall_where_the_issue_says():

@@ -77,8 +77,9 @@ How the data were made (`flexlink reference --update-reference`):
 - model: `{model}`, {MODELS[model].interface.model_name}; parameters at the interface's
   defaults (src/flexlink/runtime), overridden: {overrides};
 - the continuous model integrated with scipy `solve_ivp`, method {continuous.method},
-  rtol {continuous.rtol:g}, atol {continuous.atol:g}, one call per interval between the input's
-  edges, so that no step straddles a discontinuity; no FMU stepping code is used;
+  rtol {continuous.rtol:g}, atol {continuous.atol:g}, one call per run of bit-identical sampled
+  input (the input's edges, and the 1-ulp wobbles of fmpy's interpolation), so that no step
+  straddles a discontinuity; no FMU stepping code is used;
 - input: the piecewise-constant signal fmpy applies. Every edge lies on a communication point
   and the value after an edge holds from that point (a repeated time in `{stem}_in.csv` marks
   the edge); the solver uses fmpy's own sampling of that table at each communication point.
