@@ -168,3 +168,31 @@ def test_update_reference_rewrites_the_case_folder(tmp_path, capsys):
     assert code == 0
     assert (case / "flexlink_slfm_ref.csv").read_bytes() == (HARNESS / "slfm_pulse" / "flexlink_slfm_ref.csv").read_bytes()
     assert (case / "README.md").read_text() == (HARNESS / "slfm_pulse" / "README.md").read_text()
+
+
+class FakeTerminal:
+    def __init__(self, tty):
+        self.tty, self.text = tty, ""
+
+    def isatty(self):
+        return self.tty
+
+    def write(self, text):
+        self.text += text
+
+    def flush(self):
+        pass
+
+
+def test_progress_bar_draws_on_a_terminal_only():
+    from types import SimpleNamespace
+    from flexlink.harness.progress import Progress
+    result = SimpleNamespace(case=SimpleNamespace(id="slfm_pulse[x]"), status="pass")
+    terminal, log = FakeTerminal(True), FakeTerminal(False)
+    for stream in (terminal, log):
+        progress = Progress(2, stream)
+        progress(result)
+        progress(result)
+    assert "1/2 slfm_pulse[x] pass" in terminal.text and terminal.text.endswith("\n")
+    assert "[" + "#" * Progress.WIDTH + "] 2/2" in terminal.text
+    assert log.text == ""

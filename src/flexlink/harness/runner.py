@@ -149,6 +149,15 @@ class _Running:
     deadline: float
 
 
+def expected_cost(case: Case) -> float:
+    """Relative run time: communication steps, times ten for a model that integrates with
+    error control inside each step (the AMM; measured about 10 times a linear model)."""
+    from ..catalog import MODELS
+    model = MODELS.get(case.model)
+    weight = 10.0 if model is not None and model.interface.needs_tolerance else 1.0
+    return weight * case.scenario.grid.count
+
+
 def _preload() -> None:
     """Import what every worker needs once, before forking, so that each worker does not pay
     for matplotlib, fmpy and scipy again. No FMU is loaded in the parent."""
@@ -165,7 +174,8 @@ def run_cases(cases: list[Case], report: Path, jobs: int = 2, timeout: float | N
     """Results in the order of `cases`. `timeout` overrides each scenario's own."""
     _preload()
     context = multiprocessing.get_context("fork")
-    pending = list(enumerate(cases))
+    # longest first, so that a slow case does not start last and leave a core idle
+    pending = sorted(enumerate(cases), key=lambda item: -expected_cost(item[1]))
     running: dict[int, _Running] = {}
     results: dict[int, CaseResult] = {}
     while pending or running:
