@@ -76,7 +76,15 @@ def load_scenario(path: Path) -> Scenario:
                     models=models, grid=grid, inputs=inputs, tolerances=tolerances,
                     start_values=_start_values(path, data, models),
                     timeout=_positive(path, data, "", "timeout", DEFAULT_TIMEOUT),
-                    reference=data.get("reference"))
+                    reference=_stem(path, data))
+
+
+def _stem(path, data) -> str | None:
+    stem = data.get("reference")
+    if stem is not None and (not isinstance(stem, str) or not stem or "/" in stem):
+        raise HarnessInputError(at_key(path, "", "reference"),
+                                f"{stem!r} must be a file stem such as \"measured\" (for measured_ref.csv)")
+    return stem
 
 
 def _read_toml(path: Path) -> dict:
