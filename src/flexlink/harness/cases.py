@@ -75,11 +75,10 @@ def _fits(fmu: FmuInfo, scenario: Scenario, model: str) -> bool:
 
 
 def _model_for(fmu: FmuInfo, scenario: Scenario, by_variables: bool) -> str | None:
+    # an unreadable FMU goes by its file name, so that its case can report fmpy's error
+    name = fmu.path.stem if fmu.load_error else fmu.identifier
     for model in scenario.models:
-        if identifier_matches(fmu.identifier, model):
-            return model
-        stem_matches = fmu.load_error and identifier_matches(fmu.path.stem, model)
-        if stem_matches:
+        if identifier_matches(name, model):
             return model
     if by_variables and fmu.load_error is None:
         return next((m for m in scenario.models if _fits(fmu, scenario, m)), None)

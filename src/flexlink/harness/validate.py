@@ -42,7 +42,10 @@ def check_output_location(path: Path, protected: list[Path], what: str) -> None:
 
 def plan(scenarios, fmu_paths, dist: Path, reference_root: Path | None):
     if fmu_paths:
-        fmus = [fmu_info(Path(p)) for p in fmu_paths]
+        stems = [Path(p).stem for p in fmu_paths]
+        # two FMUs of one name from different folders must not share a report folder
+        fmus = [fmu_info(Path(p), Path(p).stem if stems.count(Path(p).stem) == 1
+                         else f"{Path(p).parent.name}/{Path(p).stem}") for p in fmu_paths]
     else:
         fmus = dist_fmus(dist)
         if not fmus:
