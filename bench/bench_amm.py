@@ -7,7 +7,8 @@ Prints medians, in microseconds:
   the timed region);
 - the same for the SLFM FMU (an exact 4-state linear step): the floor of one raw doStep
   through ctypes, pythonfmu and the shared slave, i.e. what is not the AMM's own cost;
-- the model's step and right-hand side called in-process (no FMI at all).
+- the model's step, its outputs (`observed`, published after every doStep) and its
+  right-hand side called in-process (no FMI at all).
 
 Usage: .venv/bin/python bench/bench_amm.py [--stop 5] [--fmus DIR]
 """
@@ -65,15 +66,18 @@ def time_do_steps(fmu: Path, inputs: list[str], stop: float) -> list[float]:
     return durations
 
 
-def time_in_process(stop: float) -> tuple[list[float], float, float]:
+def time_in_process(stop: float) -> tuple[list[float], list[float], float, float]:
     model = TLFMAmm(INTERFACE.defaults())
     state = model.initial_state()
-    steps = []
+    steps, observed = [], []
     for k in range(int(round(stop / H))):
         u = np.full(2, square(k * H))
         start = time.perf_counter()
         state = model.step(state, u, H)
-        steps.append(time.perf_counter() - start)
+        middle = time.perf_counter()
+        model.observed(state)
+        observed.append(time.perf_counter() - middle)
+        steps.append(middle - start)
     force = np.zeros(model.dynamics.n)
     force[:2] = 0.2
     rhs_times = []
@@ -82,7 +86,7 @@ def time_in_process(stop: float) -> tuple[list[float], float, float]:
         model.dynamics.rhs(state, force)
         rhs_times.append(time.perf_counter() - start)
     model = TLFMAmm(INTERFACE.defaults())
-    return steps, statistics.median(rhs_times), model.rtol
+    return steps, observed, statistics.median(rhs_times), model.rtol
 
 
 def us(seconds: float) -> str:
@@ -101,13 +105,14 @@ def main() -> int:
         amm, slfm = build_python_fmu("flexlink_tlfm_amm", out), build_python_fmu("flexlink_slfm", out)
     amm_steps = time_do_steps(amm, ["tau1", "tau2"], args.stop)
     floor_steps = time_do_steps(slfm, ["V_m"], args.stop)
-    steps, rhs, rtol = time_in_process(args.stop)
+    steps, observed, rhs, rtol = time_in_process(args.stop)
     amm_median, floor_median = statistics.median(amm_steps), statistics.median(floor_steps)
     print(f"square wave, {args.stop:g} s at {H * 1e3:g} ms, relative tolerance {rtol:g}")
     print(f"AMM FMU raw doStep, median          {us(amm_median)}   (p90 "
           f"{us(float(np.percentile(amm_steps, 90)))})")
     print(f"SLFM FMU raw doStep, median (floor) {us(floor_median)}")
     print(f"AMM model step in-process, median   {us(statistics.median(steps))}")
+    print(f"AMM outputs (observed), median      {us(statistics.median(observed))}")
     print(f"AMM right-hand side, median         {us(rhs)}")
     print(f"AMM model cost per 1 ms step (AMM doStep - SLFM doStep) {us(amm_median - floor_median)}")
     return 0

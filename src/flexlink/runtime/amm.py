@@ -40,6 +40,15 @@ vectors above with scalar coefficients (see `Dynamics.coriolis`). Potential ener
 1/2 delta^T K delta with K = diag(omega_ij^2 rho_i l_i); damping D = diag(2 zeta omega_ij
 rho_i l_i). The printed D = 0.1 sqrt(K) is zeta = 0.05 / sqrt(rho l) = 0.1581 for every mode
 (rho_i l_i = 0.1 kg for both links).
+
+Solving B q_ddot = tau - h - K delta - D delta_dot (Dynamics.rhs): P and T1 vanish on link
+2's modes, so B's block there is the constant rho2 l2 I, coupled to the other coordinates
+only through a rank-2 matrix. A Cholesky factorisation with link 2's modes ordered first
+therefore factors that block exactly as sqrt(rho2 l2) I and leaves a (2 + n1)-square Schur
+complement, itself a constant plus six symmetric outer products of the constant vectors with
+scalar weights, which is factored (Cholesky) in plain Python floats (see
+`Dynamics._reduced_constants`). The energy T = 1/2 q_dot^T B q_dot + U_el uses the same
+structure: q_dot^T B0 q_dot + 2 (P.q_dot)(U.q_dot) + 2 (T1.q_dot)(W.q_dot).
 """
 from __future__ import annotations
 
@@ -260,6 +269,8 @@ class Dynamics:
                 outer = np.outer(v, u)
                 pieces.append(outer + outer.T)
         self.inertia_pieces = np.array(pieces).reshape(len(pieces), n * n)
+        self._reduced_constants(link1, link2)
+        self._observation_constants(link2)
 
     # --- the inertia matrix and its pieces ------------------------------------------------
 
@@ -284,12 +295,16 @@ class Dynamics:
 
     def coriolis(self, y: np.ndarray) -> np.ndarray:
         """h(q, q_dot) of the truncated B, by the Christoffel symbols."""
-        c, s = math.cos(y[1]), math.sin(y[1])
-        return self.basis_h @ self._coriolis_coefficients(y, c, s, *self._scalars(y))
+        yl = np.asarray(y, dtype=float).tolist()
+        c, s = math.cos(yl[1]), math.sin(yl[1])
+        w, e, ws, w_dot, e_dot, ws_dot = self._scalars(y)
+        return self.basis_h @ np.array(self._coriolis_coefficients(
+            yl[self.n], yl[self.n + 1], c, s, w, e, ws, w_dot, e_dot, ws_dot))
 
-    def _coriolis_coefficients(self, y, c, s, w, e, ws, w_dot, e_dot, ws_dot):
-        n, s2 = self.n, self.s2
-        th1_dot, th2_dot = float(y[n]), float(y[n + 1])
+    def _coriolis_coefficients(self, th1_dot, th2_dot, c, s, w, e, ws, w_dot, e_dot, ws_dot):
+        """The coefficients of h over the columns of basis_h (P, T1, Om, S2, Th, E2, B_ext,
+        A_ext), as Python floats."""
+        s2 = self.s2
         omega = th1_dot + th2_dot + e_dot          # Om . q_dot
         sigma_dot = ws_dot                          # S2 . q_dot
         ths_dot = th1_dot + th2_dot                 # Th . q_dot
@@ -305,7 +320,7 @@ class Dynamics:
         # gradients: d/dq (U.q_dot) = E2 gu - s omega S2 - s (sigma_dot + s2 ths_dot) B_ext
         #            d/dq (W.q_dot) = E2 c w wq + s wq A_ext
         gu = (-s * s2 - c * ws) * omega + (-s - c * e) * sigma_dot - c * e * s2 * ths_dot
-        return np.array([
+        return (
             u_dot_q,                                          # P
             wc * wq,                                          # T1
             p_dot * ua + th1_dot * wc * s2,                   # Om
@@ -314,27 +329,146 @@ class Dynamics:
             -p_dot * gu - th1_dot * c * w * wq,               # E2
             p_dot * s * (sigma_dot + s2 * ths_dot),           # B_ext
             -th1_dot * s * wq,                                # A_ext
-        ])
+        )
 
     # --- right-hand side and energy ----------------------------------------------------
 
+    def _reduced_constants(self, link1: LinkModes, link2: LinkModes) -> None:
+        """Precomputed arrays of the solve with link 2's modes eliminated first.
+
+        B's block of link 2's modes is the constant m2 I (m2 = rho2 l2: P and T1 vanish
+        there), and its coupling to the other coordinates r = (theta, delta1) is the rank-2
+        C = v2 Om_r^T + sigma2 g^T with g = (c - s e) P_r + s w T1_r (v2: b0's joint-2
+        coupling of link 2's modes). Cholesky with link 2's modes ordered first factors that
+        block as sqrt(m2) I and leaves the Schur complement
+            S = A - C^T C / m2
+              = b0_rr - (v2.v2/m2) Om Om^T + [u_om - g_c vs] (P Om^T + Om P^T) + u_th (P Th^T
+                + Th P^T) + [w_om - g_t vs] (T1 Om^T + Om T1^T) - ss (g_c^2 P P^T + g_c g_t
+                (P T1^T + T1 P^T) + g_t^2 T1 T1^T)
+        (u_om = c s2 - s ws, u_th = -s e s2, w_om = s w s2 as in U and W; g_c = c - s e,
+        g_t = s w, vs = v2.sigma2/m2, ss = sigma2.sigma2/m2), to be factored in turn. So B x = f is solved as S x_r = f_r - C^T f_2 / m2, x_2 = (f_2 - C x_r) / m2,
+        with C^T f_2 = Om_r (v2.f_2) + g (sigma2.f_2)."""
+        n, r = self.n, 2 + link1.count
+        self.r = r
+        self.m2 = m2 = link2.modal_mass
+        b0 = self.b0
+        v2 = b0[self.flex2, 0].copy()
+        sigma2 = np.asarray(self.sigma2, dtype=float)
+        self.v2, self.sigma2_list = v2.tolist(), sigma2.tolist()
+        self.vs, self.ss = float(v2 @ sigma2) / m2, float(sigma2 @ sigma2) / m2
+        p_r, t1_r, om_r, th_r = self.P[:r], self.T1[:r], self.Om[:r], self.Th[:r]
+        self.P_r, self.Om_r = p_r.tolist(), om_r.tolist()
+        if not (np.array_equal(b0[r:, r:], m2 * np.eye(n - r))
+                and np.array_equal(b0[r:, :r], np.outer(v2, om_r))):
+            raise AssertionError("B0 lacks the structure the reduced solve relies on")
+
+        def sym(u, v):
+            outer = np.outer(u, v)
+            return outer + outer.T
+
+        s0 = b0[:r, :r] - float(v2 @ v2) / m2 * np.outer(om_r, om_r)
+        pieces = [s0, sym(p_r, om_r), sym(p_r, th_r), sym(t1_r, om_r), np.outer(p_r, p_r),
+                  sym(p_r, t1_r), np.outer(t1_r, t1_r)]
+        # bordered to the solver's size: S0 by an identity block, the other pieces by zeros
+        size = SOLVE_SIZE
+        bordered = np.zeros((len(pieces), size, size))
+        bordered[:, :r, :r] = pieces
+        bordered[0, r:, r:] = np.eye(size - r)
+        # h_r over the columns of basis_h but S2 (zero on r): P, T1, Om, Th, E2, B_ext, A_ext
+        columns = [0, 1, 2, 4, 5, 6, 7]
+        basis_r = self.basis_h[:r, columns]                          # r x 7
+        # one product of (S weights, h_r coefficients) with this block-diagonal matrix gives
+        # the bordered Schur complement S (row-major) and h_r + C^T f_2 / m2
+        assembly = np.zeros((len(pieces) + len(columns), size * size + r))
+        assembly[:len(pieces), :size * size] = bordered.reshape(len(pieces), size * size)
+        assembly[len(pieces):, size * size:] = basis_r.T
+        self.assembly = assembly
+        self._border = [0.0] * (size - r)
+        self._nan = (math.nan,) * (2 * n)
+
     def rhs(self, y: np.ndarray, generalized_force: np.ndarray) -> np.ndarray:
         """y' for y = (q, q_dot); generalized_force = (tau1, tau2, 0, ...)."""
-        c, s = math.cos(y[1]), math.sin(y[1])
-        linear = self.linear @ y
-        scalars = linear[:6].tolist()
-        b = self._inertia(y, c, s, *scalars[:3])
-        h = self.basis_h @ self._coriolis_coefficients(y, c, s, *scalars)
-        force = generalized_force - h - linear[6:]
-        return np.concatenate([y[self.n:], cholesky_solve(b, force)])
+        return np.array(self.derivative(np.asarray(y, dtype=float),
+                                        np.asarray(generalized_force, dtype=float).tolist()))
+
+    def derivative(self, y: np.ndarray, generalized_force: list[float]) -> list[float]:
+        """`rhs` as a list, for a force given as a list (what the integrator stores)."""
+        n, r, m2 = self.n, self.r, self.m2
+        yl = y.tolist()
+        if not math.isfinite(sum(yl)):  # a diverged trial: let the integrator reject it
+            return self._nan
+        c, s = math.cos(yl[1]), math.sin(yl[1])
+        linear = (self.linear @ y).tolist()
+        w, e, ws, w_dot, e_dot, ws_dot = linear[:6]
+        # generalized force minus the elastic forces K delta + D delta_dot
+        net = [f - el for f, el in zip(generalized_force, linear[6:])]
+        h_p, h_t1, h_om, h_s2, h_th, h_e2, h_b, h_a = self._coriolis_coefficients(
+            yl[n], yl[n + 1], c, s, w, e, ws, w_dot, e_dot, ws_dot)
+        # link 2's modal forces f_2 = net_2 - h_2, h_2 = h_s2 sigma2 (the other columns of
+        # basis_h vanish there)
+        sigma2, v2 = self.sigma2_list, self.v2
+        f2 = [f - h_s2 * sg for f, sg in zip(net[r:], sigma2)]
+        phi_v = phi_s = 0.0
+        for f, v, sg in zip(f2, v2, sigma2):
+            phi_v += v * f
+            phi_s += sg * f
+        phi_v, phi_s = phi_v / m2, phi_s / m2                    # v2.f_2 / m2, sigma2.f_2 / m2
+        g_c, g_t = c - s * e, s * w
+        s2, vs, ss = self.s2, self.vs, self.ss
+        assembled = (np.array([
+            1.0, c * s2 - s * ws - g_c * vs, -s * e * s2, g_t * s2 - g_t * vs, -ss * g_c * g_c,
+            -ss * g_c * g_t, -ss * g_t * g_t,
+            h_p + g_c * phi_s, h_t1 + g_t * phi_s, h_om + phi_v, h_th, h_e2, h_b, h_a,
+        ]) @ self.assembly).tolist()
+        size2 = SOLVE_SIZE * SOLVE_SIZE
+        x = cholesky_solve(assembled[:size2], [f - hr for f, hr in zip(net, assembled[size2:])]
+                           + self._border)[:r]
+        om_x = g_x = 0.0
+        for o, p, xi in zip(self.Om_r, self.P_r, x):
+            om_x += o * xi
+            g_x += p * xi
+        g_x = g_c * g_x + g_t * x[0]                              # g.x_r (T1_r = e_0)
+        return yl[n:] + x + [(f - v * om_x - sg * g_x) / m2 for f, v, sg in zip(f2, v2, sigma2)]
 
     def energy(self, y: np.ndarray) -> float:
         """T + U of the truncated model (what the equations conserve without damping)."""
-        q, q_dot = y[:self.n], y[self.n:]
         with np.errstate(all="ignore"):  # an overflowing state reports inf, not a warning
-            kinetic = 0.5 * q_dot @ self.inertia(q) @ q_dot
-            return float(kinetic + 0.5 * self.stiffness @ q[2:] ** 2)
+            return self.observation(np.asarray(y, dtype=float))[3]
 
+    def _observation_constants(self, link2: LinkModes) -> None:
+        """One product gives w1e, slope1, w2e, ws and the rates, L0^T q_dot (B0 = L0 L0^T) and
+        sqrt(K) delta: T = 1/2 |L0^T q_dot|^2 + (P.q_dot)(U.q_dot) + (T1.q_dot)(W.q_dot) is
+        q_dot^T B q_dot / 2 with B = B0 + X + X^T, X = P U^T + T1 W^T."""
+        n = self.n
+        rows = np.zeros((8 + 2 * n - 2, 2 * n))
+        rows[0, self.flex1] = self.link1.tip_value
+        rows[1, self.flex1] = self.link1.tip_slope
+        rows[2, self.flex2] = link2.tip_value
+        rows[3, :n] = self.S2
+        rows[4, n:] = self.A_ext
+        rows[5, n:] = self.B_ext
+        rows[6, n:] = self.S2
+        rows[7, n:] = self.P
+        # B0 is B at theta2 = pi/2, delta = 0, hence positive definite
+        rows[8:8 + n, n:] = np.linalg.cholesky(self.b0).T
+        rows[8 + n:, 2:n] = np.diag(np.sqrt(self.stiffness))
+        self.observation_rows = rows
+
+    def observation(self, y: np.ndarray) -> tuple[float, float, float, float]:
+        """(w1e, slope1, w2e, energy) of the state."""
+        n, s2 = self.n, self.s2
+        z = (self.observation_rows @ y).tolist()
+        w1e, slope1, w2e, ws, w_dot, e_dot, ws_dot, p_dot = z[:8]
+        th1_dot, th2_dot = float(y[n]), float(y[n + 1])
+        c, s = math.cos(float(y[1])), math.sin(float(y[1]))
+        omega, ths_dot = th1_dot + th2_dot + e_dot, th1_dot + th2_dot
+        u_q = (c * s2 - s * ws) * omega + (c - s * slope1) * ws_dot \
+            - s * slope1 * s2 * ths_dot
+        w_q = s * w1e * (s2 * omega + ws_dot)
+        squares = 0.0
+        for value in z[8:]:
+            squares += value * value
+        return w1e, slope1, w2e, 0.5 * squares + p_dot * u_q + th1_dot * w_q
 
 def constant_inertia(p: dict[str, float], link1: LinkModes, link2: LinkModes, n: int) -> np.ndarray:
     """B0: the part of B(q) that depends on neither theta2 nor delta.
@@ -368,29 +502,61 @@ class MassMatrixError(ArithmeticError):
     pass
 
 
-def cholesky_solve(b: np.ndarray, r: np.ndarray) -> list[float]:
-    """Solve B x = r by Cholesky factorisation (LAPACK) and substitution in plain Python,
-    which for N <= 8 is faster than two more numpy.linalg calls."""
-    try:
-        lower = np.linalg.cholesky(b).tolist()
-    except np.linalg.LinAlgError:
-        raise MassMatrixError("the inertia matrix B(q) is not positive definite "
-                              "(deflections too large for the first-order model)") from None
-    n = len(lower)
-    rhs = r.tolist()
-    y = [0.0] * n
-    for i in range(n):
-        row = lower[i]
-        acc = rhs[i]
-        for k in range(i):
-            acc -= row[k] * y[k]
-        y[i] = acc / row[i]
-    for i in range(n - 1, -1, -1):
-        acc = y[i]
-        for k in range(i + 1, n):
-            acc -= lower[k][i] * y[k]
-        y[i] = acc / lower[i][i]
-    return y
+SOLVE_SIZE = 2 + MAX_MODES  # the largest reduced system: theta1, theta2, link 1's modes
+_NOT_POSITIVE = ("the inertia matrix B(q) is not positive definite (deflections too large "
+                 "for the first-order model)")
+
+
+def cholesky_solve(a: list[float], r: list[float]) -> list[float]:
+    """Solve A x = r for a symmetric positive definite 5 x 5 A (row-major list of 25, lower
+    triangle read) by Cholesky factorisation A = L L^T and two triangular substitutions.
+
+    Written out in plain Python floats: at this size it is about seven times faster than a
+    loop, and faster than numpy.linalg (whose per-call overhead dominates). A smaller system
+    is passed bordered by an identity block and zero right-hand sides."""
+    (a00, _, _, _, _, a10, a11, _, _, _, a20, a21, a22, _, _, a30, a31, a32, a33, _,
+     a40, a41, a42, a43, a44) = a
+    if not a00 > 0.0:
+        raise MassMatrixError(_NOT_POSITIVE)
+    l00 = math.sqrt(a00)
+    i0 = 1.0 / l00
+    l10, l20, l30, l40 = a10 * i0, a20 * i0, a30 * i0, a40 * i0
+    p = a11 - l10 * l10
+    if not p > 0.0:
+        raise MassMatrixError(_NOT_POSITIVE)
+    i1 = 1.0 / math.sqrt(p)
+    l21 = (a21 - l20 * l10) * i1
+    l31 = (a31 - l30 * l10) * i1
+    l41 = (a41 - l40 * l10) * i1
+    p = a22 - l20 * l20 - l21 * l21
+    if not p > 0.0:
+        raise MassMatrixError(_NOT_POSITIVE)
+    i2 = 1.0 / math.sqrt(p)
+    l32 = (a32 - l30 * l20 - l31 * l21) * i2
+    l42 = (a42 - l40 * l20 - l41 * l21) * i2
+    p = a33 - l30 * l30 - l31 * l31 - l32 * l32
+    if not p > 0.0:
+        raise MassMatrixError(_NOT_POSITIVE)
+    i3 = 1.0 / math.sqrt(p)
+    l43 = (a43 - l40 * l30 - l41 * l31 - l42 * l32) * i3
+    p = a44 - l40 * l40 - l41 * l41 - l42 * l42 - l43 * l43
+    if not p > 0.0:
+        raise MassMatrixError(_NOT_POSITIVE)
+    i4 = 1.0 / math.sqrt(p)
+    r0, r1, r2, r3, r4 = r
+    # L y = r
+    y0 = r0 * i0
+    y1 = (r1 - l10 * y0) * i1
+    y2 = (r2 - l20 * y0 - l21 * y1) * i2
+    y3 = (r3 - l30 * y0 - l31 * y1 - l32 * y2) * i3
+    y4 = (r4 - l40 * y0 - l41 * y1 - l42 * y2 - l43 * y3) * i4
+    # L^T x = y
+    x4 = y4 * i4
+    x3 = (y3 - l43 * x4) * i3
+    x2 = (y2 - l32 * x3 - l42 * x4) * i2
+    x1 = (y1 - l21 * x2 - l31 * x3 - l41 * x4) * i1
+    x0 = (y0 - l10 * x1 - l20 * x2 - l30 * x3 - l40 * x4) * i0
+    return [x0, x1, x2, x3, x4]
 
 
 class TLFMAmm(Model):
@@ -415,6 +581,7 @@ class TLFMAmm(Model):
         self.max_steps = int(p["max_internal_steps"])
         self._next_step: float | None = None
         self._fsal = None  # (state bytes, force bytes, f(state)): saves one rhs per step
+        self._observed_plan()
 
     # --- state layout ----------------------------------------------------------------
 
@@ -432,22 +599,21 @@ class TLFMAmm(Model):
     # --- stepping --------------------------------------------------------------------
 
     def step(self, state, inputs, h):
-        if not np.all(np.isfinite(state)):
+        if not np.isfinite(state).all():
             raise StepError("the state at the start of the step is not finite")
-        force = np.zeros(self.dynamics.n)
-        force[:2] = inputs
-        key = (state.tobytes(), force.tobytes())
+        force = [float(u) for u in inputs] + [0.0] * (self.dynamics.n - 2)
+        key = (state.tobytes(), force)
         f0 = self._fsal[2] if self._fsal is not None and self._fsal[:2] == key else None
+        derivative = self.dynamics.derivative
         try:
-            result = integrate(lambda y: self.dynamics.rhs(y, force), state, h, rtol=self.rtol,
+            result = integrate(lambda y: derivative(y, force), state, h, rtol=self.rtol,
                                atol=self.atol, h_start=self._next_step,
                                h_min=min(MIN_INTERNAL_STEP, h), max_steps=self.max_steps, f0=f0)
         except (IntegrationError, MassMatrixError) as error:
             raise StepError(str(error)) from None
-        if not np.all(np.isfinite(result.y)):
-            raise StepError("the integrated state is not finite")
+        # integrate accepts only finite states (a NaN or inf makes their sum non-finite)
         self._next_step = result.next_step
-        self._fsal = (result.y.tobytes(), force.tobytes(), result.f_end)
+        self._fsal = (result.y.tobytes(), key[1], result.f_end)
         return result.y
 
     def get_memory(self):
@@ -459,32 +625,42 @@ class TLFMAmm(Model):
 
     # --- outputs ---------------------------------------------------------------------
 
+    def _observed_plan(self) -> None:
+        """Where each observed value comes from, computed once: an index into the list
+        `computed + state + constants` that `observed` fills."""
+        d = self.dynamics
+        n = d.n
+        computed = ["theta1", "theta2", "theta1_dot", "theta2_dot", "alpha1", "alpha2",
+                    "tip_angle1", "tip_angle2", "tip_x", "tip_y", "energy"]
+        source = {name: k for k, name in enumerate(computed)}
+        constants = [0.0]
+        for i, link, flex in zip(LINKS, (self.link1, self.link2), (d.flex1, d.flex2)):
+            for j in MODES:
+                if j <= link.count:
+                    source[f"delta{i}{j}"] = len(computed) + flex.start + j - 1
+                    source[f"delta{i}{j}_dot"] = len(computed) + n + flex.start + j - 1
+                    source[f"natural_frequency{i}{j}"] = len(computed) + 2 * n + len(constants)
+                    constants.append(float(link.omega[j - 1]) / (2 * math.pi))
+                else:
+                    for name in (f"delta{i}{j}", f"delta{i}{j}_dot", f"natural_frequency{i}{j}"):
+                        source[name] = len(computed) + 2 * n  # the constant 0.0
+        self._observed_picks = [source[name] for name in self.observed_names()]
+        self._observed_constants = constants
+
     def observed(self, state):
         d = self.dynamics
         n = d.n
-        th1, th2 = float(state[0]), float(state[1])
-        d1, d2 = state[d.flex1], state[d.flex2]
-        w1e = float(self.link1.tip_value @ d1)
-        slope1 = float(self.link1.tip_slope @ d1)
-        w2e = float(self.link2.tip_value @ d2)
-        alpha1, alpha2 = w1e / self.link1.length, w2e / self.link2.length
-        tip_x, tip_y = tip_position(th1, th2, self.link1.length, w1e, slope1,
-                                    self.link2.length, w2e)
-        values = {
-            "theta1": th1, "theta2": th2, "theta1_dot": float(state[n]),
-            "theta2_dot": float(state[n + 1]), "alpha1": alpha1, "alpha2": alpha2,
-            "tip_angle1": th1 + alpha1, "tip_angle2": th1 + alpha1 + th2 + alpha2,
-            "tip_x": tip_x, "tip_y": tip_y, "energy": d.energy(state),
-        }
-        for i, link, flex in zip(LINKS, (self.link1, self.link2), (d.flex1, d.flex2)):
-            rates = state[n:][flex]
-            for j in MODES:
-                used = j <= link.count
-                values[f"delta{i}{j}"] = float(state[flex][j - 1]) if used else 0.0
-                values[f"delta{i}{j}_dot"] = float(rates[j - 1]) if used else 0.0
-                values[f"natural_frequency{i}{j}"] = (float(link.omega[j - 1]) / (2 * math.pi)
-                                                      if used else 0.0)
-        return [values[name] for name in self.observed_names()]
+        values = state.tolist()
+        th1, th2 = values[0], values[1]
+        w1e, slope1, w2e, energy = d.observation(state)
+        l1, l2 = self.link1.length, self.link2.length
+        alpha1, alpha2 = w1e / l1, w2e / l2
+        tip_x, tip_y = tip_position(th1, th2, l1, w1e, slope1, l2, w2e)
+        every = [th1, th2, values[n], values[n + 1], alpha1, alpha2, th1 + alpha1,
+                 th1 + alpha1 + th2 + alpha2, tip_x, tip_y, energy]
+        every += values
+        every += self._observed_constants
+        return [every[k] for k in self._observed_picks]
 
 
 def tip_position(theta1, theta2, l1, w1e, slope1, l2, w2e) -> tuple[float, float]:

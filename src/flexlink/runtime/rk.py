@@ -16,7 +16,7 @@ Failures raise IntegrationError with the cause: step size below `h_min`, or more
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -33,7 +33,18 @@ B5 = np.array([35 / 384, 0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84])
 # error weights b5 - b4, including the FSAL stage k7 = f(y_new)
 E = np.array([71 / 57600, 0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40])
 
-_A_ROWS = [A[stage, :stage].copy() for stage in range(6)]
+# One matrix of every combination a step forms from the state and its seven stages, stacked
+# as the rows (y, k1, ..., k7) of an 8 x n array: row s (1-5) gives the argument of stage
+# s + 1, row 6 the 5th-order solution, row 7 the error estimate. `combination(h)` is
+# h * STAGES + CARRY: the state enters rows 1-6 with weight 1 and the stages with h times
+# the tableau. Rows are zero beyond the stages they use, so they may be applied while the
+# later rows of the array are still zero.
+STAGES = np.zeros((8, 8))
+STAGES[1:6, 1:7] = A[1:6]
+STAGES[6, 1:7] = B5
+STAGES[7, 1:] = E
+CARRY = np.zeros((8, 8))
+CARRY[1:7, 0] = 1.0
 
 SAFETY = 0.9
 FACTOR_MIN = 0.2
@@ -45,8 +56,7 @@ class IntegrationError(RuntimeError):
     """The integrator could not reach the end of the span; the message says why."""
 
 
-@dataclass(frozen=True)
-class Result:
+class Result(NamedTuple):
     y: np.ndarray          # solution at the end of the span
     f_end: np.ndarray      # f(y) at the end (first stage of a following step)
     next_step: float       # step size to try next: the integrator's memory
@@ -56,19 +66,38 @@ class Result:
 
 def error_norm(error: np.ndarray, y: np.ndarray, y_new: np.ndarray, rtol: float,
                atol: np.ndarray) -> float:
-    scale = atol + rtol * np.maximum(np.abs(y), np.abs(y_new))
-    return math.sqrt(float(np.mean((error / scale) ** 2)))
+    scaled = error / (atol + rtol * np.maximum(np.abs(y), np.abs(y_new)))
+    return math.sqrt(float(scaled @ scaled) / scaled.size)
+
+
+_combinations: dict[float, list[np.ndarray]] = {}
+
+
+def combinations(h: float) -> list[np.ndarray]:
+    """The rows of h * STAGES + CARRY, kept for the last few step sizes (a co-simulation
+    step of a fixed size mostly takes one internal step of that same size)."""
+    rows = _combinations.get(h)
+    if rows is None:
+        if len(_combinations) >= 8:
+            _combinations.clear()
+        rows = _combinations[h] = list(h * STAGES + CARRY)
+    return rows
 
 
 def dopri_step(f, y: np.ndarray, k1: np.ndarray, h: float):
     """One DOPRI5 step of size h: (y_new, f(y_new), error estimate)."""
-    k = np.empty((7, y.size))
-    k[0] = k1
-    for stage in range(1, 6):
-        k[stage] = f(y + (h * _A_ROWS[stage]) @ k[:stage])
-    y_new = y + h * (B5 @ k[:6])
-    k[6] = f(y_new)
-    return y_new, k[6], h * (E @ k)
+    k = np.zeros((8, y.size))  # (y, k1, ..., k7)
+    k[0] = y
+    k[1] = k1
+    _, c1, c2, c3, c4, c5, c_new, c_error = combinations(h)
+    k[2] = f(c1 @ k)
+    k[3] = f(c2 @ k)
+    k[4] = f(c3 @ k)
+    k[5] = f(c4 @ k)
+    k[6] = f(c5 @ k)
+    y_new = c_new @ k
+    k[7] = f(y_new)
+    return y_new, k[7], c_error @ k
 
 
 def initial_step(f0: np.ndarray, y: np.ndarray, rtol: float, atol: np.ndarray,
@@ -86,10 +115,16 @@ def integrate(f, y0: np.ndarray, span: float, *, rtol: float, atol: np.ndarray,
               h_start: float | None, h_min: float, max_steps: int,
               f0: np.ndarray | None = None) -> Result:
     """Integrate y' = f(y) from 0 to span. `h_start` is the memory of the previous call
-    (None for the first); `f0` may pass f(y0) if the caller knows it (FSAL)."""
+    (None for the first); `f0` may pass f(y0) if the caller knows it (FSAL). f takes an
+    array and may return an array or a sequence of floats (stored into an array at once)."""
     y = y0
-    k1 = f(y) if f0 is None else f0
+    k1 = np.asarray(f(y), dtype=float) if f0 is None else f0
     h_wanted = h_start if h_start else initial_step(k1, y, rtol, atol, span)
+    with np.errstate(all="ignore"):  # a diverging trial is rejected below, not warned about
+        return _integrate(f, y, k1, h_wanted, span, rtol, atol, h_min, max_steps)
+
+
+def _integrate(f, y, k1, h_wanted, span, rtol, atol, h_min, max_steps) -> Result:
     t = 0.0
     accepted = rejected = 0
     just_rejected = False
@@ -102,10 +137,10 @@ def integrate(f, y0: np.ndarray, span: float, *, rtol: float, atol: np.ndarray,
                                    f"at {t:.6g} s into the step")
         if accepted + rejected >= max_steps:
             raise IntegrationError(f"more than {max_steps} internal steps were needed")
-        with np.errstate(all="ignore"):
-            y_new, k_new, error = dopri_step(f, y, k1, h)
-            err = error_norm(error, y, y_new, rtol, atol)
-        if not (math.isfinite(err) and np.all(np.isfinite(y_new))):
+        y_new, k_new, error = dopri_step(f, y, k1, h)
+        err = error_norm(error, y, y_new, rtol, atol)
+        # NaN and inf propagate into the sum (only a sum beyond 1e308 is a false alarm)
+        if not (math.isfinite(err) and math.isfinite(float(y_new.sum()))):
             rejected += 1
             just_rejected = True
             h_wanted = 0.1 * h
