@@ -149,3 +149,9 @@ def test_table_signal_reproduces_the_pulse(tmp_path, capsys, slfm):
     (case / "scenario.toml").write_text(text)
     code, out, _ = run_cli(capsys, "validate", "--fmu", slfm, "--scenario", case, "--report", tmp_path / "report")
     assert code == 0, out
+
+
+@pytest.mark.parametrize("option, value", [("--jobs", "0"), ("--timeout", "-1")])
+def test_bad_option_values(tmp_path, capsys, slfm, option, value):
+    err = validate_exit_2(capsys, tmp_path, "--fmu", slfm, option, value)
+    assert err.startswith(f"error: {option}: {value}")

@@ -14,7 +14,7 @@ from .runner import run_cases
 from .scenario import Scenario, find_scenarios, load_scenario
 
 HARNESS = Path(__file__).resolve().parents[3] / "harness"
-EXIT_PASS, EXIT_FAIL, EXIT_UNUSABLE = 0, 1, 2
+EXIT_PASS, EXIT_FAIL = 0, 1  # unusable input raises HarnessInputError: exit 2 in the CLI
 
 
 def load_scenarios(paths: list[str] | None, root: Path = HARNESS) -> list[Scenario]:
@@ -58,6 +58,10 @@ def plan(scenarios, fmu_paths, dist: Path, reference_root: Path | None):
 
 def validate(scenario_paths=None, fmu_paths=None, dist="dist", reference=None, report="report",
              junit=None, jobs=2, timeout=None, harness=HARNESS, out=print) -> int:
+    if jobs < 1:
+        raise HarnessInputError("--jobs", f"{jobs!r} must be at least 1")
+    if timeout is not None and not timeout > 0:
+        raise HarnessInputError("--timeout", f"{timeout!r} must be a positive number of seconds")
     scenarios = load_scenarios(scenario_paths, Path(harness))
     reference_root = Path(reference) if reference else None
     report = Path(report)
