@@ -196,3 +196,15 @@ def test_progress_bar_draws_on_a_terminal_only():
     assert "1/2 slfm_pulse[x] pass" in terminal.text and terminal.text.endswith("\n")
     assert "[" + "#" * Progress.WIDTH + "] 2/2" in terminal.text
     assert log.text == ""
+
+
+def test_amm_reference_matches_the_current_model(tmp_path, capsys):
+    """Regenerated from the AMM's current rhs, the committed reference moves by rounding only
+    (measured 8e-9 after rewrites of the rhs), far inside the 1e-6 rad bound. A change of the
+    physics would show here first: then run `flexlink reference --update-reference`."""
+    from flexlink.harness.reference import reference_result
+    scenario = next(s for s in SCENARIOS if s.name == "tlfm_amm_pulse")
+    _, fresh = reference_result(scenario, "flexlink_tlfm_amm")
+    committed = read_csv(scenario.folder / "flexlink_tlfm_amm_ref.csv")
+    for name in committed.dtype.names:
+        assert np.max(np.abs(fresh[name] - committed[name])) < 1e-7, name
