@@ -62,7 +62,7 @@ def plot_case(case, result: np.ndarray, path: Path) -> None:
     figure.suptitle(f"{case.id}: {case.scenario.description}", fontsize="medium")
     # fixed margins: tight_layout would draw the whole figure once more
     height = figure.get_figheight()
-    figure.subplots_adjust(left=0.1, right=0.98, bottom=0.55 / height, top=1 - 0.45 / height,
+    figure.subplots_adjust(left=0.1, right=0.98, bottom=0.55 / height, top=1 - 0.7 / height,
                            wspace=0.3, hspace=0.3)
     figure.savefig(path, dpi=80)
     pyplot.close(figure)
