@@ -400,14 +400,14 @@ class Dynamics:
         c, s = math.cos(yl[1]), math.sin(yl[1])
         linear = (self.linear @ y).tolist()
         w, e, ws, w_dot, e_dot, ws_dot = linear[:6]
-        # generalized force minus the elastic forces K delta + D delta_dot
-        net = [f - el for f, el in zip(generalized_force, linear[6:])]
+        elastic = linear[6:]                                      # K delta + D delta_dot
         h_p, h_t1, h_om, h_s2, h_th, h_e2, h_b, h_a = self._coriolis_coefficients(
             yl[n], yl[n + 1], c, s, w, e, ws, w_dot, e_dot, ws_dot)
-        # link 2's modal forces f_2 = net_2 - h_2, h_2 = h_s2 sigma2 (the other columns of
-        # basis_h vanish there)
+        # link 2's modal forces f_2 = tau_2 - (K delta + D delta_dot)_2 - h_2, h_2 = h_s2 sigma2
+        # (the other columns of basis_h vanish there)
         sigma2, v2 = self.sigma2_list, self.v2
-        f2 = [f - h_s2 * sg for f, sg in zip(net[r:], sigma2)]
+        f2 = [f - el - h_s2 * sg
+              for f, el, sg in zip(generalized_force[r:], elastic[r:], sigma2)]
         phi_v = phi_s = 0.0
         for f, v, sg in zip(f2, v2, sigma2):
             phi_v += v * f
@@ -421,8 +421,9 @@ class Dynamics:
             h_p + g_c * phi_s, h_t1 + g_t * phi_s, h_om + phi_v, h_th, h_e2, h_b, h_a,
         ]) @ self.assembly).tolist()
         size2 = SOLVE_SIZE * SOLVE_SIZE
-        x = cholesky_solve(assembled[:size2], [f - hr for f, hr in zip(net, assembled[size2:])]
-                           + self._border)[:r]
+        x = cholesky_solve(assembled[:size2], [
+            f - el - hr for f, el, hr in zip(generalized_force, elastic, assembled[size2:])]
+            + self._border)[:r]
         om_x = g_x = 0.0
         for o, p, xi in zip(self.Om_r, self.P_r, x):
             om_x += o * xi
