@@ -369,21 +369,19 @@ class Dynamics:
         s0 = b0[:r, :r] - float(v2 @ v2) / m2 * np.outer(om_r, om_r)
         pieces = [s0, sym(p_r, om_r), sym(p_r, th_r), sym(t1_r, om_r), np.outer(p_r, p_r),
                   sym(p_r, t1_r), np.outer(t1_r, t1_r)]
-        # bordered to the solver's size: S0 by an identity block, the other pieces by zeros
+        # in the leading block of the solver's 5 x 5 layout
         size = SOLVE_SIZE
-        bordered = np.zeros((len(pieces), size, size))
-        bordered[:, :r, :r] = pieces
-        bordered[0, r:, r:] = np.eye(size - r)
+        layout = np.zeros((len(pieces), size, size))
+        layout[:, :r, :r] = pieces
         # h_r over the columns of basis_h but S2 (zero on r): P, T1, Om, Th, E2, B_ext, A_ext
         columns = [0, 1, 2, 4, 5, 6, 7]
         basis_r = self.basis_h[:r, columns]                          # r x 7
         # one product of (S weights, h_r coefficients) with this block-diagonal matrix gives
-        # the bordered Schur complement S (row-major) and h_r + C^T f_2 / m2
+        # the Schur complement S (row-major, 5 x 5 layout) and h_r + C^T f_2 / m2
         assembly = np.zeros((len(pieces) + len(columns), size * size + r))
-        assembly[:len(pieces), :size * size] = bordered.reshape(len(pieces), size * size)
+        assembly[:len(pieces), :size * size] = layout.reshape(len(pieces), size * size)
         assembly[len(pieces):, size * size:] = basis_r.T
         self.assembly = assembly
-        self._border = [0.0] * (size - r)
         self._nan = (math.nan,) * (2 * n)
 
     def rhs(self, y: np.ndarray, generalized_force: np.ndarray) -> np.ndarray:
@@ -422,8 +420,7 @@ class Dynamics:
         ]) @ self.assembly).tolist()
         size2 = SOLVE_SIZE * SOLVE_SIZE
         x = cholesky_solve(assembled[:size2], [
-            f - el - hr for f, el, hr in zip(generalized_force, elastic, assembled[size2:])]
-            + self._border)[:r]
+            f - el - hr for f, el, hr in zip(generalized_force, elastic, assembled[size2:])], r)
         om_x = g_x = 0.0
         for o, p, xi in zip(self.Om_r, self.P_r, x):
             om_x += o * xi
@@ -504,60 +501,70 @@ class MassMatrixError(ArithmeticError):
 
 
 SOLVE_SIZE = 2 + MAX_MODES  # the largest reduced system: theta1, theta2, link 1's modes
+assert SOLVE_SIZE == 5, "cholesky_solve is written out for at most five unknowns"
 _NOT_POSITIVE = ("the inertia matrix B(q) is not positive definite (deflections too large "
                  "for the first-order model)")
 
 
-def cholesky_solve(a: list[float], r: list[float]) -> list[float]:
-    """Solve A x = r for a symmetric positive definite 5 x 5 A (row-major list of 25, lower
-    triangle read) by Cholesky factorisation A = L L^T and two triangular substitutions.
+def cholesky_solve(a: list[float], r: list[float], size: int) -> list[float]:
+    """Solve A x = r for a symmetric positive definite size x size A (3 <= size <= 5) by
+    Cholesky factorisation A = L L^T and two triangular substitutions. `a` is a 5 x 5
+    row-major list holding A in its leading block (lower triangle read), r has `size` entries.
 
-    Written out in plain Python floats: at this size it is about seven times faster than a
-    loop, and faster than numpy.linalg (whose per-call overhead dominates). A smaller system
-    is passed bordered by an identity block and zero right-hand sides."""
+    Written out in plain Python floats: at this size that is about seven times faster than a
+    loop, and faster than numpy.linalg (whose per-call overhead dominates). L is built row by
+    row, each row followed by its forward substitution, so a smaller system stops early."""
     (a00, _, _, _, _, a10, a11, _, _, _, a20, a21, a22, _, _, a30, a31, a32, a33, _,
      a40, a41, a42, a43, a44) = a
     if not a00 > 0.0:
         raise MassMatrixError(_NOT_POSITIVE)
-    l00 = math.sqrt(a00)
-    i0 = 1.0 / l00
-    l10, l20, l30, l40 = a10 * i0, a20 * i0, a30 * i0, a40 * i0
+    i0 = 1.0 / math.sqrt(a00)
+    l10 = a10 * i0
     p = a11 - l10 * l10
     if not p > 0.0:
         raise MassMatrixError(_NOT_POSITIVE)
     i1 = 1.0 / math.sqrt(p)
+    l20 = a20 * i0
     l21 = (a21 - l20 * l10) * i1
-    l31 = (a31 - l30 * l10) * i1
-    l41 = (a41 - l40 * l10) * i1
     p = a22 - l20 * l20 - l21 * l21
     if not p > 0.0:
         raise MassMatrixError(_NOT_POSITIVE)
     i2 = 1.0 / math.sqrt(p)
+    # L y = r, then L^T x = y
+    y0 = r[0] * i0
+    y1 = (r[1] - l10 * y0) * i1
+    y2 = (r[2] - l20 * y0 - l21 * y1) * i2
+    if size == 3:
+        x2 = y2 * i2
+        x1 = (y1 - l21 * x2) * i1
+        return [(y0 - l10 * x1 - l20 * x2) * i0, x1, x2]
+    l30 = a30 * i0
+    l31 = (a31 - l30 * l10) * i1
     l32 = (a32 - l30 * l20 - l31 * l21) * i2
-    l42 = (a42 - l40 * l20 - l41 * l21) * i2
     p = a33 - l30 * l30 - l31 * l31 - l32 * l32
     if not p > 0.0:
         raise MassMatrixError(_NOT_POSITIVE)
     i3 = 1.0 / math.sqrt(p)
+    y3 = (r[3] - l30 * y0 - l31 * y1 - l32 * y2) * i3
+    if size == 4:
+        x3 = y3 * i3
+        x2 = (y2 - l32 * x3) * i2
+        x1 = (y1 - l21 * x2 - l31 * x3) * i1
+        return [(y0 - l10 * x1 - l20 * x2 - l30 * x3) * i0, x1, x2, x3]
+    l40 = a40 * i0
+    l41 = (a41 - l40 * l10) * i1
+    l42 = (a42 - l40 * l20 - l41 * l21) * i2
     l43 = (a43 - l40 * l30 - l41 * l31 - l42 * l32) * i3
     p = a44 - l40 * l40 - l41 * l41 - l42 * l42 - l43 * l43
     if not p > 0.0:
         raise MassMatrixError(_NOT_POSITIVE)
     i4 = 1.0 / math.sqrt(p)
-    r0, r1, r2, r3, r4 = r
-    # L y = r
-    y0 = r0 * i0
-    y1 = (r1 - l10 * y0) * i1
-    y2 = (r2 - l20 * y0 - l21 * y1) * i2
-    y3 = (r3 - l30 * y0 - l31 * y1 - l32 * y2) * i3
-    y4 = (r4 - l40 * y0 - l41 * y1 - l42 * y2 - l43 * y3) * i4
-    # L^T x = y
+    y4 = (r[4] - l40 * y0 - l41 * y1 - l42 * y2 - l43 * y3) * i4
     x4 = y4 * i4
     x3 = (y3 - l43 * x4) * i3
     x2 = (y2 - l32 * x3 - l42 * x4) * i2
     x1 = (y1 - l21 * x2 - l31 * x3 - l41 * x4) * i1
-    x0 = (y0 - l10 * x1 - l20 * x2 - l30 * x3 - l40 * x4) * i0
-    return [x0, x1, x2, x3, x4]
+    return [(y0 - l10 * x1 - l20 * x2 - l30 * x3 - l40 * x4) * i0, x1, x2, x3, x4]
 
 
 class TLFMAmm(Model):
