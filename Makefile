@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: venv fmus validate test bench clean
+.PHONY: venv system-packages fmus validate test bench clean
 
 venv: $(STAMP)
 
@@ -14,17 +14,25 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install --quiet -e '.[test]'
 	touch $@
 
+# Debian packages the native-FMU tests need: valgrind (memcheck of the C test host) and
+# libtbb12 (the ecos co-simulation engine). Installed only when missing (needs root).
+DEBIAN_PACKAGES := valgrind libtbb12
+system-packages:
+	dpkg -s $(DEBIAN_PACKAGES) >/dev/null 2>&1 || \
+		(apt-get update -qq && apt-get install -y -qq $(DEBIAN_PACKAGES))
+
 fmus: $(STAMP)
 	$(BIN)/flexlink build --out dist
 
 validate: fmus
 	$(BIN)/flexlink validate --dist dist --report report --junit report/junit.xml
 
-test: $(STAMP)
+test: $(STAMP) system-packages
 	$(BIN)/pytest -q
 
 bench: fmus
 	$(BIN)/python bench/run.py
+	$(BIN)/python bench/bench_native.py
 
 clean:
 	rm -rf dist report build

@@ -14,23 +14,19 @@ from fmpy.build import build_platform_binary
 from fmpy.validation import validate_fmu
 
 from flexlink.catalog import MODELS
+from flexlink.harness.signals import input_table
 from flexlink.native import build_native_fmu, native_identifier, unpack
+from test_native_host import pulse_case
 
 C_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 
 
-def pulse_input(model: str) -> np.ndarray:
-    """1 V on every input for 0 <= t < 0.5 s, then 0 (a repeated time marks the edge)."""
-    names = [v.name for v in MODELS[model].interface.inputs]
-    rows = [(0.0, 1.0), (0.5, 1.0), (0.5, 0.0), (3.0, 0.0)]
-    return np.array([(t,) + (u,) * len(names) for t, u in rows],
-                    dtype=[("time", float)] + [(n, float) for n in names])
-
-
-def simulate_pulse(fmu) -> np.ndarray:
-    model = read_model_description(str(fmu)).modelName
-    identifier = next(m for m in MODELS if MODELS[m].interface.model_name == model)
-    return simulate_fmu(str(fmu), stop_time=3.0, output_interval=1e-3, input=pulse_input(identifier))
+def simulate_pulse(fmu, model: str) -> np.ndarray:
+    """fmpy on the harness's pulse scenario of the model."""
+    scenario, _ = pulse_case(model)
+    grid = scenario.grid
+    return simulate_fmu(str(fmu), stop_time=grid.stop, output_interval=grid.step,
+                        input=input_table(scenario.inputs_of(model), grid))
 
 
 @pytest.mark.parametrize("model", sorted(MODELS))
@@ -47,7 +43,7 @@ def test_validates_and_describes_a_self_contained_fmu(model, native_fmus):
     with zipfile.ZipFile(fmu) as archive:
         names = set(archive.namelist())
     sources = description.buildConfigurations[0].sourceFileSets[0].sourceFiles
-    assert {"fmi2.c", "interface.c", "linalg.c", "linear.c"} <= set(sources)
+    assert {"fmi2.c", "interface.c", "linalg.c", f"{model.removeprefix('flexlink_')}.c"} <= set(sources)
     assert {f"sources/{name}" for name in sources} <= names
     assert f"binaries/linux64/{cosim.modelIdentifier}.so" in names
 
@@ -97,22 +93,29 @@ def test_recompiles_from_its_sources(model, native_fmus, tmp_path):
     """What `fmpy compile` does on another platform: CMake from sources/ alone."""
     folder = tmp_path / "fmu"
     binary = unpack(native_fmus[model], folder)[0]
-    shipped = simulate_pulse(folder)
+    shipped = simulate_pulse(folder, model)
     binary.unlink()
     (tmp_path / "cmake").mkdir()
     build_platform_binary(folder, build_dir=tmp_path / "cmake")
     assert binary.exists()
-    rebuilt = simulate_pulse(folder)
+    rebuilt = simulate_pulse(folder, model)
     for name in shipped.dtype.names:
         assert np.max(np.abs(rebuilt[name] - shipped[name])) < 1e-12, name
 
 
 @pytest.mark.parametrize("model", sorted(MODELS))
 def test_native_and_python_variants_agree(model, native_fmus, python_fmus):
-    native = simulate_pulse(native_fmus[model])
-    python = simulate_pulse(python_fmus[model])
-    assert len(native) == len(python) == 3001
+    """Within 1e-10 rad on the linear models (both step exactly), within the harness
+    tolerance on the AMM (both integrate to the model's tolerance)."""
+    native = simulate_pulse(native_fmus[model], model)
+    python = simulate_pulse(python_fmus[model], model)
+    scenario, _ = pulse_case(model)
+    assert len(native) == len(python) == scenario.grid.count + 1
+    linear = model != "flexlink_tlfm_amm"
     for variable in MODELS[model].interface.outputs:
-        bound = 1e-10 if variable.unit == "rad" else 1e-9
+        if linear:
+            bound = 1e-10 if variable.unit == "rad" else 1e-9
+        else:
+            bound = scenario.tolerances[variable.name].max_abs
         assert np.max(np.abs(native[variable.name] - python[variable.name])) < bound, variable.name
-    assert np.max(np.abs(native[MODELS[model].interface.outputs[0].name])) > 0.1
+    assert np.max(np.abs(native[MODELS[model].interface.outputs[0].name])) > 0.05

@@ -1,9 +1,9 @@
 """The native FMUs in a C host with no Python in the process, under valgrind memcheck.
 
 The host (native/host/host.c) dlopens each binary, initialises, steps the pulse scenario,
-rolls back, restores a serialised state, resets and frees. Its outputs are compared with an
-independent reference: scipy's solve_ivp on x' = A x + B u at tight tolerance, restarted
-at the input's edge. In a second mode it calls the FMU wrongly in every way the issue lists.
+rolls back, restores a serialised state, resets and frees. Its outputs are compared with the
+harness reference data (harness/<model>_pulse). In a second mode it calls the FMU wrongly in
+every way the issue lists.
 """
 from __future__ import annotations
 
@@ -11,21 +11,22 @@ import subprocess
 
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
 
 from flexlink.catalog import MODELS
-from flexlink.native import HostScenario, compile_host, unpack
+from flexlink.harness.refdata import load_reference
+from flexlink.harness.scenario import load_scenario
+from flexlink.native import REPO, HostScenario, compile_host, unpack
 from flexlink.runtime.errors import ParameterError
 
-STEP = 1e-3
-STEPS = 3000
-PULSE_END = 500  # step index: 1 V for 0 <= t < 0.5 s, then 0 V
+HARNESS = REPO / "harness"
 VALGRIND = ["valgrind", "--quiet", "--error-exitcode=1", "--leak-check=full",
             "--errors-for-leak-kinds=definite,indirect"]
 FMI_OK, FMI_ERROR = 0, 3
 
 # Non-physical parameter values; each is checked to be refused by the Python model too.
 INVALID = {
+    "flexlink_tlfm_amm": {"link1_length": 0.0, "link2_flexural_rigidity": -1.0, "hub2_mass": -0.5,
+                          "relative_tolerance": 0.0, "delta13_start": 0.01},
     "flexlink_slfm": {"gear_efficiency": 1.5, "link_inertia": 0.0, "armature_resistance": -1.0,
                       "viscous_damping": -0.1},
     "flexlink_tlfm_decoupled": {"shoulder_hub_acc_per_deflection": -1.0,
@@ -46,11 +47,25 @@ def unpacked(native_fmus, tmp_path_factory):
     return {model: unpack(fmu, root / model)[:2] for model, fmu in native_fmus.items()}
 
 
+def pulse_case(model: str):
+    """The harness's pulse scenario of a model and its reference data (scipy solve_ivp at
+    tight tolerance, restarted at the input's edges; no FMU code)."""
+    scenario = load_scenario(HARNESS / f"{model.removeprefix('flexlink_')}_pulse" / "scenario.toml")
+    return scenario, load_reference(scenario, model).data
+
+
+def input_events(model: str) -> list[tuple[int, str, float]]:
+    """(step index, input name, value held from that communication point on)."""
+    scenario, _ = pulse_case(model)
+    return [(k, signal.name, signal.value_at_index(k)) for signal in scenario.inputs_of(model)
+            for k in sorted({0, *signal.edges}) if k < scenario.grid.count]
+
+
 def pulse_scenario(model: str, binary, guid) -> HostScenario:
     interface = MODELS[model].interface
-    inputs = [v.value_reference for v in interface.inputs]
-    events = [(0, vr, 1.0) for vr in inputs] + [(PULSE_END, vr, 0.0) for vr in inputs]
-    return HostScenario(binary, guid, STEP, STEPS, inputs,
+    grid = pulse_case(model)[0].grid
+    events = [(k, interface[name].value_reference, value) for k, name, value in input_events(model)]
+    return HostScenario(binary, guid, grid.step, grid.count, [v.value_reference for v in interface.inputs],
                         [v.value_reference for v in interface.outputs], events)
 
 
@@ -61,22 +76,18 @@ def run_host(host, scenario: HostScenario, mode: str, folder) -> str:
     return result.stdout
 
 
-def reference_pulse(model: str) -> np.ndarray:
-    """States at every communication point, integrated without any FMU code."""
-    runtime = MODELS[model](MODELS[model].interface.defaults())
-    a, b = runtime.a, runtime.b
-    times = np.arange(STEPS + 1) * STEP
-    states = np.zeros((STEPS + 1, a.shape[0]))
-    edge = PULSE_END * STEP
-    x = np.zeros(a.shape[0])
-    for start, stop, volts in ((0.0, edge, 1.0), (edge, times[-1], 0.0)):
-        inside = (times >= start) & (times <= stop)
-        u = np.full(b.shape[1], volts)
-        solution = solve_ivp(lambda t, y: a @ y + b @ u, (start, stop), x, method="DOP853",
-                             t_eval=times[inside], rtol=1e-12, atol=1e-14)
-        states[inside] = solution.y.T
-        x = solution.y[:, -1]
-    return states
+def assert_matches_reference(model: str, times, outputs: dict[str, np.ndarray], resolution: float = 0.0,
+                             first: int = 0):
+    """Every output within the harness tolerance at every communication point from the
+    `first` on; `resolution` is added for a tool that prints rounded numbers."""
+    scenario, reference = pulse_case(model)
+    reference = reference[first:]
+    assert np.allclose(times, reference["time"], rtol=0, atol=1e-12)
+    for name, values in outputs.items():
+        error = np.max(np.abs(values - reference[name]))
+        assert error <= scenario.tolerances[name].max_abs + resolution, (name, error)
+    # the pulse moved the hub: a comparison of zeros would prove nothing
+    assert np.max(np.abs(reference[MODELS[model].interface.outputs[0].name])) > 0.05
 
 
 @pytest.mark.parametrize("model", sorted(MODELS))
@@ -88,15 +99,9 @@ def test_host_run_matches_reference_and_replays(model, host, unpacked, tmp_path)
                       "# the deserialised state replays bit for bit",
                       "# a reset replays bit for bit"]
     table = np.array([[float(x) for x in line.split(",")] for line in lines[1:] if not line.startswith("#")])
-    assert table.shape == (STEPS + 1, 1 + len(scenario.outputs))
-    assert np.allclose(table[:, 0], np.arange(STEPS + 1) * STEP, rtol=0, atol=1e-12)
-    reference = reference_pulse(model)
-    units = [v.unit for v in MODELS[model].interface.outputs]
-    for column, unit in enumerate(units):
-        error = np.max(np.abs(table[:, 1 + column] - reference[:, column]))
-        assert error < (1e-8 if unit == "rad" else 1e-7), (scenario.outputs[column], error)
-    # the pulse moved the hub: a comparison of zeros would prove nothing
-    assert np.max(np.abs(table[:, 1])) > 0.1
+    assert table.shape == (scenario.steps + 1, 1 + len(scenario.outputs))
+    outputs = {v.name: table[:, 1 + k] for k, v in enumerate(MODELS[model].interface.outputs)}
+    assert_matches_reference(model, table[:, 0], outputs)
 
 
 def misuse_scenario(model: str, unpacked) -> HostScenario:

@@ -3,8 +3,8 @@
  * Every call checks its instance and pointers, then the calling sequence, then its
  * arguments; a rejected call logs why, returns fmi2Error and changes nothing, so the
  * master may go on (FMI would allow the FMU to refuse; refusing helps no one). A doStep
- * whose numerics fail returns what the model says (fmi2Discard lets the master retry
- * with a smaller step) and keeps the state at the start of the step.
+ * whose numerics fail returns fmi2Error too and keeps the state at the start of the step,
+ * so the master can restore a saved state or retry with a smaller step.
  */
 #include <math.h>
 #include <stdarg.h>

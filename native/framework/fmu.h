@@ -87,8 +87,8 @@ fmi2Status model_initialize(const ModelInstance *comp, void *data);
 /* Writes the outputs and locals of the state held in `data` into `values`. */
 void model_publish(const void *data, double *values);
 
-/* Advances comp->data by h with the inputs held. On failure it logs, returns fmi2Error or
- * fmi2Discard and leaves comp->data as it was. */
+/* Advances comp->data by h with the inputs held. On failure it logs, returns fmi2Error and
+ * leaves comp->data as it was. */
 fmi2Status model_step(ModelInstance *comp, double h);
 
 #if defined(__GNUC__)

@@ -1,0 +1,482 @@
+/* TLFM, AMM: the two-link flexible manipulator by the assumed-mode method, in C.
+ *
+ * The same model as flexlink.runtime.amm and amm_modes (read their docstrings for the
+ * derivation): clamped-mass modes of each link from the frequency equation 2.46, normalised
+ * with the tip body; the De Luca-Siciliano closed form with B(q) kept to first order in the
+ * deflections and h(q, q_dot) from its Christoffel symbols; DOPRI5 with error control over
+ * each communication step (dopri.c). q = (theta1, theta2, delta_1, delta_2), y = (q, q_dot).
+ */
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "dopri.h"
+#include "fmu.h"
+#include "linalg.h"
+
+#define MAX_MODES 3
+#define MAX_Q (2 + 2 * MAX_MODES)
+#define MAX_Y (2 * MAX_Q)
+#define PI 3.14159265358979323846
+#define GRID_POINTS_PER_PI 2000
+#define QUADRATURE_POINTS 64
+#define ROOT_RESIDUAL_LIMIT 1e-9
+#define MIN_INTERNAL_STEP 1e-12 /* s */
+
+typedef struct {
+    int count;
+    double length, density, rigidity, tip_mass, tip_inertia;
+    double z[MAX_MODES], c1[MAX_MODES], c2[MAX_MODES];
+    double tip_value[MAX_MODES], tip_slope[MAX_MODES]; /* phi(l), phi'(l) */
+    double mass_integral[MAX_MODES], moment_integral[MAX_MODES]; /* int rho phi, int rho x phi */
+    double omega[MAX_MODES];
+} LinkModes;
+
+/* The constant vectors and matrices of B(q) and h(q, q_dot) (see amm.py's docstring). */
+typedef struct {
+    int n, n1;
+    double l1, s2;
+    double P[MAX_Q], Om[MAX_Q], S2[MAX_Q], Th[MAX_Q], T1[MAX_Q], E2[MAX_Q], A_ext[MAX_Q], B_ext[MAX_Q];
+    double b0[MAX_Q * MAX_Q];
+    double stiffness[MAX_Q], damping[MAX_Q]; /* zero for the joint angles */
+    double tau[2];                           /* held over the step */
+} Dynamics;
+
+typedef struct {
+    LinkModes link[2];
+    Dynamics dyn;
+    double rtol;
+    long max_steps;
+    double y[MAX_Y];
+    double next_step; /* the integrator's memory; 0 before the first step */
+    /* first-same-as-last: f(y) at the end of the last step, valid for these y and tau */
+    int fsal_valid;
+    double fsal_tau[2], fsal_f[MAX_Y];
+} Data;
+
+const size_t model_data_size = sizeof(Data);
+
+static const int LENGTH_LIKE[] = {IDX_link1_length, IDX_link2_length, IDX_link1_density, IDX_link2_density,
+                                  IDX_link1_flexural_rigidity, IDX_link2_flexural_rigidity};
+static const int MASS_LIKE[] = {IDX_hub1_inertia, IDX_hub2_inertia, IDX_hub2_mass, IDX_payload_mass,
+                                IDX_payload_inertia, IDX_modal_damping_ratio};
+static const int MODES[2] = {IDX_modes_link1, IDX_modes_link2};
+static const int DELTA[2][MAX_MODES] = {{IDX_delta11, IDX_delta12, IDX_delta13},
+                                        {IDX_delta21, IDX_delta22, IDX_delta23}};
+static const int DELTA_DOT[2][MAX_MODES] = {{IDX_delta11_dot, IDX_delta12_dot, IDX_delta13_dot},
+                                            {IDX_delta21_dot, IDX_delta22_dot, IDX_delta23_dot}};
+static const int FREQUENCY[2][MAX_MODES] = {
+    {IDX_natural_frequency11, IDX_natural_frequency12, IDX_natural_frequency13},
+    {IDX_natural_frequency21, IDX_natural_frequency22, IDX_natural_frequency23}};
+static const int DELTA_START[2][MAX_MODES] = {{IDX_delta11_start, IDX_delta12_start, IDX_delta13_start},
+                                              {IDX_delta21_start, IDX_delta22_start, IDX_delta23_start}};
+static const int DELTA_DOT_START[2][MAX_MODES] = {
+    {IDX_delta11_dot_start, IDX_delta12_dot_start, IDX_delta13_dot_start},
+    {IDX_delta21_dot_start, IDX_delta22_dot_start, IDX_delta23_dot_start}};
+
+/* --- parameters ----------------------------------------------------------------------- */
+
+static int parameters_valid(const ModelInstance *comp) {
+    const double *p = comp->s.values;
+    size_t i;
+    int link, j;
+    for (i = 0; i < N_VARIABLES; i++)
+        if (model_variables[i].causality == CAUSALITY_PARAMETER && !require_finite(comp, (int)i)) return 0;
+    for (i = 0; i < sizeof LENGTH_LIKE / sizeof LENGTH_LIKE[0]; i++)
+        if (!require_positive(comp, LENGTH_LIKE[i])) return 0;
+    for (i = 0; i < sizeof MASS_LIKE / sizeof MASS_LIKE[0]; i++)
+        if (!require_non_negative(comp, MASS_LIKE[i])) return 0;
+    if (!require_positive(comp, IDX_relative_tolerance)) return 0;
+    if (p[IDX_max_internal_steps] < 1)
+        return reject_parameter(comp, IDX_max_internal_steps, "must be a whole number of at least 1");
+    for (link = 0; link < 2; link++) {
+        double count = p[MODES[link]];
+        if (count < 1) return reject_parameter(comp, MODES[link], "must be a whole number of at least 1");
+        if (count > MAX_MODES) return reject_parameter(comp, MODES[link], "at most 3 modes per link are supported");
+        for (j = (int)count; j < MAX_MODES; j++) {
+            if (p[DELTA_START[link][j]] != 0.0)
+                return reject_parameter(comp, DELTA_START[link][j], "this link has fewer modes");
+            if (p[DELTA_DOT_START[link][j]] != 0.0)
+                return reject_parameter(comp, DELTA_DOT_START[link][j], "this link has fewer modes");
+        }
+    }
+    return 1;
+}
+
+/* --- modes of one clamped-mass link (amm_modes.py) ------------------------------------- */
+
+/* Equation 2.46 divided by cosh z (1 + mu z + kappa z^3 + mu kappa z^4); z = beta l. */
+static double frequency_residual(double z, double mu, double kappa) {
+    double s = sin(z), c = cos(z), t = tanh(z), sech = 1.0 / cosh(z), z3 = z * z * z, z4 = z3 * z;
+    double value = (sech + c) - mu * z * (s - c * t) - kappa * z3 * (s + c * t) + mu * kappa * z4 * (sech - c);
+    return value / (1.0 + mu * z + kappa * z3 + mu * kappa * z4);
+}
+
+/* Bisection to full double precision: plain, and it cannot leave the bracket. */
+static double bisect(double lo, double hi, double mu, double kappa) {
+    double f_lo = frequency_residual(lo, mu, kappa);
+    int i;
+    for (i = 0; i < 200; i++) {
+        double mid = 0.5 * (lo + hi), f_mid;
+        if (mid <= lo || mid >= hi) break;
+        f_mid = frequency_residual(mid, mu, kappa);
+        if (f_mid == 0.0) return mid;
+        if ((f_mid < 0.0) == (f_lo < 0.0)) lo = mid, f_lo = f_mid;
+        else hi = mid;
+    }
+    return 0.5 * (lo + hi);
+}
+
+/* The first `count` roots: sign changes on a fine grid below (count + 1) pi, bisected. */
+static int frequency_roots(const ModelInstance *comp, int link, int count, double mu, double kappa, double *z) {
+    int points = GRID_POINTS_PER_PI * (count + 1), found = 0, i;
+    double z_max = (count + 1) * PI, first = z_max / points, spacing = (z_max - first) / (points - 1);
+    double previous = frequency_residual(first, mu, kappa), lo = first;
+    for (i = 1; i < points && found < count; i++) {
+        double hi = i == points - 1 ? z_max : first + i * spacing, value = frequency_residual(hi, mu, kappa);
+        if (!isfinite(value) || !isfinite(previous)) {
+            log_message(comp, fmi2Error, "parameter link %d tip loads = (%.17g, %.17g) is invalid: the frequency "
+                        "equation 2.46 is not finite for these dimensionless tip mass and inertia", link + 1, mu, kappa);
+            return 0;
+        }
+        if (signbit(previous) != signbit(value)) {
+            double root = bisect(lo, hi, mu, kappa), residual = fabs(frequency_residual(root, mu, kappa));
+            if (!(residual <= ROOT_RESIDUAL_LIMIT)) {
+                log_message(comp, fmi2Error, "modes of link %d: the sign change of equation 2.46 near z = %.17g "
+                            "is not a root (residual %.3g)", link + 1, root, residual);
+                return 0;
+            }
+            z[found++] = root;
+        }
+        previous = value, lo = hi;
+    }
+    if (found < count) {
+        log_message(comp, fmi2Error, "parameter modes of link %d = %d is invalid: only %d roots of the frequency "
+                    "equation 2.46 found below z = %.3f", link + 1, count, found, z_max);
+        return 0;
+    }
+    return 1;
+}
+
+/* phi^(derivative)(x) = beta^d (c1 (sin - sinh)^(d) + c2 (cos - cosh)^(d)) of beta x. */
+static double shape(double beta, double c1, double c2, double x, int derivative) {
+    double bx = beta * x, s = sin(bx), c = cos(bx), sh = sinh(bx), ch = cosh(bx);
+    const double first[4] = {s - sh, c - ch, -s - sh, -c - ch};
+    const double second[4] = {c - ch, -s - sh, -c - ch, s - sh};
+    return pow(beta, derivative) * (c1 * first[derivative] + c2 * second[derivative]);
+}
+
+/* Gauss-Legendre nodes and weights on [-1, 1] by Newton's method on P_n. */
+static void gauss_legendre(int n, double *nodes, double *weights) {
+    int i, k, iteration;
+    for (i = 0; i < n; i++) {
+        double x = cos(PI * (i + 0.75) / (n + 0.5)), derivative = 1.0;
+        for (iteration = 0; iteration < 100; iteration++) {
+            double p0 = 1.0, p1 = x, dx;
+            for (k = 2; k <= n; k++) {
+                double p2 = ((2 * k - 1) * x * p1 - (k - 1) * p0) / k;
+                p0 = p1, p1 = p2;
+            }
+            derivative = n * (x * p1 - p0) / (x * x - 1.0);
+            dx = p1 / derivative;
+            x -= dx;
+            if (fabs(dx) < 1e-16) break;
+        }
+        nodes[i] = x;
+        weights[i] = 2.0 / ((1.0 - x * x) * derivative * derivative);
+    }
+}
+
+/* The null vector (C1, C2) of the tip conditions F(beta), from its better-conditioned row. */
+static void null_vector(double z, double mu, double kappa, double *c1, double *c2) {
+    double s = sin(z), c = cos(z), sh = sinh(z), ch = cosh(z), k3 = kappa * z * z * z, mz = mu * z;
+    double f0[2] = {-(s + sh) - k3 * (c - ch), -(c + ch) + k3 * (s + sh)};
+    double f1[2] = {-(c + ch) + mz * (s - sh), (s - sh) + mz * (c - ch)};
+    const double *row = fabs(f0[0]) + fabs(f0[1]) >= fabs(f1[0]) + fabs(f1[1]) ? f0 : f1;
+    *c1 = row[1], *c2 = -row[0];
+}
+
+/* Normalisation int rho phi^2 + M phi(l)^2 + J phi'(l)^2 = rho l, with int rho phi > 0; then
+ * the modal constants. */
+static void normalise(LinkModes *m, int j, const double *x, const double *w) {
+    double beta = m->z[j] / m->length, c1, c2, phi_squared = 0.0, phi_sum = 0.0, tv, ts, scale;
+    int i;
+    null_vector(m->z[j], m->tip_mass / (m->density * m->length),
+                m->tip_inertia / (m->density * m->length * m->length * m->length), &c1, &c2);
+    for (i = 0; i < QUADRATURE_POINTS; i++) {
+        double phi = shape(beta, c1, c2, x[i], 0);
+        phi_squared += w[i] * phi * phi;
+        phi_sum += w[i] * phi;
+    }
+    tv = shape(beta, c1, c2, m->length, 0);
+    ts = shape(beta, c1, c2, m->length, 1);
+    scale = 1.0 / sqrt((m->density * phi_squared + m->tip_mass * tv * tv + m->tip_inertia * ts * ts) /
+                       (m->density * m->length));
+    if (m->density * phi_sum < 0.0) scale = -scale;
+    m->c1[j] = c1 * scale, m->c2[j] = c2 * scale;
+    m->tip_value[j] = shape(beta, m->c1[j], m->c2[j], m->length, 0);
+    m->tip_slope[j] = shape(beta, m->c1[j], m->c2[j], m->length, 1);
+    m->mass_integral[j] = m->moment_integral[j] = 0.0;
+    for (i = 0; i < QUADRATURE_POINTS; i++) {
+        double phi = shape(beta, m->c1[j], m->c2[j], x[i], 0);
+        m->mass_integral[j] += phi * w[i];
+        m->moment_integral[j] += phi * w[i] * x[i];
+    }
+    m->mass_integral[j] *= m->density;
+    m->moment_integral[j] *= m->density;
+    m->omega[j] = beta * beta * sqrt(m->rigidity / m->density);
+}
+
+static int link_modes(const ModelInstance *comp, int link, LinkModes *m) {
+    double nodes[QUADRATURE_POINTS], weights[QUADRATURE_POINTS], x[QUADRATURE_POINTS], w[QUADRATURE_POINTS];
+    double l = m->length;
+    int i, j;
+    if (!frequency_roots(comp, link, m->count, m->tip_mass / (m->density * l), m->tip_inertia / (m->density * l * l * l),
+                         m->z))
+        return 0;
+    gauss_legendre(QUADRATURE_POINTS, nodes, weights);
+    for (i = 0; i < QUADRATURE_POINTS; i++) x[i] = 0.5 * l * (nodes[i] + 1.0), w[i] = 0.5 * l * weights[i];
+    for (j = 0; j < m->count; j++) normalise(m, j, x, w);
+    return 1;
+}
+
+/* Tip loads (GUIDE section 1): link 1 carries hub 2, link 2 and the payload as one rigid
+ * body; link 2 carries the payload. */
+static void set_links(const double *p, LinkModes *link) {
+    double l2 = p[IDX_link2_length], rho2 = p[IDX_link2_density], m_p = p[IDX_payload_mass];
+    memset(link, 0, 2 * sizeof *link);
+    link[0].length = p[IDX_link1_length], link[1].length = l2;
+    link[0].density = p[IDX_link1_density], link[1].density = rho2;
+    link[0].rigidity = p[IDX_link1_flexural_rigidity], link[1].rigidity = p[IDX_link2_flexural_rigidity];
+    link[0].count = (int)p[IDX_modes_link1], link[1].count = (int)p[IDX_modes_link2];
+    link[0].tip_mass = p[IDX_hub2_mass] + rho2 * l2 + m_p;
+    link[0].tip_inertia = p[IDX_hub2_inertia] + rho2 * l2 * l2 * l2 / 3 + p[IDX_payload_inertia] + m_p * l2 * l2;
+    link[1].tip_mass = m_p;
+    link[1].tip_inertia = p[IDX_payload_inertia];
+}
+
+/* --- dynamics (amm.py, Dynamics) -------------------------------------------------------- */
+
+/* B0: the part of B(q) that depends on neither theta2 nor delta (amm.constant_inertia). */
+static void constant_inertia(const double *p, const LinkModes *link, Dynamics *d) {
+    const LinkModes *m1 = &link[0], *m2 = &link[1];
+    int n = d->n, f1 = 2, f2 = 2 + m1->count, i, j;
+    double l1 = m1->length, l2 = m2->length, m12 = m1->tip_mass, j2 = m1->tip_inertia;
+    double m_p = p[IDX_payload_mass], j_p = p[IDX_payload_inertia];
+    double *b0 = d->b0;
+    memset(b0, 0, sizeof d->b0);
+    b0[0] = p[IDX_hub1_inertia] + m1->density * l1 * l1 * l1 / 3 + m12 * l1 * l1 + j2;
+    b0[1] = b0[n] = b0[n + 1] = j2;
+    for (i = 0; i < m1->count; i++) {
+        b0[f1 + i] = b0[(f1 + i) * n] = m1->moment_integral[i] + m12 * l1 * m1->tip_value[i] + j2 * m1->tip_slope[i];
+        b0[n + f1 + i] = b0[(f1 + i) * n + 1] = j2 * m1->tip_slope[i];
+        b0[(f1 + i) * n + f1 + i] = m1->density * l1;
+    }
+    for (j = 0; j < m2->count; j++) {
+        /* joint-2 coupling of link 2's modes: link, payload translation and payload rotation */
+        double v2 = m2->moment_integral[j] + m_p * l2 * m2->tip_value[j] + j_p * m2->tip_slope[j];
+        b0[f2 + j] = b0[(f2 + j) * n] = b0[n + f2 + j] = b0[(f2 + j) * n + 1] = v2;
+        for (i = 0; i < m1->count; i++) b0[(f1 + i) * n + f2 + j] = b0[(f2 + j) * n + f1 + i] = m1->tip_slope[i] * v2;
+        b0[(f2 + j) * n + f2 + j] = m2->density * l2;
+    }
+}
+
+static void init_dynamics(const double *p, const LinkModes *link, Dynamics *d) {
+    const LinkModes *m1 = &link[0], *m2 = &link[1];
+    double zeta = p[IDX_modal_damping_ratio];
+    int f1 = 2, f2 = 2 + m1->count, i, k;
+    memset(d, 0, sizeof *d);
+    d->n1 = m1->count;
+    d->n = 2 + m1->count + m2->count;
+    d->l1 = m1->length;
+    d->s2 = m2->density * m2->length * m2->length / 2 + p[IDX_payload_mass] * m2->length;
+    d->P[0] = m1->length;
+    d->Om[0] = d->Om[1] = d->Th[0] = d->Th[1] = d->T1[0] = d->E2[1] = 1.0;
+    for (i = 0; i < m1->count; i++) {
+        d->P[f1 + i] = d->A_ext[f1 + i] = m1->tip_value[i];
+        d->Om[f1 + i] = d->B_ext[f1 + i] = m1->tip_slope[i];
+    }
+    for (i = 0; i < m2->count; i++) d->S2[f2 + i] = m2->mass_integral[i] + p[IDX_payload_mass] * m2->tip_value[i];
+    for (k = 0; k < 2; k++)
+        for (i = 0; i < link[k].count; i++) {
+            double modal_mass = link[k].density * link[k].length, omega = link[k].omega[i];
+            int q = (k == 0 ? f1 : f2) + i;
+            d->stiffness[q] = omega * omega * modal_mass;
+            d->damping[q] = 2.0 * zeta * omega * modal_mass;
+        }
+    constant_inertia(p, link, d);
+}
+
+static double dot(int n, const double *a, const double *b) {
+    double sum = 0.0;
+    int i;
+    for (i = 0; i < n; i++) sum += a[i] * b[i];
+    return sum;
+}
+
+/* B(q) = B0 + X + X^T with X = P U^T + T1 W^T, first order in the deflections. */
+static void inertia(const Dynamics *d, double c, double s, double w, double e, double ws, double *b) {
+    int n = d->n, i, j;
+    double u[MAX_Q], wv[MAX_Q];
+    for (j = 0; j < n; j++) {
+        u[j] = (c * d->s2 - s * ws) * d->Om[j] + (c - s * e) * d->S2[j] - s * e * d->s2 * d->Th[j];
+        wv[j] = s * w * d->s2 * d->Om[j] + s * w * d->S2[j];
+    }
+    for (i = 0; i < n; i++)
+        for (j = 0; j < n; j++)
+            b[i * n + j] = d->b0[i * n + j] + d->P[i] * u[j] + d->T1[i] * wv[j] + d->P[j] * u[i] + d->T1[j] * wv[i];
+}
+
+/* h(q, q_dot) of the truncated B by its Christoffel symbols (amm.Dynamics.coriolis). */
+static void coriolis(const Dynamics *d, const double *y, double c, double s, double *h) {
+    int n = d->n, i;
+    const double *q = y, *q_dot = y + n;
+    double w = dot(n, d->A_ext, q), e = dot(n, d->B_ext, q), ws = dot(n, d->S2, q);
+    double w_dot = dot(n, d->A_ext, q_dot), e_dot = dot(n, d->B_ext, q_dot), ws_dot = dot(n, d->S2, q_dot);
+    double th1_dot = q_dot[0], th2_dot = q_dot[1], s2 = d->s2;
+    double omega = th1_dot + th2_dot + e_dot, ths_dot = th1_dot + th2_dot, p_dot = d->l1 * th1_dot + w_dot;
+    /* U_dot = ua Om + ub S2 + uc Th;  W_dot = wc (s2 Om + S2) */
+    double ua = -s * th2_dot * s2 - c * th2_dot * ws - s * ws_dot;
+    double ub = -s * th2_dot - c * th2_dot * e - s * e_dot;
+    double uc = -(c * th2_dot * e + s * e_dot) * s2;
+    double u_dot_q = ua * omega + ub * ws_dot + uc * ths_dot;
+    double wc = c * th2_dot * w + s * w_dot, wq = s2 * omega + ws_dot;
+    double gu = (-s * s2 - c * ws) * omega + (-s - c * e) * ws_dot - c * e * s2 * ths_dot;
+    const double coefficient[8] = {
+        u_dot_q, wc * wq, p_dot * ua + th1_dot * wc * s2, p_dot * ub + th1_dot * wc + p_dot * s * omega,
+        p_dot * uc, -p_dot * gu - th1_dot * c * w * wq, p_dot * s * (ws_dot + s2 * ths_dot), -th1_dot * s * wq};
+    const double *basis[8] = {d->P, d->T1, d->Om, d->S2, d->Th, d->E2, d->B_ext, d->A_ext};
+    for (i = 0; i < n; i++) {
+        int k;
+        h[i] = 0.0;
+        for (k = 0; k < 8; k++) h[i] += basis[k][i] * coefficient[k];
+    }
+}
+
+/* y' for y = (q, q_dot): B(q) q_ddot = [tau; 0] - h - [0; K delta + D delta_dot], by Cholesky.
+ * Returns 0 when B is not positive definite (deflections too large for the first-order B). */
+static int rhs(const void *context, const double *y, double *dy) {
+    const Dynamics *d = context;
+    int n = d->n, i;
+    double b[MAX_Q * MAX_Q], h[MAX_Q], *force = dy + n;
+    double c = cos(y[1]), s = sin(y[1]);
+    inertia(d, c, s, dot(n, d->A_ext, y), dot(n, d->B_ext, y), dot(n, d->S2, y), b);
+    coriolis(d, y, c, s, h);
+    for (i = 0; i < n; i++) force[i] = (i < 2 ? d->tau[i] : 0.0) - h[i] - d->stiffness[i] * y[i] - d->damping[i] * y[n + i];
+    if (!cholesky(n, b)) return 0;
+    cholesky_solve(n, b, force);
+    memcpy(dy, y + n, sizeof(double) * n);
+    return 1;
+}
+
+/* T + U of the truncated model (what the equations conserve without damping). */
+static double energy(const Dynamics *d, const double *y) {
+    int n = d->n, i, j;
+    double b[MAX_Q * MAX_Q], kinetic = 0.0, potential = 0.0;
+    inertia(d, cos(y[1]), sin(y[1]), dot(n, d->A_ext, y), dot(n, d->B_ext, y), dot(n, d->S2, y), b);
+    for (i = 0; i < n; i++) {
+        for (j = 0; j < n; j++) kinetic += y[n + i] * b[i * n + j] * y[n + j];
+        potential += d->stiffness[i] * y[i] * y[i];
+    }
+    return 0.5 * kinetic + 0.5 * potential;
+}
+
+/* --- the model interface ---------------------------------------------------------------- */
+
+fmi2Status model_initialize(const ModelInstance *comp, void *data) {
+    Data *m = data;
+    const double *p = comp->s.values;
+    int k, j, q;
+    if (!parameters_valid(comp)) return fmi2Error;
+    memset(m, 0, sizeof *m);
+    set_links(p, m->link);
+    for (k = 0; k < 2; k++)
+        if (!link_modes(comp, k, &m->link[k])) return fmi2Error;
+    init_dynamics(p, m->link, &m->dyn);
+    m->rtol = comp->s.tolerance > 0.0 ? comp->s.tolerance : p[IDX_relative_tolerance];
+    m->max_steps = (long)p[IDX_max_internal_steps];
+    m->y[0] = p[IDX_theta1_start], m->y[1] = p[IDX_theta2_start];
+    m->y[m->dyn.n] = p[IDX_theta1_dot_start], m->y[m->dyn.n + 1] = p[IDX_theta2_dot_start];
+    for (k = 0, q = 2; k < 2; k++)
+        for (j = 0; j < m->link[k].count; j++, q++) {
+            m->y[q] = p[DELTA_START[k][j]];
+            m->y[m->dyn.n + q] = p[DELTA_DOT_START[k][j]];
+        }
+    return fmi2OK;
+}
+
+/* r3 = R(theta1) ([l1, w1e] + E1 R(theta2) [l2, w2e]), E1 linearised (seed 2.30). */
+static void tip_position(double th1, double th2, double l1, double w1e, double slope1, double l2, double w2e,
+                         double *x, double *y) {
+    double c2 = cos(th2), s2 = sin(th2), ux = c2 * l2 - s2 * w2e, uy = s2 * l2 + c2 * w2e;
+    double ax = l1 + ux - slope1 * uy, ay = w1e + uy + slope1 * ux, c1 = cos(th1), s1 = sin(th1);
+    *x = c1 * ax - s1 * ay;
+    *y = s1 * ax + c1 * ay;
+}
+
+void model_publish(const void *data, double *values) {
+    const Data *m = data;
+    const LinkModes *l1 = &m->link[0], *l2 = &m->link[1];
+    const double *y = m->y;
+    int n = m->dyn.n, k, j;
+    double w1e = 0.0, slope1 = 0.0, w2e = 0.0, alpha1, alpha2;
+    for (j = 0; j < l1->count; j++) w1e += l1->tip_value[j] * y[2 + j], slope1 += l1->tip_slope[j] * y[2 + j];
+    for (j = 0; j < l2->count; j++) w2e += l2->tip_value[j] * y[2 + l1->count + j];
+    alpha1 = w1e / l1->length, alpha2 = w2e / l2->length;
+    values[IDX_theta1] = y[0], values[IDX_theta2] = y[1];
+    values[IDX_theta1_dot] = y[n], values[IDX_theta2_dot] = y[n + 1];
+    values[IDX_alpha1] = alpha1, values[IDX_alpha2] = alpha2;
+    values[IDX_tip_angle1] = y[0] + alpha1;
+    values[IDX_tip_angle2] = y[0] + alpha1 + y[1] + alpha2;
+    tip_position(y[0], y[1], l1->length, w1e, slope1, l2->length, w2e, &values[IDX_tip_x], &values[IDX_tip_y]);
+    values[IDX_energy] = energy(&m->dyn, y);
+    for (k = 0; k < 2; k++) {
+        int q = k == 0 ? 2 : 2 + l1->count; /* the link's first modal coordinate in q */
+        for (j = 0; j < MAX_MODES; j++) {
+            int used = j < m->link[k].count;
+            values[DELTA[k][j]] = used ? y[q + j] : 0.0;
+            values[DELTA_DOT[k][j]] = used ? y[n + q + j] : 0.0;
+            values[FREQUENCY[k][j]] = used ? m->link[k].omega[j] / (2 * PI) : 0.0;
+        }
+    }
+}
+
+static const char *const FAILURES[] = {"", "the internal step size fell below the minimum",
+                                       "more internal steps were needed than max_internal_steps allows",
+                                       "the inertia matrix B(q) is not positive definite (deflections too large "
+                                       "for the first-order model)"};
+
+fmi2Status model_step(ModelInstance *comp, double h) {
+    Data *m = comp->data;
+    Dynamics *d = &m->dyn;
+    int n2 = 2 * d->n, i;
+    DopriSettings settings;
+    DopriResult result;
+    DopriStatus status;
+    for (i = 0; i < n2; i++)
+        if (!isfinite(m->y[i])) {
+            log_message(comp, fmi2Error, "the state at the start of the step at t = %.17g is not finite", comp->s.time);
+            return fmi2Error;
+        }
+    if (!m->fsal_valid || m->fsal_tau[0] != comp->s.values[IDX_tau1] || m->fsal_tau[1] != comp->s.values[IDX_tau2])
+        m->fsal_valid = 0;
+    d->tau[0] = comp->s.values[IDX_tau1], d->tau[1] = comp->s.values[IDX_tau2];
+    settings.rtol = settings.atol = m->rtol;
+    settings.h_min = fmin(MIN_INTERNAL_STEP, h);
+    settings.max_steps = m->max_steps;
+    status = dopri_integrate(rhs, d, n2, m->y, m->fsal_valid ? m->fsal_f : NULL, h, m->next_step, &settings, &result);
+    if (status != DOPRI_OK) {
+        log_message(comp, fmi2Error, "step at t = %.17g with h = %.17g failed: %s (internal step %.3g s at %.6g s "
+                    "into the step); the state is kept at the start of the step", comp->s.time, h, FAILURES[status],
+                    result.h_failed, result.t_failed);
+        /* fmi2Error, not fmi2Discard: a master such as fmpy retries a discarded step of the
+         * same size forever, and the pythonfmu variant reports these faults as errors too */
+        return fmi2Error;
+    }
+    memcpy(m->y, result.y, sizeof(double) * n2);
+    memcpy(m->fsal_f, result.f_end, sizeof(double) * n2);
+    memcpy(m->fsal_tau, d->tau, sizeof d->tau);
+    m->fsal_valid = 1;
+    m->next_step = result.next_step;
+    return fmi2OK;
+}
