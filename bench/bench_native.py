@@ -1,0 +1,109 @@
+"""Benchmark of the native FMUs (not a test): the median cost of one doStep
+
+- in the C host (native/host/host.c, no Python in the process): doStep alone, and a full
+  master cycle (set inputs, doStep, get outputs);
+- in fmpy (raw FMI calls through ctypes from Python, no recording): doStep alone;
+- side by side, the pythonfmu variant in the same C host, with libpython preloaded and
+  numpy on PYTHONPATH (GUIDE section 2).
+
+Each model runs its harness pulse scenario at 1 ms. Prints one table; `make bench` runs it.
+"""
+from __future__ import annotations
+
+import os
+import statistics
+import subprocess
+import sys
+import sysconfig
+import tempfile
+import time
+from pathlib import Path
+
+from fmpy.fmi2 import FMU2Slave
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "tests"))
+
+from flexlink.build import build_python_fmu  # noqa: E402
+from flexlink.catalog import MODELS  # noqa: E402
+from flexlink.native import HostScenario, build_native_fmu, compile_host, unpack  # noqa: E402
+from test_native_host import pulse_scenario  # noqa: E402
+
+PYTHONFMU_STEPS = 1000  # the pythonfmu variant is slow: a shorter run of the same scenario
+FMPY_REPEATS = 7
+
+
+def host_bench(host: Path, scenario: HostScenario, folder: Path, env=None) -> dict[str, float]:
+    path = scenario.write(folder / "bench.txt")
+    run = subprocess.run([str(host), str(path), "bench"], capture_output=True, text=True, env=env)
+    result = {key: float(value) for key, value in (line.split() for line in run.stdout.splitlines())}
+    if set(result) != {"do_step_ns", "cycle_ns"}:
+        raise RuntimeError(f"the host failed on {scenario.library.name}: {run.stderr[-2000:]}")
+    if run.returncode != 0:
+        # a pythonfmu binary in a C host may abort when the process exits (GUIDE section 2),
+        # after the figures were printed
+        print(f"note: the host exited with {run.returncode} after measuring {scenario.library.name}: "
+              f"{run.stderr.strip().splitlines()[-1]}")
+    return result
+
+
+def fmpy_step_ns(folder: Path, scenario: HostScenario) -> float:
+    """Median over repeats of the mean doStep cost through fmpy's ctypes wrapper."""
+    description_guid, identifier = scenario.guid, scenario.library.stem
+    slave = FMU2Slave(guid=description_guid, unzipDirectory=str(folder), modelIdentifier=identifier,
+                      instanceName="bench")
+    slave.instantiate()
+    results = []
+    for _ in range(FMPY_REPEATS):
+        slave.reset()
+        slave.setupExperiment(startTime=0.0)
+        slave.enterInitializationMode()
+        slave.exitInitializationMode()
+        slave.setReal(scenario.inputs, [1e-3] * len(scenario.inputs))
+        start = time.perf_counter()
+        for k in range(scenario.steps):
+            slave.doStep(currentCommunicationPoint=k * scenario.step, communicationStepSize=scenario.step)
+        results.append((time.perf_counter() - start) / scenario.steps * 1e9)
+    slave.terminate()
+    slave.freeInstance()
+    return statistics.median(results)
+
+
+def python_environment() -> dict[str, str]:
+    libpython = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("LDLIBRARY")
+    site = sysconfig.get_paths()["purelib"]
+    return os.environ | {"LD_PRELOAD": str(libpython), "PYTHONPATH": site, "OPENBLAS_NUM_THREADS": "1"}
+
+
+def bench_model(model: str, host: Path, root: Path) -> dict[str, float]:
+    native = unpack(build_native_fmu(model, root / "native"), root / f"{model}_native")
+    scenario = pulse_scenario(model, *native[:2])
+    result = host_bench(host, scenario, root)
+    result["fmpy_ns"] = fmpy_step_ns(root / f"{model}_native", scenario)
+    folder = root / f"{model}_python"
+    binary, guid, _ = unpack(build_python_fmu(model, root / "python"), folder)
+    python = pulse_scenario(model, binary, guid)
+    python.steps = PYTHONFMU_STEPS
+    python.resources = (folder / "resources").as_uri()
+    python_result = host_bench(host, python, root, env=python_environment())
+    result["python_do_step_ns"] = python_result["do_step_ns"]
+    result["python_cycle_ns"] = python_result["cycle_ns"]
+    return result
+
+
+def main() -> int:
+    with tempfile.TemporaryDirectory(prefix="flexlink_bench_native_") as tmp:
+        root = Path(tmp)
+        host = compile_host(root / "host")
+        print("median cost per 1 ms doStep, pulse scenario (ns; cycle = set inputs + doStep + get outputs)")
+        print(f"{'model':26s} {'C host':>9s} {'C cycle':>9s} {'fmpy':>9s} {'pythonfmu':>11s} {'ratio':>7s}")
+        for model in MODELS:
+            r = bench_model(model, host, root)
+            ratio = r["python_do_step_ns"] / r["do_step_ns"]
+            print(f"{model:26s} {r['do_step_ns']:9.0f} {r['cycle_ns']:9.0f} {r['fmpy_ns']:9.0f} "
+                  f"{r['python_do_step_ns']:11.0f} {ratio:6.0f}x")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
