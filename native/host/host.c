@@ -426,19 +426,25 @@ static int compare_doubles(const void *a, const void *b) {
     return (x > y) - (x < y);
 }
 
+static int has_event(const Scenario *s, long k) {
+    size_t e;
+    for (e = 0; e < s->n_events; e++)
+        if (s->event_step[e] == k) return 1;
+    return 0;
+}
+
 /* One pass through the scenario from a fresh initialisation; returns nanoseconds per step.
  * A cycle sets the inputs, steps and gets the outputs, as a master does; with cycle false
- * the inputs stay held and only doStep is timed (no clock call inside the loop). */
+ * the inputs are set only where they change and the rest is doStep alone (no clock call
+ * inside the loop). */
 static double timed_pass(const Api *api, const Scenario *s, fmi2Component c, int cycle) {
     double inputs[MAX_ITEMS], outputs[MAX_ITEMS], start;
     long k;
     check(api->reset(c), "fmi2Reset");
     initialise(api, s, c);
-    inputs_at(s, 0, inputs);
-    check(api->set_real(c, s->input_vr, s->n_inputs, inputs), "fmi2SetReal");
     start = now_ns();
     for (k = 0; k < s->steps; k++) {
-        if (cycle) {
+        if (cycle || has_event(s, k)) {
             inputs_at(s, k, inputs);
             check(api->set_real(c, s->input_vr, s->n_inputs, inputs), "fmi2SetReal");
         }

@@ -314,7 +314,8 @@ static double dot(int n, const double *a, const double *b) {
     return sum;
 }
 
-/* B(q) = B0 + X + X^T with X = P U^T + T1 W^T, first order in the deflections. */
+/* The lower triangle (all that cholesky reads) of B(q) = B0 + X + X^T with
+ * X = P U^T + T1 W^T, first order in the deflections. T1 = (1, 0, ..., 0) picks row 0. */
 static void inertia(const Dynamics *d, double c, double s, double w, double e, double ws, double *b) {
     int n = d->n, i, j;
     double u[MAX_Q], wv[MAX_Q];
@@ -323,15 +324,16 @@ static void inertia(const Dynamics *d, double c, double s, double w, double e, d
         wv[j] = s * w * d->s2 * d->Om[j] + s * w * d->S2[j];
     }
     for (i = 0; i < n; i++)
-        for (j = 0; j < n; j++)
-            b[i * n + j] = d->b0[i * n + j] + d->P[i] * u[j] + d->T1[i] * wv[j] + d->P[j] * u[i] + d->T1[j] * wv[i];
+        for (j = 0; j <= i; j++) b[i * n + j] = d->b0[i * n + j] + d->P[i] * u[j] + d->P[j] * u[i];
+    for (i = 0; i < n; i++) b[i * n] += wv[i];
+    b[0] += wv[0];
 }
 
 /* h(q, q_dot) of the truncated B by its Christoffel symbols (amm.Dynamics.coriolis). */
-static void coriolis(const Dynamics *d, const double *y, double c, double s, double *h) {
+static void coriolis(const Dynamics *d, const double *y, double c, double s, double w, double e, double ws,
+                     double *h) {
     int n = d->n, i;
-    const double *q = y, *q_dot = y + n;
-    double w = dot(n, d->A_ext, q), e = dot(n, d->B_ext, q), ws = dot(n, d->S2, q);
+    const double *q_dot = y + n;
     double w_dot = dot(n, d->A_ext, q_dot), e_dot = dot(n, d->B_ext, q_dot), ws_dot = dot(n, d->S2, q_dot);
     double th1_dot = q_dot[0], th2_dot = q_dot[1], s2 = d->s2;
     double omega = th1_dot + th2_dot + e_dot, ths_dot = th1_dot + th2_dot, p_dot = d->l1 * th1_dot + w_dot;
@@ -360,8 +362,9 @@ static int rhs(const void *context, const double *y, double *dy) {
     int n = d->n, i;
     double b[MAX_Q * MAX_Q], h[MAX_Q], *force = dy + n;
     double c = cos(y[1]), s = sin(y[1]);
-    inertia(d, c, s, dot(n, d->A_ext, y), dot(n, d->B_ext, y), dot(n, d->S2, y), b);
-    coriolis(d, y, c, s, h);
+    double w = dot(n, d->A_ext, y), e = dot(n, d->B_ext, y), ws = dot(n, d->S2, y); /* tip deflection terms */
+    inertia(d, c, s, w, e, ws, b);
+    coriolis(d, y, c, s, w, e, ws, h);
     for (i = 0; i < n; i++) force[i] = (i < 2 ? d->tau[i] : 0.0) - h[i] - d->stiffness[i] * y[i] - d->damping[i] * y[n + i];
     if (!cholesky(n, b)) return 0;
     cholesky_solve(n, b, force);
@@ -375,7 +378,8 @@ static double energy(const Dynamics *d, const double *y) {
     double b[MAX_Q * MAX_Q], kinetic = 0.0, potential = 0.0;
     inertia(d, cos(y[1]), sin(y[1]), dot(n, d->A_ext, y), dot(n, d->B_ext, y), dot(n, d->S2, y), b);
     for (i = 0; i < n; i++) {
-        for (j = 0; j < n; j++) kinetic += y[n + i] * b[i * n + j] * y[n + j];
+        kinetic += y[n + i] * b[i * n + i] * y[n + i];
+        for (j = 0; j < i; j++) kinetic += 2.0 * y[n + i] * b[i * n + j] * y[n + j];
         potential += d->stiffness[i] * y[i] * y[i];
     }
     return 0.5 * kinetic + 0.5 * potential;
