@@ -32,7 +32,6 @@ test: $(STAMP) system-packages
 
 bench: fmus
 	$(BIN)/python bench/run.py
-	$(BIN)/python bench/bench_native.py
 
 clean:
 	rm -rf dist report build
