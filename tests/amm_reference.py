@@ -80,7 +80,6 @@ def lagrangian_model(p: dict, link1, link2) -> LagrangianModel:
     w1e = sum(aj * dj for aj, dj in zip(a, d1))
     e1 = sum(bj * dj for bj, dj in zip(b, d1))
     w2 = sum(fj * dj for fj, dj in zip(f2, d2))
-    w2e = sum(aj * dj for aj, dj in zip(a2, d2))
     e2 = sum(bj * dj for bj, dj in zip(b2, d2))
     r1 = rotation(th1)
     slope = sp.Matrix([[1, -e1], [e1, 1]])  # the linearised E1 of equation 2.27

@@ -160,18 +160,18 @@ INTERFACE = ModelInterface(
     ]),
 )
 
-LENGTH_LIKE = ("link1_length", "link2_length", "link1_density", "link2_density",
-               "link1_flexural_rigidity", "link2_flexural_rigidity")
-MASS_LIKE = ("hub1_inertia", "hub2_inertia", "hub2_mass", "payload_mass", "payload_inertia",
-             "modal_damping_ratio")
+POSITIVE_PARAMETERS = ("link1_length", "link2_length", "link1_density", "link2_density",
+                       "link1_flexural_rigidity", "link2_flexural_rigidity")
+NON_NEGATIVE_PARAMETERS = ("hub1_inertia", "hub2_inertia", "hub2_mass", "payload_mass",
+                           "payload_inertia", "modal_damping_ratio")
 
 
 def validate(p: dict[str, float]) -> None:
     for v in INTERFACE.parameters:
         require_finite(v.name, p[v.name])
-    for name in LENGTH_LIKE:
+    for name in POSITIVE_PARAMETERS:
         require_positive(name, p[name])
-    for name in MASS_LIKE:
+    for name in NON_NEGATIVE_PARAMETERS:
         require_non_negative(name, p[name])
     require_positive("relative_tolerance", p["relative_tolerance"])
     for name in ("modes_link1", "modes_link2", "max_internal_steps"):
@@ -216,8 +216,7 @@ class Dynamics:
         self.flex1 = slice(2, 2 + n1)
         self.flex2 = slice(2 + n1, n)
         l1, l2 = link1.length, link2.length
-        m_p, j_p = p["payload_mass"], p["payload_inertia"]
-        tip1 = link1.tip
+        m_p = p["payload_mass"]
         self.l1 = l1
         # first moment of link 2 and payload about joint 2
         self.s2 = link2.density * l2**2 / 2 + m_p * l2
@@ -239,7 +238,6 @@ class Dynamics:
         self.E2 = vector((0.0, 1.0))
         self.A_ext = vector(flex1=a)
         self.B_ext = vector(flex1=b)
-        self.PT = np.stack([self.P, self.T1], axis=1)               # N x 2
         self.basis_b = np.stack([self.Om, self.S2, self.Th])         # 3 x N
         # columns of the Coriolis basis, see coriolis()
         self.basis_h = np.stack([self.P, self.T1, self.Om, self.S2, self.Th, self.E2,
@@ -468,6 +466,7 @@ class Dynamics:
             squares += value * value
         return w1e, slope1, w2e, 0.5 * squares + p_dot * u_q + th1_dot * w_q
 
+
 def constant_inertia(p: dict[str, float], link1: LinkModes, link2: LinkModes, n: int) -> np.ndarray:
     """B0: the part of B(q) that depends on neither theta2 nor delta.
 
@@ -497,7 +496,7 @@ def constant_inertia(p: dict[str, float], link1: LinkModes, link2: LinkModes, n:
 
 
 class MassMatrixError(ArithmeticError):
-    pass
+    """B(q) is not positive definite at the state: the step cannot be solved."""
 
 
 SOLVE_SIZE = 2 + MAX_MODES  # the largest reduced system: theta1, theta2, link 1's modes
