@@ -8,6 +8,7 @@
  */
 #include <math.h>
 #include <stdarg.h>
+#include <stddef.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -471,9 +472,18 @@ static void write_header(StateHeader *header) {
     header->size = (unsigned long)STATE_SIZE;
 }
 
-/* Whether `size` bytes at `blob` are a state of this very model and build; logs why not. */
+static int known_phase(Phase phase) {
+    return phase == PHASE_INSTANTIATED || phase == PHASE_INITIALIZATION || phase == PHASE_STEPPING ||
+           phase == PHASE_TERMINATED;
+}
+
+/* Whether `size` bytes at `blob` are a state of this very model and build; logs why not.
+ * Both the length given and the header's must be this build's STATE_SIZE: a blob whose
+ * header merely agrees with a short length would otherwise be copied past its end. The
+ * phase is checked because it indexes PHASE_NAMES; the rest of the content is trusted. */
 static int state_fits(const ModelInstance *comp, const void *blob, size_t size, const char *function) {
     StateHeader header, expected;
+    Phase phase;
     if (size < sizeof header) {
         log_message(comp, fmi2Error, "%s: %lu bytes are too few for an FMU state", function, (unsigned long)size);
         return 0;
@@ -487,9 +497,14 @@ static int state_fits(const ModelInstance *comp, const void *blob, size_t size, 
                     header.identifier, MODEL_IDENTIFIER, MODEL_GUID);
         return 0;
     }
-    if (header.size != size) {
-        log_message(comp, fmi2Error, "%s: the FMU state has %lu bytes, its header says %lu", function,
-                    (unsigned long)size, header.size);
+    if (size != STATE_SIZE || header.size != STATE_SIZE) {
+        log_message(comp, fmi2Error, "%s: the FMU state has %lu bytes and its header says %lu; this build's "
+                    "state has %lu", function, (unsigned long)size, header.size, (unsigned long)STATE_SIZE);
+        return 0;
+    }
+    memcpy(&phase, (const unsigned char *)blob + sizeof header + offsetof(CommonState, phase), sizeof phase);
+    if (!known_phase(phase)) {
+        log_message(comp, fmi2Error, "%s: the FMU state is corrupt (phase %d)", function, (int)phase);
         return 0;
     }
     return 1;
