@@ -235,6 +235,43 @@ def test_foreign_or_corrupt_state_is_rejected_and_the_state_kept(session):
     assert any("unreadable serialized state" in m for m in slfm_fmu.errors())
 
 
+@pytest.mark.parametrize("damage, cause", [
+    (lambda saved: saved.pop("state"), "it lacks state"),
+    (lambda saved: saved["values"].pop("link_stiffness"), "values are incomplete"),
+    (lambda saved: saved.update(state=[0.0, 1.0]), "not have the model's 4 entries"),
+    (lambda saved: saved.update(time="soon"), "not made of numbers"),
+    (lambda saved: saved["values"].update(link_stiffness=-1.0), "link_stiffness = -1.0"),
+])
+def test_malformed_saved_state_is_rejected_by_name_and_the_state_kept(session, damage, cause):
+    fmu = session("flexlink_slfm")
+    fmu.initialize()
+    fmu.step(1e-3, {"V_m": 1.0})
+    before = fmu.get("theta", "theta_dot")
+    saved = json.loads(bytes(fmu.slave.serializeFMUstate(fmu.slave.getFMUstate())).decode())
+    damage(saved)
+    fmu.slave.setFMUstate(fmu.slave.deSerializeFMUstate(json.dumps(saved).encode()))
+    assert fmu.step_status(1e-3) == "discard"  # an error, not fmi2Fatal
+    assert any(cause in m for m in fmu.errors()), fmu.errors()
+    np.testing.assert_array_equal(fmu.get("theta", "theta_dot"), before)
+    assert fmu.step_status(1e-3) == "ok"
+
+
+def test_state_of_an_instance_with_other_parameters_replays_that_instance(session):
+    source, target = session("flexlink_slfm", "source"), session("flexlink_slfm", "target")
+    source.initialize({"link_stiffness": 2.0})
+    target.initialize()
+    for _ in range(100):
+        source.step(1e-3, {"V_m": 1.0})
+    blob = source.slave.serializeFMUstate(source.slave.getFMUstate())
+    target.slave.setFMUstate(target.slave.deSerializeFMUstate(blob))
+    target.time = source.time
+    outputs = states_of(slfm)
+    expected = source.run(np.full(100, 1e-3), lambda t: {"V_m": 1.0}, outputs)
+    np.testing.assert_array_equal(target.run(np.full(100, 1e-3), lambda t: {"V_m": 1.0}, outputs),
+                                  expected)
+    assert target.get("link_stiffness")[0] == 2.0 and not target.errors()
+
+
 def test_fixed_parameter_cannot_change_after_initialisation(session):
     fmu = session("flexlink_slfm")
     fmu.initialize()

@@ -23,6 +23,7 @@ from .model import Model
 
 # A master's time may differ from ours by accumulated rounding; more than this is a mismatch.
 TIME_TOLERANCE = 1e-9
+SAVED_KEYS = ("model", "values", "state", "time", "initialized", "memory")
 
 
 class SlaveCore:
@@ -161,21 +162,57 @@ class SlaveCore:
         }
 
     def set_fmu_state(self, saved) -> None:
-        if not isinstance(saved, dict) or saved.get("model") != self.interface.model_identifier:
-            found = saved.get("model") if isinstance(saved, dict) else type(saved).__name__
-            self._fail(f"cannot restore an FMU state of {found!r} into "
-                       f"{self.interface.model_identifier}; the state is unchanged")
+        problem = self._saved_state_problem(saved)
+        model = None
+        if problem is None and saved["initialized"]:
+            try:
+                model = self._model_for(saved["values"])
+            except ParameterError as error:
+                problem = f"its parameters are invalid: {error}"
+        if model is not None and len(saved["state"]) != len(model.initial_state()):
+            problem = f"its state does not have the model's {len(model.initial_state())} entries"
+        if problem is not None:
+            self._fail(f"cannot restore the FMU state into {self.interface.model_identifier}: "
+                       f"{problem}; the state is unchanged")
             return
-        model = self._model
-        if saved["initialized"] and model is None:
-            model = self.model_class({v.name: saved["values"][v.name]
-                                      for v in self.interface.parameters}, self._tolerance)
         self._values = dict(saved["values"])
-        self._time = saved["time"]
+        self._time = float(saved["time"])
         self._state = np.array(saved["state"], dtype=float)
-        self._model = model if saved["initialized"] else None
-        if self._model is not None:
-            self._model.set_memory(list(saved["memory"]))
+        self._model = model
+        if model is not None:
+            model.set_memory(list(saved["memory"]))
+
+    def _model_for(self, values: dict) -> Model:
+        """The running model if it has these parameters, else one built from them (a state
+        serialised by another instance may carry other parameter values)."""
+        parameters = {v.name: values[v.name] for v in self.interface.parameters}
+        if self._model is not None and self._model.parameters == parameters:
+            return self._model
+        return self.model_class(parameters, self._tolerance)
+
+    def _saved_state_problem(self, saved) -> str | None:
+        """Why `saved` is not a state of this model, or None. A blob from a file may hold
+        anything, and an exception here would be fmi2Fatal."""
+        if not isinstance(saved, dict):
+            return f"it is a {type(saved).__name__}, not a saved state"
+        if saved.get("model") != self.interface.model_identifier:
+            return f"it is a state of {saved.get('model')!r}"
+        missing = [key for key in SAVED_KEYS if key not in saved]
+        if missing:
+            return f"it lacks {', '.join(missing)}"
+        values = saved["values"]
+        if not (isinstance(values, dict) and all(_is_number(values.get(name))
+                                                 for name in self._values)):
+            return "its variable values are incomplete or not numbers"
+        if not (isinstance(saved["state"], list) and all(map(_is_number, saved["state"]))
+                and isinstance(saved["memory"], list) and all(map(_is_number, saved["memory"]))
+                and _is_number(saved["time"])):
+            return "its state, integrator memory or time is not made of numbers"
+        return None
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
 def state_to_bytes(state: dict) -> bytes:
