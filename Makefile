@@ -14,12 +14,20 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install --quiet -e '.[test]'
 	touch $@
 
-# Debian packages the native-FMU tests need: valgrind (memcheck of the C test host) and
-# libtbb12 (the ecos co-simulation engine). Installed only when missing (needs root).
-DEBIAN_PACKAGES := valgrind libtbb12
+# Debian packages the tests need on a fresh machine: python3-venv (.venv), gcc and libc6-dev
+# (the native FMUs and the C test host), cmake (fmpy compile from an FMU's sources; the cmake
+# wheel fmpy pulls in is not on PATH), valgrind (memcheck of the C host) and libtbb12 (the
+# ecos engine). Only the missing ones are installed (needs root); dpkg-query's status, not
+# `dpkg -s`, because a removed package whose config files remain still passes `dpkg -s`.
+DEBIAN_PACKAGES := python3-venv gcc libc6-dev cmake valgrind libtbb12
 system-packages:
-	dpkg -s $(DEBIAN_PACKAGES) >/dev/null 2>&1 || \
-		(apt-get update -qq && apt-get install -y -qq $(DEBIAN_PACKAGES))
+	@missing=$$(for package in $(DEBIAN_PACKAGES); do \
+		dpkg-query -W -f='$${db:Status-Status}' $$package 2>/dev/null | grep -qx installed || echo $$package; \
+	done); \
+	if [ -n "$$missing" ]; then \
+		echo "installing $$missing"; \
+		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing; \
+	fi
 
 fmus: $(STAMP)
 	$(BIN)/flexlink build --out dist
@@ -27,7 +35,8 @@ fmus: $(STAMP)
 validate: fmus
 	$(BIN)/flexlink validate --dist dist --report report --junit report/junit.xml
 
-test: $(STAMP) system-packages
+# system-packages first: the venv itself needs python3-venv
+test: system-packages $(STAMP)
 	$(BIN)/pytest -q
 
 bench: fmus
