@@ -208,3 +208,14 @@ def test_amm_reference_matches_the_current_model(tmp_path, capsys):
     committed = read_csv(scenario.folder / "flexlink_tlfm_amm_ref.csv")
     for name in committed.dtype.names:
         assert np.max(np.abs(fresh[name] - committed[name])) < 1e-7, name
+
+
+def test_own_fmu_without_scenario_runs_every_case_of_its_model(python_fmus, tmp_path, capsys):
+    """`flexlink validate --fmu PATH` alone, as the README shows it: the cases of the FMU's
+    model run and the other models' cases are not forced on it."""
+    import shutil
+    own = shutil.copy(python_fmus["flexlink_slfm"], tmp_path / "MySLFM.fmu")
+    code, out, err = run_cli(capsys, "validate", "--fmu", own, "--report", tmp_path / "report")
+    assert code == 0, out + err
+    ran = {line.split()[0] for line in out.splitlines() if "[MySLFM]" in line}
+    assert ran == {f"{s.name}[MySLFM]" for s in SCENARIOS if "flexlink_slfm" in s.models}

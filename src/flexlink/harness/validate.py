@@ -40,7 +40,9 @@ def check_output_location(path: Path, protected: list[Path], what: str) -> None:
                                     "validation run never modifies; choose another folder")
 
 
-def plan(scenarios, fmu_paths, dist: Path, reference_root: Path | None):
+def plan(scenarios, fmu_paths, dist: Path, reference_root: Path | None, named_scenarios: bool):
+    """Cases with their reference data. `named_scenarios`: the user chose the scenarios with
+    --scenario, so an FMU given with --fmu must run every one of them."""
     if fmu_paths:
         stems = [Path(p).stem for p in fmu_paths]
         # two FMUs of one name from different folders must not share a report folder
@@ -50,7 +52,7 @@ def plan(scenarios, fmu_paths, dist: Path, reference_root: Path | None):
         fmus = dist_fmus(dist)
         if not fmus:
             raise HarnessInputError(dist, "no FMUs found; run `flexlink build` first or pass --fmu")
-    cases = pair(fmus, scenarios, explicit=bool(fmu_paths), foreign=bool(fmu_paths))
+    cases = pair(fmus, scenarios, explicit=named_scenarios, foreign=bool(fmu_paths))
     if not cases:
         raise HarnessInputError(dist, "no FMU applies to any selected scenario")
     return [replace(c, reference=load_reference(c.scenario, c.model, reference_root)) for c in cases]
@@ -70,7 +72,7 @@ def validate(scenario_paths=None, fmu_paths=None, dist="dist", reference=None, r
     check_output_location(report, protected, "the report")
     if junit:
         check_output_location(Path(junit), protected, "the JUnit file")
-    cases = plan(scenarios, fmu_paths, Path(dist), reference_root)
+    cases = plan(scenarios, fmu_paths, Path(dist), reference_root, named_scenarios=bool(scenario_paths))
     report.mkdir(parents=True, exist_ok=True)
     results = run_cases(cases, report, jobs=jobs, timeout=timeout, progress=Progress(len(cases)))
     index = write_index(results, report)
