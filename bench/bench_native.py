@@ -27,7 +27,7 @@ sys.path.insert(0, str(REPO / "tests"))
 from flexlink.build import build_python_fmu  # noqa: E402
 from flexlink.catalog import MODELS  # noqa: E402
 from flexlink.native import HostScenario, build_native_fmu, compile_host, unpack  # noqa: E402
-from test_native_host import pulse_scenario  # noqa: E402
+from native_support import pulse_scenario  # noqa: E402
 
 PYTHONFMU_STEPS = 1000  # the pythonfmu variant is slow: a shorter run of the same scenario
 FMPY_REPEATS = 7

@@ -16,7 +16,7 @@ from fmpy.validation import validate_fmu
 from flexlink.catalog import MODELS
 from flexlink.harness.signals import input_table
 from flexlink.native import build_native_fmu, native_identifier, unpack
-from test_native_host import pulse_case
+from native_support import pulse_case
 
 C_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 

@@ -21,7 +21,7 @@ from libcosimpy.CosimSlave import CosimLocalSlave
 
 from flexlink.catalog import MODELS
 from flexlink.native import native_identifier
-from test_native_host import assert_matches_reference, input_events, pulse_case
+from native_support import assert_matches_reference, input_events, pulse_case
 
 ECOS_NAMESPACE = "http://github.com/Ecos-platform/libecos/resources/schema/ScenarioConfig"
 # ecos names the single model of `ecos simulate --path X.fmu` like this

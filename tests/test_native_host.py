@@ -11,14 +11,12 @@ import subprocess
 
 import numpy as np
 import pytest
+from native_support import assert_matches_reference, pulse_scenario
 
 from flexlink.catalog import MODELS
-from flexlink.harness.refdata import load_reference
-from flexlink.harness.scenario import load_scenario
-from flexlink.native import REPO, HostScenario, compile_host, unpack
+from flexlink.native import HostScenario, compile_host, unpack
 from flexlink.runtime.errors import ParameterError
 
-HARNESS = REPO / "harness"
 VALGRIND = ["valgrind", "--quiet", "--error-exitcode=1", "--leak-check=full",
             "--errors-for-leak-kinds=definite,indirect"]
 FMI_OK, FMI_ERROR = 0, 3
@@ -47,47 +45,11 @@ def unpacked(native_fmus, tmp_path_factory):
     return {model: unpack(fmu, root / model)[:2] for model, fmu in native_fmus.items()}
 
 
-def pulse_case(model: str):
-    """The harness's pulse scenario of a model and its reference data (scipy solve_ivp at
-    tight tolerance, restarted at the input's edges; no FMU code)."""
-    scenario = load_scenario(HARNESS / f"{model.removeprefix('flexlink_')}_pulse" / "scenario.toml")
-    return scenario, load_reference(scenario, model).data
-
-
-def input_events(model: str) -> list[tuple[int, str, float]]:
-    """(step index, input name, value held from that communication point on)."""
-    scenario, _ = pulse_case(model)
-    return [(k, signal.name, signal.value_at_index(k)) for signal in scenario.inputs_of(model)
-            for k in sorted({0, *signal.edges}) if k < scenario.grid.count]
-
-
-def pulse_scenario(model: str, binary, guid) -> HostScenario:
-    interface = MODELS[model].interface
-    grid = pulse_case(model)[0].grid
-    events = [(k, interface[name].value_reference, value) for k, name, value in input_events(model)]
-    return HostScenario(binary, guid, grid.step, grid.count, [v.value_reference for v in interface.inputs],
-                        [v.value_reference for v in interface.outputs], events)
-
-
 def run_host(host, scenario: HostScenario, mode: str, folder) -> str:
     path = scenario.write(folder / f"{mode}.txt")
     result = subprocess.run(VALGRIND + [str(host), str(path), mode], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr[-3000:]
     return result.stdout
-
-
-def assert_matches_reference(model: str, times, outputs: dict[str, np.ndarray], resolution: float = 0.0,
-                             first: int = 0):
-    """Every output within the harness tolerance at every communication point from the
-    `first` on; `resolution` is added for a tool that prints rounded numbers."""
-    scenario, reference = pulse_case(model)
-    reference = reference[first:]
-    assert np.allclose(times, reference["time"], rtol=0, atol=1e-12)
-    for name, values in outputs.items():
-        error = np.max(np.abs(values - reference[name]))
-        assert error <= scenario.tolerances[name].max_abs + resolution, (name, error)
-    # the pulse moved the hub: a comparison of zeros would prove nothing
-    assert np.max(np.abs(reference[MODELS[model].interface.outputs[0].name])) > 0.05
 
 
 @pytest.mark.parametrize("model", sorted(MODELS))
