@@ -144,7 +144,8 @@ INTERFACE = ModelInterface(
                   provenance="reproduces the printed D = 0.1 sqrt(K): 0.05/sqrt(rho l)"),
         parameter("relative_tolerance", 114, "1",
                   "Relative tolerance of the internal DOPRI5 (absolute = the same, in SI "
-                  "units); a master's fmi2SetupExperiment tolerance takes precedence",
+                  "units); in the native variant a master's fmi2SetupExperiment tolerance "
+                  "takes precedence (pythonfmu 0.7.0 does not pass it on)",
                   DEFAULT_TOLERANCE, min=0.0,
                   provenance="gives < 1e-6 rad against a tight reference"),
         parameter("max_internal_steps", 115, "1",
