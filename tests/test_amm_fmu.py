@@ -214,3 +214,28 @@ def test_mode_count_out_of_range_is_rejected(session):
     initialize_with_integers(fmu, {"modes_link2": 4})
     assert any("modes_link2" in m and "at most 3" in m for m in fmu.errors()), fmu.errors()
     assert fmu.step_status(1e-3) == "discard"
+
+
+def test_instances_of_every_model_run_together_independently(open_fmu):
+    """Two AMM instances with different start states, interleaved with the linear FMUs in one
+    process, each reproduce their run alone."""
+    times = np.round(np.arange(0, 0.3001, 1e-3), 12)
+    alone = open_fmu(MODEL, "alone")
+    alone.initialize({"theta2_start": 0.3})
+    expected = run(alone, times, square)
+    amm = {start: open_fmu(MODEL, f"amm-{start}") for start in (0.3, 0.0)}
+    linear = [open_fmu("flexlink_slfm", "slfm"), open_fmu("flexlink_tlfm_decoupled", "tlfm")]
+    for start, fmu in amm.items():
+        fmu.initialize({"theta2_start": start})
+    for fmu in linear:
+        fmu.initialize()
+    rows = {start: [fmu.get(*OUTPUTS)] for start, fmu in amm.items()}
+    for t, t_next in zip(times[:-1], times[1:]):
+        linear[0].step(t_next - t, {"V_m": 1.0})
+        linear[1].step(t_next - t, {"V_m1": 1.0, "V_m2": -1.0})
+        for start, fmu in amm.items():
+            fmu.step(t_next - t, {"tau1": square(t), "tau2": square(t)})
+            rows[start].append(fmu.get(*OUTPUTS))
+    np.testing.assert_array_equal(np.array(rows[0.3]), expected)
+    assert np.abs(np.array(rows[0.0]) - expected).max() > 0.1  # the other start differs
+    assert linear[0].get("theta")[0] > 0.0 and linear[1].get("theta2")[0] < 0.0

@@ -133,6 +133,23 @@ def test_closed_form_agrees_with_sympy_lagrangian(default_model, sympy_model):
     assert worst_h < 1e-9
 
 
+def test_truncation_drops_only_second_order_terms(sympy_model):
+    """The untruncated kinetic energy differs from the De Luca-Siciliano B(q) by terms of
+    second and higher order in delta: scaling the deflections by 1/10 scales the difference by
+    about 1/100. At deflections of 0.01 m the difference stays below 1e-4 (GUIDE section 1)."""
+    rng = np.random.default_rng(11)
+    for _ in range(5):
+        angles, direction = rng.uniform(-math.pi, math.pi, 2), rng.uniform(-1, 1, 4)
+
+        def gap(size):
+            q = np.concatenate([angles, size * direction])
+            return np.abs(np.array(sympy_model.inertia_full(q), dtype=float)
+                          - np.array(sympy_model.inertia_truncated(q), dtype=float)).max()
+
+        assert 0 < gap(0.01) < 1e-4
+        assert 90 < gap(0.01) / gap(0.001) < 110
+
+
 def test_h_vanishes_at_rest_configuration(default_model):
     y = np.concatenate([[0.7, 0.0, 0, 0, 0, 0], [3.0, -2.0, 0.5, 0.1, -0.4, 0.2]])
     assert np.abs(default_model.dynamics.coriolis(y)).max() < 1e-15
