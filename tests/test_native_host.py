@@ -84,9 +84,9 @@ def test_invalid_parameters_are_invalid_for_the_python_model_too(model):
             MODELS[model](parameters)
 
 
-# cases that must succeed, and refusals that cannot be logged (no instance to log through)
+# cases that must succeed, and refusals that cannot be logged (no instance or no logger to log through)
 SUCCEEDS = {"exit_initialisation_after_correction", "deserialize_own", "set_own_state", "step_after_misuse"}
-SILENT = {"instantiate_null_callbacks", "null_instance"}
+SILENT = {"instantiate_null_callbacks", "null_instance", "do_step_without_logger"}
 
 
 @pytest.mark.parametrize("model", sorted(MODELS))
@@ -100,6 +100,7 @@ def test_host_misuse_is_refused_with_a_message(model, host, unpacked, tmp_path):
     invalid_cases = {f"invalid_parameter_{vr}" for vr, _ in scenario.invalid}
     expected_cases = {
         "instantiate_null_callbacks", "instantiate_wrong_guid", "instantiate_model_exchange",
+        "do_step_without_logger",
         "do_step_before_initialisation", "exit_initialisation_before_enter",
         "setup_experiment_in_initialisation", "get_unknown_vr", "set_unknown_vr",
         "exit_initialisation_after_correction", "set_nan_input", "set_inf_input",

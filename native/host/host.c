@@ -83,6 +83,8 @@ static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status sta
 }
 
 static const fmi2CallbackFunctions CALLBACKS = {logger, NULL, NULL, NULL, NULL};
+/* FMI 2.0 lets the logger be NULL: the FMU must then stay silent, not call through it. */
+static const fmi2CallbackFunctions SILENT_CALLBACKS = {NULL, NULL, NULL, NULL, NULL};
 
 static void fail(const char *format, ...) {
     va_list args;
@@ -404,6 +406,10 @@ static int misuse(const Api *api, const Scenario *s) {
     report("instantiate_model_exchange",
            api->instantiate("host", fmi2ModelExchange, s->guid, NULL, &CALLBACKS, fmi2False, fmi2False) == NULL
                ? fmi2Error : fmi2OK, before);
+    c = api->instantiate("host", fmi2CoSimulation, s->guid, NULL, &SILENT_CALLBACKS, fmi2False, fmi2True);
+    if (c == NULL) fail("fmi2Instantiate without a logger failed");
+    CASE("do_step_without_logger", api->do_step(c, 0.0, s->step, fmi2True));
+    api->free_instance(c);
     c = instantiate(api, s);
     misuse_before_initialisation(api, s, c);
     misuse_parameters(api, s, c);
