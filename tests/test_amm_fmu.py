@@ -190,8 +190,11 @@ def test_non_finite_state_is_a_discard(session):
     saved = json.loads(bytes(fmu.slave.serializeFMUstate(fmu.slave.getFMUstate())).decode())
     saved["state"][3] = float("nan")  # a corrupt state from a file
     fmu.slave.setFMUstate(fmu.slave.deSerializeFMUstate(json.dumps(saved).encode()))
+    before = fmu.get(*OUTPUTS)
     assert fmu.step_status(1e-3) == "discard"
     assert any("not finite" in m for m in fmu.errors()), fmu.errors()
+    np.testing.assert_array_equal(fmu.get(*OUTPUTS), before)
+    assert fmu.step_status(1e-3) == "discard"  # the state stays the restored one
 
 
 @pytest.mark.parametrize("name, value, cause", [
