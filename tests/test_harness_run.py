@@ -25,15 +25,6 @@ def tree_digest(folder: Path) -> dict[str, str]:
 
 
 @pytest.fixture(scope="module")
-def native_fmus(tmp_path_factory) -> dict[str, Path]:
-    """The native variant of every model that has one yet (the C AMM may come later)."""
-    from flexlink.catalog import MODELS
-    from flexlink.native import build_native_fmu, model_source
-    out = tmp_path_factory.mktemp("native")
-    return {m: build_native_fmu(m, out) for m in MODELS if model_source(m).exists()}
-
-
-@pytest.fixture(scope="module")
 def full_run(python_fmus, native_fmus, tmp_path_factory):
     """One validation of every FMU variant on every scenario, from a dist-like folder."""
     root = tmp_path_factory.mktemp("validate")
@@ -198,7 +189,7 @@ def test_progress_bar_draws_on_a_terminal_only():
     assert log.text == ""
 
 
-def test_amm_reference_matches_the_current_model(tmp_path, capsys):
+def test_amm_reference_matches_the_current_model():
     """Regenerated from the AMM's current rhs, the committed reference moves by rounding only
     (measured 8e-9 after rewrites of the rhs), far inside the 1e-6 rad bound. A change of the
     physics would show here first: then run `flexlink reference --update-reference`."""

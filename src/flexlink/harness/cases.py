@@ -10,7 +10,6 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..catalog import MODELS
 from .errors import HarnessInputError, at_key
 from .refdata import ReferenceSet
 from .scenario import Scenario

@@ -10,7 +10,6 @@ class HarnessInputError(Exception):
 
     def __init__(self, where: str | Path, message: str):
         super().__init__(f"{where}: {message}")
-        self.where = str(where)
 
 
 def line_of_key(path: Path, table: str, key: str | None = None) -> int | None:

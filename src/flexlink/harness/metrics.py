@@ -1,7 +1,7 @@
 """Error metrics of one output against its reference, and the pass decision."""
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -19,9 +19,6 @@ class OutputMetrics:
     tube_fraction: float    # fraction of samples outside fmpy's validate_signal tube
     passed: bool
     reasons: tuple[str, ...]
-
-    def as_dict(self) -> dict:
-        return asdict(self)
 
 
 def reference_at(t: np.ndarray, t_ref: np.ndarray, y_ref: np.ndarray) -> np.ndarray:

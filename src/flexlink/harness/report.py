@@ -22,7 +22,7 @@ def unit_of(case, name: str) -> str:
     return interface[name].unit if name in interface else ""
 
 
-def write_case_files(case, result: np.ndarray, metrics, folder: Path) -> None:
+def write_case_files(case, result: np.ndarray, folder: Path) -> None:
     folder.mkdir(parents=True, exist_ok=True)
     write_csv(folder / RESULT_FILE, result)
     plot_case(case, result, folder / PLOT_FILE)

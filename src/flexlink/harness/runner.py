@@ -8,6 +8,7 @@ parent turns that into a failed case with the log's tail.
 from __future__ import annotations
 
 import faulthandler
+import importlib
 import multiprocessing
 import os
 import signal
@@ -33,7 +34,6 @@ class CaseResult:
     message: str = ""
     outputs: list = field(default_factory=list)   # OutputMetrics, in scenario order
     wall_time: float = 0.0           # the whole case: worker start to result (s)
-    simulation_time: float = 0.0     # of which simulate_fmu (s)
     folder: Path | None = None       # the case's report folder
     log: str = ""                    # tail of the FMU's log, kept when the case did not pass
 
@@ -84,18 +84,15 @@ def evaluate(case: Case, result: np.ndarray) -> tuple[str, str, list]:
 def execute(case: Case, folder: Path, log) -> CaseResult:
     """Everything a worker does for one case; runs inside the worker process."""
     from .report import write_case_files
-    start = time.perf_counter()
     try:
         result = simulate(case, log)
     except Exception as error:
         log.write(traceback.format_exc())
         log.flush()
-        return CaseResult(case, "error", f"fmpy: {type(error).__name__}: {error}",
-                          simulation_time=time.perf_counter() - start, folder=folder)
-    simulation_time = time.perf_counter() - start
+        return CaseResult(case, "error", f"fmpy: {type(error).__name__}: {error}", folder=folder)
     status, message, metrics = evaluate(case, result)
-    write_case_files(case, result, metrics, folder)
-    return CaseResult(case, status, message, metrics, simulation_time=simulation_time, folder=folder)
+    write_case_files(case, result, folder)
+    return CaseResult(case, status, message, metrics, folder=folder)
 
 
 def _worker(case: Case, folder: Path, connection) -> None:
@@ -163,10 +160,9 @@ def _preload() -> None:
     for matplotlib, fmpy and scipy again. No FMU is loaded in the parent."""
     import matplotlib
     matplotlib.use("Agg")
-    import fmpy.simulation  # noqa: F401
-    import fmpy.util  # noqa: F401
-    import matplotlib.pyplot  # noqa: F401
-    import scipy.ndimage  # noqa: F401  (fmpy's validate_signal)
+    # scipy.ndimage: fmpy's validate_signal
+    for module in ("fmpy.simulation", "fmpy.util", "matplotlib.pyplot", "scipy.ndimage"):
+        importlib.import_module(module)
 
 
 def run_cases(cases: list[Case], report: Path, jobs: int = 2, timeout: float | None = None,
