@@ -63,7 +63,8 @@ def _check_time(path, time, strictly_increasing):
     if bad.size:
         row = int(bad[0]) + 3  # header is line 1, first data row line 2; bad[0] indexes the earlier row
         kind = "increasing" if strictly_increasing else "non-decreasing"
-        raise HarnessInputError(f"{path}:{row}", f"time {time[bad[0] + 1]!r} after {time[bad[0]]!r}: "
+        later, earlier = float(time[bad[0] + 1]), float(time[bad[0]])  # numpy's repr is np.float64(..)
+        raise HarnessInputError(f"{path}:{row}", f"time {later!r} after {earlier!r}: "
                                 f"time must be {kind}")
 
 
