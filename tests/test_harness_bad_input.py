@@ -109,7 +109,8 @@ REFERENCE_DEFECTS = {
     # name: (edit of the CSV text, expected row, expected message)
     "missing time column": (lambda t: t.replace('"time",', '"t",', 1), 1, "the first column must be 'time'"),
     "missing time value": (lambda t: re.sub(r"\n0\.5,", "\n,", t, count=1), 502, "column 'time': '' is not a number"),
-    "non-monotonic time": (lambda t: t.replace("\n0.5,", "\n0.05,", 1), 502, "time must be non-decreasing"),
+    "non-monotonic time": (lambda t: t.replace("\n0.5,", "\n0.05,", 1), 502,
+                           "time 0.05 after 0.499: time must be non-decreasing"),
     "missing column": (lambda t: t.replace(',"alpha_dot"', "", 1), 1, "missing column 'alpha_dot'"),
     "non-numeric cell": (lambda t: re.sub(r"\n1\.0,[^,\n]*,", "\n1.0,abc,", t, count=1), 1002,
                          "'abc' is not a number"),
@@ -130,6 +131,16 @@ def test_bad_reference_csv_names_file_and_row(tmp_path, capsys, slfm, defect):
     err = validate_exit_2(capsys, tmp_path, "--fmu", slfm, "--scenario", HARNESS / "slfm_pulse",
                           "--reference", reference)
     assert f"{csv_path}:{row}: " in err and message in err
+
+
+def test_truncated_reference_is_refused(tmp_path, capsys, slfm):
+    """Compared only where it has data, a reference that ends early would pass unseen."""
+    reference = tmp_path / "reference"
+    csv_path = copy_case("slfm_pulse", reference) / "flexlink_slfm_ref.csv"
+    csv_path.write_text("\n".join(csv_path.read_text().splitlines()[:3]) + "\n")
+    err = validate_exit_2(capsys, tmp_path, "--fmu", slfm, "--scenario", HARNESS / "slfm_pulse",
+                          "--reference", reference)
+    assert f"{csv_path}: the last row is at t = 0.001 s, before the stop 3.0 s" in err
 
 
 def test_bad_table_signal_csv_names_file_and_row(tmp_path, capsys, slfm):

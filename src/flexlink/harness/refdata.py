@@ -13,6 +13,7 @@ from .csvio import read_csv, read_opt, write_csv, write_opt
 from .errors import HarnessInputError
 from .reference import continuous_model, reference_result
 from .scenario import Scenario
+from .signals import GRID_TOLERANCE
 
 
 @dataclass(frozen=True)
@@ -31,11 +32,25 @@ def load_reference(scenario: Scenario, model: str, root: Path | None = None) -> 
     folder = Path(root) / scenario.name if root else scenario.folder
     paths = files(folder, scenario.reference_stem(model))
     data = read_csv(paths["ref.csv"], required=list(scenario.tolerances))
+    _check_span(paths["ref.csv"], data["time"], scenario)
     if paths["ref.opt"].exists():
         _check_opt(paths["ref.opt"], scenario)
     if paths["in.csv"].exists():
         _check_inputs(paths["in.csv"], scenario, model)
     return ReferenceSet(paths["ref.csv"], data)
+
+
+def _check_span(path: Path, time: np.ndarray, scenario: Scenario) -> None:
+    """The FMU is compared only where the reference has data, so a truncated file or a short
+    measurement would pass unseen: it must cover the scenario from start to stop."""
+    grid = scenario.grid
+    slack = GRID_TOLERANCE * grid.step
+    if time[0] > grid.start + slack:
+        raise HarnessInputError(path, f"the first row is at t = {float(time[0])!r} s, after the start "
+                                f"{grid.start!r} s of {scenario.path}")
+    if time[-1] < grid.stop - slack:
+        raise HarnessInputError(path, f"the last row is at t = {float(time[-1])!r} s, before the stop "
+                                f"{grid.stop!r} s of {scenario.path}")
 
 
 def _check_opt(path: Path, scenario: Scenario) -> None:
