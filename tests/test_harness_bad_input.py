@@ -100,6 +100,15 @@ def test_report_inside_harness_is_refused(tmp_path, capsys, slfm):
     assert code == 2 and "never modifies" in err and not (HARNESS / "report").exists()
 
 
+def test_junit_onto_the_fmu_under_test_is_refused(tmp_path, capsys, slfm):
+    own = tmp_path / "own" / "MySLFM.fmu"
+    own.parent.mkdir()
+    own.write_bytes(slfm.read_bytes())
+    err = validate_exit_2(capsys, tmp_path, "--fmu", own, "--junit", own)
+    assert f"{own}: the JUnit file would be written inside {own}" in err
+    assert own.read_bytes() == slfm.read_bytes()
+
+
 def test_no_fmus_in_dist(tmp_path, capsys):
     err = validate_exit_2(capsys, tmp_path, "--dist", tmp_path / "empty")
     assert "no FMUs found" in err

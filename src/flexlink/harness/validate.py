@@ -33,7 +33,7 @@ def _inside(path: Path, folder: Path) -> bool:
 
 
 def check_output_location(path: Path, protected: list[Path], what: str) -> None:
-    """A validation run never writes into harness/, dist/ or a reference set."""
+    """A validation run never writes into harness/, dist/, a reference set or onto an FMU."""
     for folder in protected:
         if _inside(path, folder):
             raise HarnessInputError(path, f"{what} would be written inside {folder}, which a "
@@ -69,6 +69,7 @@ def validate(scenario_paths=None, fmu_paths=None, dist="dist", reference=None, r
     report = Path(report)
     protected = [Path(harness), Path(dist)] + [s.folder for s in scenarios]
     protected += [reference_root] if reference_root else []
+    protected += [Path(p) for p in fmu_paths or []]  # an FMU given with --fmu may live anywhere
     check_output_location(report, protected, "the report")
     if junit:
         check_output_location(Path(junit), protected, "the JUnit file")
