@@ -3,6 +3,7 @@ terminal tables."""
 from __future__ import annotations
 
 import html
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -49,7 +50,6 @@ def plot_case(case, result: np.ndarray, path: Path) -> None:
         top.plot(ref["time"], factor * ref[name], color="0.6", linewidth=3, label="reference")
         top.plot(t, factor * y, color="C0", linewidth=1, label=case.fmu.label)
         top.set_ylabel(f"{name} [{unit}]")
-        top.legend(loc="upper right", fontsize="small")  # "best" costs a search over every point
         top.grid(True, alpha=0.3)
         bottom.plot(t, factor * (y - reference_at(t, ref["time"], ref[name])), color="C3", linewidth=1)
         bottom.set_ylabel(f"error [{unit}]")
@@ -59,11 +59,17 @@ def plot_case(case, result: np.ndarray, path: Path) -> None:
     for j in range(len(names), rows * columns):  # an odd number of outputs leaves one slot
         axes[2 * (j // columns), j % columns].set_visible(False)
         axes[2 * (j // columns) + 1, j % columns].set_visible(False)
-    figure.suptitle(f"{case.id}: {case.scenario.description}", fontsize="medium")
-    # fixed margins: tight_layout would draw the whole figure once more
+    # wrapped to the figure's width (about 13 characters per inch at this size)
+    title = textwrap.wrap(f"{case.id}: {case.scenario.description}", int(13 * figure.get_figwidth()))
+    figure.suptitle("\n".join(title), fontsize="medium", y=1 - 0.1 / figure.get_figheight())
+    # one legend for all panels, under the title: a legend inside a panel hides its data
+    figure.legend(*axes[0, 0].get_legend_handles_labels(), loc="upper center", ncol=2, fontsize="small",
+                  frameon=False, bbox_to_anchor=(0.5, 1 - (0.15 + 0.2 * len(title)) / figure.get_figheight()))
+    # fixed margins (tight_layout would draw the whole figure once more); inches from the top
+    # for the title lines and the legend
     height = figure.get_figheight()
-    figure.subplots_adjust(left=0.1, right=0.98, bottom=0.55 / height, top=1 - 0.7 / height,
-                           wspace=0.3, hspace=0.3)
+    figure.subplots_adjust(left=0.1, right=0.98, bottom=0.55 / height,
+                           top=1 - (0.55 + 0.2 * len(title)) / height, wspace=0.3, hspace=0.3)
     figure.savefig(path, dpi=80)
     pyplot.close(figure)
 
