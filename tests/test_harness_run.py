@@ -142,7 +142,8 @@ def test_reference_without_update_leaves_harness_alone(tmp_path, capsys):
     committed = read_csv(HARNESS / "slfm_pulse" / "flexlink_slfm_ref.csv")
     for name in committed.dtype.names:
         np.testing.assert_allclose(fresh[name], committed[name], rtol=0, atol=1e-12)
-    assert "max difference from the committed reference" in out
+    printed = re.search(r"max difference from the committed reference (\S+)", out)
+    assert printed and float(printed.group(1)) <= 1e-12, out
 
 
 def test_reference_refuses_to_write_into_harness_without_update(capsys):

@@ -4,7 +4,10 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
+
 from .cases import dist_fmus, fmu_info, pair
+from .csvio import read_csv
 from .errors import HarnessInputError
 from .junit import write_junit
 from .progress import Progress
@@ -94,7 +97,6 @@ def regenerate(scenario_paths=None, update=False, out_dir="build/reference", har
                out=print) -> int:
     """Write reference data: into each case folder with `update`, else into `out_dir`, and
     say how far the fresh data are from the committed ones."""
-    import numpy as np
     scenarios = load_scenarios(scenario_paths, Path(harness))
     if not update:
         check_output_location(Path(out_dir), [Path(harness)] + [s.folder for s in scenarios],
@@ -106,10 +108,15 @@ def regenerate(scenario_paths=None, update=False, out_dir="build/reference", har
             line = f"{scenario.name} ({model}): wrote {paths['ref.csv']}"
             committed = scenario.folder / paths["ref.csv"].name
             if not update and committed.exists():
-                from .csvio import read_csv
-                new, old = read_csv(paths["ref.csv"]), read_csv(committed)
-                diff = max(float(np.max(np.abs(new[n] - old[n]))) for n in new.dtype.names
-                           if n in old.dtype.names) if len(new) == len(old) else float("inf")
-                line += f"; max difference from the committed reference {diff:.3g}"
+                difference = max_difference(paths["ref.csv"], committed)
+                line += f"; max difference from the committed reference {difference:.3g}"
             out(line)
     return EXIT_PASS
+
+
+def max_difference(fresh: Path, committed: Path) -> float:
+    """Largest |fresh - committed| over the columns both have; inf when the rows differ."""
+    new, old = read_csv(fresh), read_csv(committed)
+    if len(new) != len(old):
+        return float("inf")
+    return max(float(np.max(np.abs(new[n] - old[n]))) for n in new.dtype.names if n in old.dtype.names)
