@@ -8,7 +8,6 @@ parent turns that into a failed case with the log's tail.
 from __future__ import annotations
 
 import faulthandler
-import importlib
 import multiprocessing
 import os
 import signal
@@ -155,21 +154,25 @@ def expected_cost(case: Case) -> float:
     return weight * case.scenario.grid.count
 
 
-def _preload() -> None:
-    """Import what every worker needs once, before forking, so that each worker does not pay
-    for matplotlib, fmpy and scipy again. No FMU is loaded in the parent."""
-    import matplotlib
-    matplotlib.use("Agg")
-    # scipy.ndimage: fmpy's validate_signal
-    for module in ("fmpy.simulation", "fmpy.util", "matplotlib.pyplot", "scipy.ndimage"):
-        importlib.import_module(module)
+PRELOAD = ("matplotlib", "fmpy.simulation", "fmpy.util", "matplotlib.pyplot",
+           "scipy.ndimage")  # scipy.ndimage: fmpy's validate_signal
+
+
+def _worker_context():
+    """Workers fork from a fresh server process, not from the caller: a caller that has
+    loaded a pythonfmu FMU itself (a test suite, a notebook) would otherwise hand its
+    imported FMU modules to every worker, and a rebuilt FMU of the same name would run the
+    old code. The server imports matplotlib, fmpy and scipy once for all workers."""
+    os.environ.setdefault("MPLBACKEND", "Agg")  # the server imports pyplot: no display
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload(list(PRELOAD))
+    return context
 
 
 def run_cases(cases: list[Case], report: Path, jobs: int = 2, timeout: float | None = None,
               progress=None) -> list[CaseResult]:
     """Results in the order of `cases`. `timeout` overrides each scenario's own."""
-    _preload()
-    context = multiprocessing.get_context("fork")
+    context = _worker_context()
     # longest first, so that a slow case does not start last and leave a core idle
     pending = sorted(enumerate(cases), key=lambda item: -expected_cost(item[1]))
     running: dict[int, _Running] = {}
