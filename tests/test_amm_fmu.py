@@ -10,8 +10,8 @@ import pytest
 from fmpy.validation import validate_fmu
 
 from fmi_session import FmuSession
+from flexlink.harness.reference import integrate_held
 from flexlink.runtime.amm import INTERFACE, TLFMAmm
-from reference import held_input_solution
 
 MODEL = "flexlink_tlfm_amm"
 STOP = 5.0
@@ -37,14 +37,13 @@ def reference_angles(times: np.ndarray, torque) -> np.ndarray:
     model = TLFMAmm(INTERFACE.defaults())
     n = model.dynamics.n
 
-    def rhs(y, u):
+    def rhs(t, y, u):
         force = np.zeros(n)
         force[:2] = u
         return model.dynamics.rhs(y, force)
 
-    inputs = np.array([[torque(t)] * 2 for t in times])
-    states = held_input_solution(rhs, model.initial_state(), times, inputs, rtol=1e-11,
-                                 atol=1e-13)
+    inputs = np.array([[torque(t)] * 2 for t in times[:-1]])
+    states = integrate_held(rhs, model.initial_state(), times, inputs, rtol=1e-11, atol=1e-13)
     alpha1 = states[:, 2:4] @ model.link1.tip_value / model.link1.length
     alpha2 = states[:, 4:6] @ model.link2.tip_value / model.link2.length
     th1, th2 = states[:, 0], states[:, 1]

@@ -10,9 +10,9 @@ import pytest
 from fmpy.validation import validate_fmu
 
 from flexlink.catalog import MODELS
+from flexlink.harness.reference import integrate_held
 from flexlink.runtime import slfm, tlfm_decoupled
 
-from reference import held_input_solution, linear_rhs
 
 LINEAR = {"flexlink_slfm": slfm, "flexlink_tlfm_decoupled": tlfm_decoupled}
 STOP = 2.0
@@ -31,8 +31,8 @@ def input_at(module, t):
 
 def reference(module, times):
     a, b = module.state_space(module.INTERFACE.defaults())
-    inputs = np.array([list(input_at(module, t).values()) for t in times])
-    return held_input_solution(linear_rhs(a, b), np.zeros(a.shape[0]), times, inputs)
+    inputs = np.array([list(input_at(module, t).values()) for t in times[:-1]])
+    return integrate_held(lambda t, x, u: a @ x + b @ u, np.zeros(a.shape[0]), times, inputs)
 
 
 def steps_ending_on_edges(h, stop=STOP):

@@ -88,20 +88,28 @@ def _segments(u: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(changes[:-1], changes[1:]))
 
 
-def integrate(model: ContinuousModel, times: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """States at every communication point; u[k] is held over [times[k], times[k+1])."""
-    states = np.empty((len(times), len(model.initial_state)))
-    states[0] = model.initial_state
+def integrate_held(rhs, x0, times: np.ndarray, u: np.ndarray, *, method: str = "DOP853",
+                   rtol: float = 1e-12, atol: float = 1e-14) -> np.ndarray:
+    """States at every time of x' = rhs(t, x, u) with u[k] held over [times[k], times[k+1]).
+
+    Each run of constant input is one solve_ivp call, so the solver restarts exactly at each
+    discontinuity and nowhere else."""
+    states = np.empty((len(times), len(x0)))
+    states[0] = x0
     for first, last in _segments(u):
-        u_held = u[first]
-        solution = solve_ivp(model.rhs, (times[first], times[last]), states[first],
-                             method=model.method, t_eval=times[first:last + 1], args=(u_held,),
-                             rtol=model.rtol, atol=model.atol, dense_output=False)
+        solution = solve_ivp(rhs, (times[first], times[last]), states[first], method=method,
+                             t_eval=times[first:last + 1], args=(u[first],), rtol=rtol, atol=atol)
         if not solution.success:
             raise RuntimeError(f"reference integration failed on [{times[first]}, {times[last]}]: "
                                f"{solution.message}")
         states[first + 1:last + 1] = solution.y.T[1:]
     return states
+
+
+def integrate(model: ContinuousModel, times: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """States of a model at every communication point; u[k] is held over [times[k], times[k+1])."""
+    return integrate_held(model.rhs, model.initial_state, times, u, method=model.method,
+                          rtol=model.rtol, atol=model.atol)
 
 
 def reference_result(scenario: Scenario, model: str) -> tuple[np.ndarray, np.ndarray]:
