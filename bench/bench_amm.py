@@ -22,48 +22,16 @@ import time
 from pathlib import Path
 
 import numpy as np
-from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO / "src"))
-
-from flexlink.build import build_python_fmu  # noqa: E402
-from flexlink.runtime.amm import INTERFACE, TLFMAmm  # noqa: E402
+from flexlink.build import build_python_fmu
+from flexlink.runtime.amm import INTERFACE, TLFMAmm
+from raw_fmi import lockstep_step_costs
 
 H = 1e-3
 
 
 def square(t: float) -> float:
     return 0.2 if int(np.floor(2.0 * t + 1e-9)) % 2 == 0 else -0.2
-
-
-def time_do_steps(fmu: Path, inputs: list[str], stop: float) -> list[float]:
-    md = read_model_description(str(fmu))
-    refs = {v.name: v.valueReference for v in md.modelVariables}
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu)),
-                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName="bench")
-    slave.instantiate()
-    slave.setupExperiment(startTime=0.0)
-    slave.enterInitializationMode()
-    slave.exitInitializationMode()
-    input_refs = [refs[name] for name in inputs]
-    out_ref = [refs[md.modelVariables[-1].name]]
-    do_step = slave.fmi2DoStep  # the raw ctypes call, without fmpy's Python wrapper
-    component = slave.component
-    durations = []
-    for k in range(int(round(stop / H))):
-        t = k * H
-        slave.setReal(input_refs, [square(t)] * len(input_refs))
-        start = time.perf_counter()
-        status = do_step(component, t, H, 1)
-        durations.append(time.perf_counter() - start)
-        if status != 0:
-            raise RuntimeError(f"doStep at t = {t} returned status {status}")
-        slave.getReal(out_ref)
-    slave.terminate()
-    slave.freeInstance()
-    return durations
 
 
 def time_in_process(stop: float) -> tuple[list[float], list[float], float, float]:
@@ -85,7 +53,6 @@ def time_in_process(stop: float) -> tuple[list[float], list[float], float, float
         start = time.perf_counter()
         model.dynamics.rhs(state, force)
         rhs_times.append(time.perf_counter() - start)
-    model = TLFMAmm(INTERFACE.defaults())
     return steps, observed, statistics.median(rhs_times), model.rtol
 
 
@@ -103,8 +70,11 @@ def main() -> int:
     slfm = out / "flexlink_slfm.fmu"
     if not args.fmus:
         amm, slfm = build_python_fmu("flexlink_tlfm_amm", out), build_python_fmu("flexlink_slfm", out)
-    amm_steps = time_do_steps(amm, ["tau1", "tau2"], args.stop)
-    floor_steps = time_do_steps(slfm, ["V_m"], args.stop)
+    # one after the other: stepped in lockstep, the AMM would evict the SLFM's caches and
+    # inflate the floor
+    steps_count = int(round(args.stop / H))
+    (amm_steps,) = lockstep_step_costs([amm], square, steps_count, H)
+    (floor_steps,) = lockstep_step_costs([slfm], square, steps_count, H)
     steps, observed, rhs, rtol = time_in_process(args.stop)
     amm_median, floor_median = statistics.median(amm_steps), statistics.median(floor_steps)
     print(f"square wave, {args.stop:g} s at {H * 1e3:g} ms, relative tolerance {rtol:g}")

@@ -14,10 +14,10 @@ import time
 from pathlib import Path
 
 import numpy as np
-from fmpy import extract, read_model_description, simulate_fmu
-from fmpy.fmi2 import FMU2Slave
+from fmpy import read_model_description, simulate_fmu
 
 from flexlink.build import build_python_fmu
+from raw_fmi import lockstep_step_costs
 
 HERE = Path(__file__).resolve().parent
 
@@ -43,49 +43,6 @@ def square(t: float) -> float:
     return 1.0 if int(np.floor(2 * t + 1e-9)) % 2 == 0 else -1.0
 
 
-class RawInstance:
-    """One instance driven through fmpy's raw FMI calls."""
-
-    def __init__(self, fmu: Path):
-        description = read_model_description(str(fmu))
-        refs = {v.name: v.valueReference for v in description.modelVariables}
-        self.inputs = [refs[v.name] for v in description.modelVariables if v.causality == "input"]
-        self.outputs = [refs[v.name] for v in description.modelVariables if v.causality == "output"]
-        self.slave = FMU2Slave(guid=description.guid, unzipDirectory=extract(str(fmu)),
-                               modelIdentifier=description.coSimulation.modelIdentifier,
-                               instanceName="bench")
-        self.slave.instantiate()
-        self.slave.setupExperiment(startTime=0.0)
-        self.slave.enterInitializationMode()
-        self.slave.exitInitializationMode()
-
-    def step(self, t: float) -> float:
-        """Seconds spent in fmi2DoStep for one communication step at t."""
-        self.slave.setReal(self.inputs, [square(t)] * len(self.inputs))
-        start = time.perf_counter()
-        self.slave.doStep(t, STEP)
-        cost = time.perf_counter() - start
-        self.slave.getReal(self.outputs)
-        return cost
-
-    def close(self):
-        self.slave.terminate()
-        self.slave.fmi2FreeInstance(self.slave.component)
-
-
-def raw_step_costs(fmus: list[Path]) -> list[list[float]]:
-    """Per-step doStep costs of several FMUs stepped in lockstep, so that the load of a
-    shared machine falls on all of them alike."""
-    instances = [RawInstance(fmu) for fmu in fmus]
-    costs = [[] for _ in fmus]
-    for k in range(STEPS):
-        for instance, samples in zip(instances, costs):
-            samples.append(instance.step(k * STEP))
-    for instance in instances:
-        instance.close()
-    return costs
-
-
 def simulate_costs(fmus: list[Path], repeats: int = 5) -> list[float]:
     """Median seconds per communication step of whole fmpy.simulate_fmu runs, the FMUs
     taking turns so that the machine's load falls on all of them alike."""
@@ -108,7 +65,7 @@ def measure(model: str, out: Path) -> dict:
     empty = build_python_fmu(f"{model}_empty", out, model=VARIANTS[model],
                              extra_runtime_modules=[HERE / "empty_models.py"])
     row = {}
-    raw_model, raw_empty = raw_step_costs([real, empty])
+    raw_model, raw_empty = lockstep_step_costs([real, empty], square, STEPS, STEP)
     row["raw_model_us"] = 1e6 * statistics.median(raw_model)
     row["raw_empty_us"] = 1e6 * statistics.median(raw_empty)
     row["simulate_model_us"], row["simulate_empty_us"] = (

@@ -6,6 +6,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 
 if __name__ == "__main__":
+    sys.path.insert(0, str(HERE))  # the scripts share bench/raw_fmi.py
     for script in sorted(HERE.glob("bench_*.py")):
         print(f"== {script.name}", flush=True)
         sys.argv = [str(script)]
