@@ -5,7 +5,8 @@ seed section 2.5.2: positions of every point of both links, both hubs and the pa
 velocities by differentiation, the kinetic energy with the modal integrals substituted
 (computed here by adaptive quadrature, scipy.integrate.quad, on the mode shapes), B as the
 Hessian of T in q_dot, the De Luca-Siciliano truncation to first order in delta by a series
-in a bookkeeping parameter, and h from B by symbolic differentiation (Christoffel symbols).
+in a bookkeeping parameter, and h from B by complex-step differentiation (Christoffel symbols),
+for the truncated and the untruncated B. `accelerations` solves equation 2.48 with them.
 """
 from __future__ import annotations
 
@@ -45,7 +46,6 @@ def rotation(angle):
 class LagrangianModel:
     inertia_truncated: object    # f(q) -> B, first order in delta
     inertia_full: object         # f(q) -> B of the untruncated kinetic energy
-    inertia_derivatives: object  # f(q) -> [dB/dq_k for every k] of the truncated B
     n: int
 
 
@@ -106,18 +106,41 @@ def lagrangian_model(p: dict, link1, link2) -> LagrangianModel:
         return e.coeff(eps, 0) + e.coeff(eps, 1)
 
     truncated = full.applyfunc(first_order)
-    derivatives = [truncated.diff(qk) for qk in q]
     return LagrangianModel(
         inertia_truncated=sp.lambdify([q], truncated, "numpy"),
         inertia_full=sp.lambdify([q], full, "numpy"),
-        inertia_derivatives=sp.lambdify([q], derivatives, "numpy"),
         n=n,
     )
 
 
-def christoffel_h(model: LagrangianModel, q, q_dot) -> np.ndarray:
+COMPLEX_STEP = 1e-30
+
+
+def inertia_derivatives(model: LagrangianModel, q, truncated: bool = True) -> np.ndarray:
+    """[dB/dq_k for every k] by complex-step differentiation of the lambdified sympy B:
+    Im B(q + i s e_k) / s is exact to rounding for an analytic B (no subtraction)."""
+    inertia = model.inertia_truncated if truncated else model.inertia_full
+    q = np.asarray(q, dtype=complex)
+    steps = COMPLEX_STEP * 1j * np.eye(len(q))
+    return np.array([np.array(inertia(q + step), dtype=complex).imag / COMPLEX_STEP
+                     for step in steps])
+
+
+def christoffel_h(model: LagrangianModel, q, q_dot, truncated: bool = True) -> np.ndarray:
     """h_i = sum_jk 1/2 (dB_ij/dq_k + dB_ik/dq_j - dB_jk/dq_i) q_dot_j q_dot_k."""
-    db = np.array(model.inertia_derivatives(q), dtype=float)  # db[k, i, j] = dB_ij / dq_k
+    db = inertia_derivatives(model, q, truncated)  # db[k, i, j] = dB_ij / dq_k
     gamma = 0.5 * (np.einsum("kij->ijk", db) + np.einsum("jik->ijk", db)
                    - np.einsum("ijk->ijk", db))
     return np.einsum("ijk,j,k->i", gamma, q_dot, q_dot)
+
+
+def accelerations(model: LagrangianModel, y, force, stiffness, damping,
+                  truncated: bool = True) -> np.ndarray:
+    """q_ddot of equation 2.48, B q_ddot = force - h - [0; K delta + D delta_dot], solved
+    densely (numpy) with the sympy B and h."""
+    n = model.n
+    q, q_dot = np.asarray(y[:n], dtype=float), np.asarray(y[n:], dtype=float)
+    b = np.array((model.inertia_truncated if truncated else model.inertia_full)(q), dtype=float)
+    rhs = np.asarray(force, dtype=float) - christoffel_h(model, q, q_dot, truncated)
+    rhs[2:] -= stiffness * q[2:] + damping * q_dot[2:]
+    return np.linalg.solve(b, rhs)

@@ -7,11 +7,15 @@ estimates the error (Hairer, Norsett and Wanner, Solving ODEs I, section II.4 an
 
 Error norm: the root mean square of e_i / (atol_i + rtol max(|y_i|, |y_new_i|)); a step is
 accepted when it is at most 1. Step-size controller: h_new = h min(5, max(0.2,
-0.9 err^(-1/5))), no growth right after a rejection. A trial that gives a non-finite value
-counts as a rejection with a step ten times smaller.
+0.9 err^(-1/5))), no growth right after a rejection. A failed trial counts as a rejection
+with a step ten times smaller: one that gives a non-finite value, or one where f raises
+StageFailure (the model cannot be evaluated at a stage, e.g. its inertia matrix is not
+positive definite there). A trial that leaves the valid region is thus retried closer to
+the last accepted state, as a standard integrator with step rejection does.
 
-Failures raise IntegrationError with the cause: step size below `h_min`, or more than
-`max_steps` attempted steps (accepted plus rejected).
+Failures raise IntegrationError with the cause (step size below `h_min`, or more than
+`max_steps` attempted steps, accepted plus rejected), the last accepted state and the reason
+the last failed trial gave. The step size passed in as memory is never used below `h_min`.
 """
 from __future__ import annotations
 
@@ -50,10 +54,25 @@ SAFETY = 0.9
 FACTOR_MIN = 0.2
 FACTOR_MAX = 5.0
 ORDER_EXPONENT = -1.0 / 5.0
+FAILED_TRIAL_FACTOR = 0.1
+
+
+class StageFailure(ArithmeticError):
+    """Raised by f: it cannot be evaluated at this (trial) state; the message says why."""
 
 
 class IntegrationError(RuntimeError):
-    """The integrator could not reach the end of the span; the message says why."""
+    """The integrator could not reach the end of the span; the message says why.
+
+    `t` is how far into the span it got, `y` the last accepted state there, `failed_trials`
+    the number of trials rejected because f failed or gave non-finite values, and
+    `last_failure` the reason of the last of them (None if there was none)."""
+
+    def __init__(self, message: str, *, t: float, y: np.ndarray, failed_trials: int = 0,
+                 last_failure: str | None = None):
+        super().__init__(message)
+        self.t, self.y = t, y
+        self.failed_trials, self.last_failure = failed_trials, last_failure
 
 
 class Result(NamedTuple):
@@ -118,32 +137,49 @@ def integrate(f, y0: np.ndarray, span: float, *, rtol: float, atol: np.ndarray,
     (None for the first); `f0` may pass f(y0) if the caller knows it (FSAL). f takes an
     array and may return an array or a sequence of floats (stored into an array at once)."""
     y = y0
-    k1 = np.asarray(f(y), dtype=float) if f0 is None else f0
-    h_wanted = h_start if h_start else initial_step(k1, y, rtol, atol, span)
+    if f0 is None:
+        try:
+            f0 = np.asarray(f(y), dtype=float)
+        except StageFailure as error:
+            raise IntegrationError(f"the right-hand side cannot be evaluated at the start of "
+                                   f"the step: {error}", t=0.0, y=y, failed_trials=1,
+                                   last_failure=str(error)) from None
+    k1 = f0
+    h_wanted = max(h_start, h_min) if h_start else initial_step(k1, y, rtol, atol, span)
     with np.errstate(all="ignore"):  # a diverging trial is rejected below, not warned about
         return _integrate(f, y, k1, h_wanted, span, rtol, atol, h_min, max_steps)
 
 
 def _integrate(f, y, k1, h_wanted, span, rtol, atol, h_min, max_steps) -> Result:
     t = 0.0
-    accepted = rejected = 0
+    accepted = rejected = failed = 0
     just_rejected = False
+    last_failure = None
     while True:
         remaining = span - t
         last = h_wanted >= remaining * (1.0 - 1e-12)
         h = remaining if last else h_wanted
-        if h < h_min:
-            raise IntegrationError(f"step size {h:.3g} s fell below the minimum {h_min:.3g} s "
-                                   f"at {t:.6g} s into the step")
-        if accepted + rejected >= max_steps:
-            raise IntegrationError(f"more than {max_steps} internal steps were needed")
-        y_new, k_new, error = dopri_step(f, y, k1, h)
-        err = error_norm(error, y, y_new, rtol, atol)
-        # NaN and inf propagate into the sum (only a sum beyond 1e308 is a false alarm)
-        if not (math.isfinite(err) and math.isfinite(float(y_new.sum()))):
+        if h < h_min or accepted + rejected >= max_steps:
+            cause = (f"step size {h:.3g} s fell below the minimum {h_min:.3g} s" if h < h_min
+                     else f"more than {max_steps} internal steps were needed")
+            if failed:
+                cause += f" ({failed} trials failed, the last because {last_failure})"
+            raise IntegrationError(f"{cause} at {t:.6g} s into the step", t=t, y=y,
+                                   failed_trials=failed, last_failure=last_failure)
+        try:
+            y_new, k_new, error = dopri_step(f, y, k1, h)
+            err = error_norm(error, y, y_new, rtol, atol)
+            # NaN and inf propagate into the sum (only a sum beyond 1e308 is a false alarm)
+            failure = (None if math.isfinite(err) and math.isfinite(float(y_new.sum()))
+                       else "a trial stage was not finite")
+        except StageFailure as stage_error:
+            failure = str(stage_error)
+        if failure is not None:
             rejected += 1
+            failed += 1
+            last_failure = failure
             just_rejected = True
-            h_wanted = 0.1 * h
+            h_wanted = FAILED_TRIAL_FACTOR * h
             continue
         factor = SAFETY * err ** ORDER_EXPONENT if err > 0.0 else FACTOR_MAX
         if err <= 1.0:

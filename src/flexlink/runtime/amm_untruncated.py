@@ -1,0 +1,192 @@
+"""TLFM, AMM dynamics with the untruncated kinetic energy of the same assumed-mode kinematics.
+
+The first-order model (amm_dynamics) keeps B(q) to first order in the deflections, as the
+De Luca-Siciliano closed form does; that B stops being positive definite once the deflections
+grow. Here nothing is dropped: T = 1/2 sum over every mass element of |v|^2, plus the hub and
+payload rotations, for exactly the kinematics of amm.py (the linearised slope rotation E1
+included). B(q) is then a sum of J^T J terms, positive definite for every configuration.
+
+Every point of a link, written in link 1's frame (the one turning with theta1), is
+
+    r(x, q) = sum_a P_a(q) psi_a(x)
+
+over a few fixed functions psi of the position x along the link:
+    link 1:  psi = (x, phi1_1, ..., phi1_n1),        P = (e_x, delta1_i e_y)
+    link 2:  psi = (1, x, phi2_1, ..., phi2_n2),     P = (c, m1, delta2_i m2)
+with c = (l1, w1e), m1 = E1 R(theta2) e_x, m2 = E1 R(theta2) e_y. Hub 2 is link 2's point
+x = 0 and the payload its point x = l2, so they are point masses in link 2's sums. The mass
+distribution enters only through the Gram matrices G = int psi psi^T dm (constant, from the
+modal integrals and the normalisation: int rho phi phi^T = rho l I - M a a^T - J b b^T).
+
+With the frame turning at theta1', the velocity is v = sum_a (theta1' J P_a + P_a') psi_a
+(J the 90-degree rotation), so its column for q_dot_k is Q_k,a = J P_a [k = theta1] +
+dP_a/dq_k, and the acceleration at q_ddot = 0 is A_a = -theta1'^2 P_a + 2 theta1' J P_a' +
+P_a''(q_ddot = 0). Lagrange's equations of a mass element read J^T (J q_ddot + J_dot q_dot),
+so, summed with the weights G,
+
+    B(q) = sum_links Q^T (G x I2) Q + B_rot,    h(q, q_dot) = sum_links Q^T (G x I2) A,
+
+where B_rot = J_h1 e1 e1^T + J_h2 g2 g2^T + J_p gp gp^T is constant (g2 = (1, 1, b1, 0),
+gp = (1, 1, b1, b2): the hub-2 and payload rotation rates are constant combinations of
+q_dot, so they add nothing to h). This h is the Christoffel form of B (tests check both
+against a sympy Lagrangian).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .amm_dynamics import MassMatrixError, modal_stiffness_damping
+from .amm_modes import LinkModes
+
+
+def _gram_link1(link1: LinkModes) -> np.ndarray:
+    """int psi psi^T rho1 dx over link 1 for psi = (x, phi1)."""
+    n1, l1, rho1 = link1.count, link1.length, link1.density
+    a, b = link1.tip_value, link1.tip_slope
+    g = np.zeros((1 + n1, 1 + n1))
+    g[0, 0] = rho1 * l1**3 / 3
+    g[0, 1:] = g[1:, 0] = link1.moment_integral
+    g[1:, 1:] = (rho1 * l1 * np.eye(n1) - link1.tip.mass * np.outer(a, a)
+                 - link1.tip.inertia * np.outer(b, b))
+    return g
+
+
+def _gram_link2(link2: LinkModes, hub2_mass: float) -> np.ndarray:
+    """int psi psi^T dm over link 2, hub 2 (x = 0) and the payload (x = l2), psi = (1, x,
+    phi2); the payload is link 2's tip body (mass m_p, inertia J_p)."""
+    n2, l2, rho2 = link2.count, link2.length, link2.density
+    m_p, j_p = link2.tip.mass, link2.tip.inertia
+    a, b = link2.tip_value, link2.tip_slope
+    g = np.zeros((2 + n2, 2 + n2))
+    g[0, 0] = rho2 * l2 + hub2_mass + m_p
+    g[0, 1] = g[1, 0] = rho2 * l2**2 / 2 + m_p * l2
+    g[1, 1] = rho2 * l2**3 / 3 + m_p * l2**2
+    g[0, 2:] = g[2:, 0] = link2.mass_integral + m_p * a
+    g[1, 2:] = g[2:, 1] = link2.moment_integral + m_p * l2 * a
+    g[2:, 2:] = rho2 * l2 * np.eye(n2) - j_p * np.outer(b, b)  # int rho2 phi phi^T + m_p a a^T
+    return g
+
+
+class UntruncatedDynamics:
+    """B(q), h(q, q_dot), K, D and the right-hand side of the untruncated kinetic energy.
+
+    Offers what the model uses of amm_dynamics.Dynamics: n, flex1, flex2, stiffness,
+    damping, inertia, coriolis, rhs, derivative, energy and observation."""
+
+    def __init__(self, p: dict[str, float], link1: LinkModes, link2: LinkModes,
+                 damping_ratio: float):
+        self.link1, self.link2 = link1, link2
+        n1, n2 = link1.count, link2.count
+        self.n = n = 2 + n1 + n2
+        self.flex1 = slice(2, 2 + n1)
+        self.flex2 = slice(2 + n1, n)
+        self.l1 = link1.length
+        self.a1, self.b1 = link1.tip_value, link1.tip_slope
+        self.stiffness, self.damping = modal_stiffness_damping(link1, link2, damping_ratio)
+        # rows of Q and A: link 1's (basis a, component c) at 2a + c, then link 2's
+        self.o2 = 2 * (1 + n1)
+        self.rows = self.o2 + 2 * (2 + n2)
+        weights = np.zeros((self.rows, self.rows))
+        weights[:self.o2, :self.o2] = np.kron(_gram_link1(link1), np.eye(2))
+        weights[self.o2:, self.o2:] = np.kron(_gram_link2(link2, p["hub2_mass"]), np.eye(2))
+        self.weights = weights
+        g2 = np.zeros(n)
+        g2[:2] = 1.0
+        g2[self.flex1] = self.b1
+        gp = g2.copy()
+        gp[self.flex2] = link2.tip_slope
+        e1 = np.zeros(n)
+        e1[0] = 1.0
+        self.b_rot = (p["hub1_inertia"] * np.outer(e1, e1) + p["hub2_inertia"] * np.outer(g2, g2)
+                      + p["payload_inertia"] * np.outer(gp, gp))
+        self.eye2 = np.eye(n2)
+
+    def velocity_basis(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(Q, A): the velocity columns and the acceleration at q_ddot = 0 over the rows."""
+        n, o, l1 = self.n, self.o2, self.l1
+        f1, f2 = self.flex1, self.flex2
+        n1 = f1.stop - 2
+        q, q_dot = y[:n], y[n:]
+        d1, d2, d1_dot, d2_dot = q[f1], q[f2], q_dot[f1], q_dot[f2]
+        th1_dot, th_sum = float(q_dot[0]), float(q_dot[0] + q_dot[1])
+        w1e, e = float(self.a1 @ d1), float(self.b1 @ d1)
+        w1e_dot, e_dot = float(self.a1 @ d1_dot), float(self.b1 @ d1_dot)
+        c, s = math.cos(q[1]), math.sin(q[1])
+        m1 = np.array([c - e * s, s + e * c])      # E1 R(theta2) e_x
+        m2 = np.array([-m1[1], m1[0]])             # E1 R(theta2) e_y = J m1
+        r1, r2 = np.array([c, s]), np.array([-s, c])
+        big_q = np.zeros((self.rows, n))
+        acc = np.zeros(self.rows)
+        # link 1: basis x, then its modes
+        big_q[1, 0] = 1.0
+        acc[0] = -th1_dot**2
+        big_q[2:o:2, 0] = -d1
+        big_q[3:o:2, f1] = np.eye(n1)
+        acc[2:o:2] = -2.0 * th1_dot * d1_dot
+        acc[3:o:2] = -th1_dot**2 * d1
+        # link 2: basis 1 (joint 2 at c = (l1, w1e)), basis x, then its modes
+        big_q[o, 0], big_q[o + 1, 0] = -w1e, l1
+        big_q[o + 1, f1] = self.a1
+        acc[o] = -th1_dot**2 * l1 - 2.0 * th1_dot * w1e_dot
+        acc[o + 1] = -th1_dot**2 * w1e
+        big_q[o + 2:o + 4, 0] = big_q[o + 2:o + 4, 1] = m2
+        big_q[o + 2:o + 4, f1] = np.outer(r2, self.b1)
+        acc[o + 2:o + 4] = -th_sum**2 * m1 - 2.0 * e_dot * th_sum * r1
+        for k in range(2):  # the two components of link 2's modal rows
+            rows = slice(o + 4 + k, None, 2)
+            big_q[rows, 0] = big_q[rows, 1] = -d2 * m1[k]
+            big_q[rows, f1] = -np.outer(d2, self.b1) * r1[k]
+            big_q[rows, f2] = m2[k] * self.eye2
+            acc[rows] = (-d2 * (th_sum**2 * m2[k] + 2.0 * e_dot * th_sum * r2[k])
+                         - 2.0 * d2_dot * (th_sum * m1[k] + e_dot * r1[k]))
+        return big_q, acc
+
+    def _inertia_and_h(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        big_q, acc = self.velocity_basis(y)
+        weighted = self.weights @ big_q
+        return big_q.T @ weighted + self.b_rot, weighted.T @ acc
+
+    def inertia(self, q: np.ndarray) -> np.ndarray:
+        """B(q) of the untruncated kinetic energy."""
+        return self._inertia_and_h(np.concatenate([q, np.zeros(self.n)]))[0]
+
+    def coriolis(self, y: np.ndarray) -> np.ndarray:
+        """h(q, q_dot) of that B."""
+        return self._inertia_and_h(np.asarray(y, dtype=float))[1]
+
+    def rhs(self, y: np.ndarray, generalized_force: np.ndarray) -> np.ndarray:
+        """y' for y = (q, q_dot); generalized_force = (tau1, tau2, 0, ...)."""
+        return np.asarray(self.derivative(np.asarray(y, dtype=float), generalized_force))
+
+    def derivative(self, y: np.ndarray, generalized_force) -> np.ndarray:
+        n = self.n
+        if not math.isfinite(float(y.sum())):  # a diverged trial: let the integrator reject it
+            return np.full(2 * n, math.nan)
+        b, h = self._inertia_and_h(y)
+        force = np.asarray(generalized_force, dtype=float) - h
+        force[2:] -= self.stiffness * y[2:n] + self.damping * y[n + 2:]
+        try:
+            np.linalg.cholesky(b)
+        except np.linalg.LinAlgError:
+            # positive definite in exact arithmetic; only rounding at a huge deflection or
+            # an overflowing state gets here
+            raise MassMatrixError("the inertia matrix B(q) is not positive definite there "
+                                  "(rounding)") from None
+        return np.concatenate([y[n:], np.linalg.solve(b, force)])
+
+    def energy(self, y: np.ndarray) -> float:
+        """T + U of the untruncated model (what the equations conserve without damping)."""
+        return self.observation(np.asarray(y, dtype=float))[3]
+
+    def observation(self, y: np.ndarray) -> tuple[float, float, float, float]:
+        """(w1e, slope1, w2e, energy) of the state."""
+        n = self.n
+        with np.errstate(all="ignore"):  # an overflowing state reports inf, not a warning
+            q_dot = y[n:]
+            b = self.inertia(y[:n])
+            delta = y[2:n]
+            energy = 0.5 * float(q_dot @ b @ q_dot) + 0.5 * float(self.stiffness @ delta**2)
+        return (float(self.a1 @ y[self.flex1]), float(self.b1 @ y[self.flex1]),
+                float(self.link2.tip_value @ y[self.flex2]), energy)
