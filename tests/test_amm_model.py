@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from amm_reference import christoffel_h, lagrangian_model
-from flexlink.runtime.amm import INTERFACE, TLFMAmm, tip_bodies
+from amm_reference import accelerations, christoffel_h, lagrangian_model
+from flexlink.runtime.amm import FIRST_ORDER, INTERFACE, UNTRUNCATED, TLFMAmm, tip_bodies
 from flexlink.runtime.amm_modes import (ModeError, bisect, frequency_roots,
                                         link_modes)
 from flexlink.runtime.errors import ParameterError, StepError
@@ -111,6 +111,13 @@ def test_normalisation_and_orthogonality_by_quadrature(default_model):
 
 
 @pytest.fixture(scope="module")
+def native_derivative(tmp_path_factory):
+    """native_derivative(parameters) -> f(y, tau) calling the native model's amm_derivative."""
+    from native_probe import amm_probe
+    return amm_probe(tmp_path_factory.mktemp("probe"))
+
+
+@pytest.fixture(scope="module")
 def sympy_model(default_model):
     return lagrangian_model(INTERFACE.defaults(), default_model.link1, default_model.link2)
 
@@ -131,6 +138,92 @@ def test_closed_form_agrees_with_sympy_lagrangian(default_model, sympy_model):
         worst_h = max(worst_h, np.abs(dynamics.coriolis(np.concatenate([q, q_dot])) - h_ref).max())
     assert worst_b < 1e-9
     assert worst_h < 1e-9
+
+
+def random_states(rng, n: int, count: int, deflection: float):
+    """States (q, q_dot) over every angle, deflections up to `deflection` m."""
+    for _ in range(count):
+        yield np.concatenate([rng.uniform(-math.pi, math.pi, 2),
+                              rng.uniform(-deflection, deflection, n - 2),
+                              rng.uniform(-10, 10, 2), rng.uniform(-1, 1, n - 2)])
+
+
+def equation_residual(sympy_model, y, force, q_ddot, stiffness, damping, truncated):
+    """|B q_ddot + h + [0; K delta + D delta_dot] - force| with the sympy B and h: the
+    backward error of a computed q_ddot (rounding-level whatever the condition of B), and
+    the size of the largest term (|B| |q_ddot| for the inertia term), to scale it."""
+    n = sympy_model.n
+    q, q_dot = y[:n], y[n:]
+    b = np.array((sympy_model.inertia_truncated if truncated else sympy_model.inertia_full)(q),
+                 dtype=float)
+    h = christoffel_h(sympy_model, q, q_dot, truncated)
+    elastic = np.concatenate([[0.0, 0.0], stiffness * q[2:] + damping * q_dot[2:]])
+    scale = max(float((np.abs(b) @ np.abs(q_ddot)).max()),
+                *(float(np.abs(term).max()) for term in (h, elastic, force)))
+    return np.abs(b @ q_ddot + h + elastic - force).max(), scale
+
+
+@pytest.mark.parametrize("inertia_model", [FIRST_ORDER, UNTRUNCATED])
+def test_production_derivative_satisfies_the_sympy_lagrangian(default_model, sympy_model,
+                                                              native_derivative, inertia_model):
+    """The right-hand side the FMUs integrate (Python `derivative` and C `amm_derivative`),
+    not a second path: its accelerations satisfy the sympy equations of motion to rounding,
+    for both inertia models, over random states. The untruncated B and h are also checked
+    against the sympy ones entry by entry."""
+    truncated = inertia_model == FIRST_ORDER
+    p = INTERFACE.defaults() | {"inertia_model": inertia_model}
+    dynamics = TLFMAmm(p).dynamics
+    native = native_derivative(p)
+    rng = np.random.default_rng(20260 + inertia_model)
+    worst = {"python": 0.0, "C": 0.0, "B": 0.0, "h": 0.0}
+    for y in random_states(rng, 6, 100, 0.03):
+        force = np.concatenate([rng.uniform(-1, 1, 2), np.zeros(4)])
+        for variant, y_dot in (("python", np.asarray(dynamics.derivative(y, force.tolist()))),
+                               ("C", native(y, force[:2]))):
+            assert np.array_equal(y_dot[:6], y[6:])
+            residual, scale = equation_residual(sympy_model, y, force, y_dot[6:],
+                                                dynamics.stiffness, dynamics.damping, truncated)
+            worst[variant] = max(worst[variant], residual / scale)
+        if not truncated:
+            q, q_dot = y[:6], y[6:]
+            worst["B"] = max(worst["B"], np.abs(
+                dynamics.inertia(q) - np.array(sympy_model.inertia_full(q), dtype=float)).max())
+            worst["h"] = max(worst["h"], np.abs(
+                dynamics.coriolis(y) - christoffel_h(sympy_model, q, q_dot, False)).max())
+    assert worst["python"] < 1e-13 and worst["C"] < 1e-13, worst
+    assert worst["B"] < 1e-13 and worst["h"] < 1e-12, worst
+
+
+def test_untruncated_model_with_other_mode_counts(native_derivative):
+    """One mode on link 1, two on link 2, other masses: the indexing of both links' modal
+    rows in the untruncated B and h, Python and C, against a sympy Lagrangian of its own."""
+    p = INTERFACE.defaults() | dict(modes_link1=1, modes_link2=2, payload_mass=0.25,
+                                    hub2_mass=0.8, payload_inertia=0.002,
+                                    inertia_model=UNTRUNCATED)
+    m = TLFMAmm(p)
+    reference = lagrangian_model(p, m.link1, m.link2)
+    native = native_derivative(p)
+    rng = np.random.default_rng(5)
+    worst = 0.0
+    for y in random_states(rng, 5, 30, 0.1):
+        force = np.concatenate([rng.uniform(-1, 1, 2), np.zeros(3)])
+        for y_dot in (np.asarray(m.dynamics.derivative(y, force.tolist())), native(y, force[:2])):
+            residual, scale = equation_residual(reference, y, force, y_dot[5:],
+                                                m.dynamics.stiffness, m.dynamics.damping, False)
+            worst = max(worst, residual / scale)
+    assert worst < 1e-13
+
+
+def test_untruncated_inertia_stays_positive_definite_where_first_order_fails():
+    """A kinetic energy: B(q) = sum of J^T J is positive definite at any deflection; the
+    first-order B is not at a modal deflection of 1 m with theta2 = 90 deg."""
+    q = np.array([0.3, math.pi / 2, 1.0, 0.0, 1.0, 0.0])
+    assert np.linalg.eigvalsh(model().dynamics.inertia(q)).min() < 0
+    rng = np.random.default_rng(3)
+    untruncated = model(inertia_model=UNTRUNCATED).dynamics
+    for _ in range(50):
+        q = np.concatenate([rng.uniform(-math.pi, math.pi, 2), rng.uniform(-2, 2, 4)])
+        assert np.linalg.eigvalsh(untruncated.inertia(q)).min() > 0
 
 
 def test_truncation_drops_only_second_order_terms(sympy_model):
@@ -168,8 +261,10 @@ DEFLECTED = dict(delta11_start=0.02, delta21_start=0.01, delta12_start=-0.003,
                  theta1_dot_start=1.0, theta2_dot_start=-2.0, theta2_start=0.4)
 
 
-def test_energy_conserved_without_damping():
-    energies = energy_history(model(modal_damping_ratio=0.0, **DEFLECTED), 200, 0.01)
+@pytest.mark.parametrize("inertia_model", [FIRST_ORDER, UNTRUNCATED])
+def test_energy_conserved_without_damping(inertia_model):
+    m = model(modal_damping_ratio=0.0, inertia_model=inertia_model, **DEFLECTED)
+    energies = energy_history(m, 200, 0.01)
     assert np.abs(energies - energies[0]).max() / energies[0] < 1e-8
 
 
@@ -194,6 +289,7 @@ def test_modal_outputs_and_unused_modes():
     ("link2_flexural_rigidity", 0.0), ("modes_link1", 0), ("modes_link2", 4),
     ("modes_link1", 1.5), ("payload_mass", -0.1), ("hub1_inertia", -1e-3),
     ("relative_tolerance", 0.0), ("hub2_mass", math.nan), ("delta13_start", 0.01),
+    ("inertia_model", 2), ("inertia_model", 0.5), ("inertia_model", -1),
 ])
 def test_invalid_parameters_are_named(name, value):
     with pytest.raises(ParameterError, match=name):
@@ -217,10 +313,43 @@ def test_step_faults_keep_nothing():
         m.step(np.full_like(state, np.nan), np.zeros(2), 1e-3)
     with pytest.raises(StepError, match="internal steps"):
         model(max_internal_steps=3).step(state, np.array([0.2, 0.2]), 0.5)
+    # (a rate this large with theta2 = 0 is an exact uniform rotation, which steps fine: h
+    # vanishes there; bent at the elbow, the centrifugal terms overflow every trial)
+    spinning = dict(theta1_dot_start=1e160, theta2_start=0.5)
     with pytest.raises(StepError, match="minimum"):
-        model(theta1_dot_start=1e160).step(model(theta1_dot_start=1e160).initial_state(),
-                                           np.zeros(2), 1e-3)
+        model(**spinning).step(model(**spinning).initial_state(), np.zeros(2), 1e-3)
     assert np.all(state == 0.0)
+
+
+def test_a_tiny_first_step_does_not_poison_later_steps():
+    """A first step far below the 1e-12 s minimum internal step is taken, and the controller
+    does not carry it over: the following 1 ms steps run as they would without it."""
+    torque = np.array([0.42, 0.42])
+    tiny, plain = model(), model()
+    y_tiny = tiny.step(tiny.initial_state(), torque, 1e-13)
+    y_plain = plain.initial_state()
+    for _ in range(50):
+        y_tiny = tiny.step(y_tiny, torque, 1e-3)
+        y_plain = plain.step(y_plain, torque, 1e-3)
+    assert np.abs(y_tiny - y_plain).max() < 1e-9
+    assert tiny.get_memory()[0] > 1e-4
+
+
+def test_a_near_singular_inertia_matrix_is_named():
+    """The first-order B(q) turns singular in the 0.3 kg pulse at t = 0.33 s (an independent
+    tight scipy run of the same equations fails there too): the error names B(q), its
+    smallest eigenvalue and the untruncated model, not only the step-size underflow."""
+    m = model(payload_mass=0.3)
+    y = m.initial_state()
+    with pytest.raises(StepError) as failure:
+        for k in range(500):
+            y = m.step(y, np.full(2, 0.42), 1e-3)
+    assert 320 <= k <= 335
+    message = str(failure.value)
+    assert "near-singular" in message and "smallest eigenvalue" in message
+    assert "inertia_model = 1" in message
+    smallest = float(message.split("smallest eigenvalue ")[1].split()[0])
+    assert 0 < smallest < 1e-6  # against 8.2e-5 at rest
 
 
 def test_tolerance_argument_takes_precedence():

@@ -21,6 +21,7 @@ static const double E[7] = {71.0 / 57600, 0, -71.0 / 16695, 71.0 / 1920, -17253.
 #define FACTOR_MIN 0.2
 #define FACTOR_MAX 5.0
 #define ORDER_EXPONENT (-1.0 / 5.0)
+#define FAILED_TRIAL_FACTOR 0.1
 
 typedef struct {
     DopriRhs f;
@@ -98,23 +99,36 @@ DopriStatus dopri_integrate(DopriRhs f, const void *context, int n, const double
     int just_rejected = 0;
     s.f = f, s.context = context, s.n = n;
     result->t_failed = result->h_failed = 0.0;
+    result->failed_trials = 0;
+    result->last_failure = DOPRI_TRIAL_OK;
     memcpy(y, y0, sizeof(double) * n);
+    memcpy(result->y, y0, sizeof(double) * n);
     if (f0 != NULL) memcpy(k[0], f0, sizeof(double) * n);
-    else if (!f(context, y, k[0])) return DOPRI_RHS_FAILED;
-    h_wanted = h_start > 0.0 ? h_start : initial_step(n, k[0], y, settings, span);
+    else if (!f(context, y, k[0])) {
+        result->failed_trials = 1;
+        result->last_failure = DOPRI_TRIAL_RHS_FAILED;
+        return DOPRI_RHS_FAILED;
+    }
+    h_wanted = fmax(h_start > 0.0 ? h_start : initial_step(n, k[0], y, settings, span), settings->h_min);
     for (;;) {
-        double remaining = span - t, h, err, factor;
+        double remaining = span - t, h, err = 0.0, factor;
         int last = h_wanted >= remaining * (1.0 - 1e-12);
+        DopriTrial trial = DOPRI_TRIAL_OK;
         h = last ? remaining : h_wanted;
         result->t_failed = t, result->h_failed = h;
-        if (h < settings->h_min) return DOPRI_STEP_UNDERFLOW;
-        if (steps >= settings->max_steps) return DOPRI_TOO_MANY_STEPS;
+        if (h < settings->h_min || steps >= settings->max_steps) {
+            memcpy(result->y, y, sizeof(double) * n);
+            return h < settings->h_min ? DOPRI_STEP_UNDERFLOW : DOPRI_TOO_MANY_STEPS;
+        }
         steps++;
-        if (!dopri_step(&s, y, k, h, y_new, error)) return DOPRI_RHS_FAILED;
-        err = error_norm(n, error, y, y_new, settings);
-        if (!(isfinite(err) && all_finite(n, y_new))) {
+        if (!dopri_step(&s, y, k, h, y_new, error)) trial = DOPRI_TRIAL_RHS_FAILED;
+        else err = error_norm(n, error, y, y_new, settings);
+        if (trial == DOPRI_TRIAL_OK && !(isfinite(err) && all_finite(n, y_new))) trial = DOPRI_TRIAL_NOT_FINITE;
+        if (trial != DOPRI_TRIAL_OK) {
+            result->failed_trials++;
+            result->last_failure = trial;
             just_rejected = 1;
-            h_wanted = 0.1 * h;
+            h_wanted = FAILED_TRIAL_FACTOR * h;
             continue;
         }
         factor = err > 0.0 ? SAFETY * pow(err, ORDER_EXPONENT) : FACTOR_MAX;

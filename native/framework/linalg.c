@@ -115,3 +115,40 @@ void cholesky_solve(int n, const double *l, double *b) {
         b[i] = sum / l[i * n + i];
     }
 }
+
+/* Cyclic Jacobi: each rotation zeroes a[p][q]; sweeps until the off-diagonal part is at
+ * rounding level (Golub and Van Loan, section 8.5). */
+void symmetric_eigenvalues(int n, double *a, double *eigenvalues) {
+    int sweep, p, q, k, i, j;
+    for (sweep = 0; sweep < 100; sweep++) {
+        double off = 0.0, total = 0.0;
+        for (p = 0; p < n; p++)
+            for (q = 0; q < n; q++) {
+                total += a[p * n + q] * a[p * n + q];
+                if (p != q) off += a[p * n + q] * a[p * n + q];
+            }
+        if (!(off > 1e-30 * total)) break;
+        for (p = 0; p < n - 1; p++)
+            for (q = p + 1; q < n; q++) {
+                double apq = a[p * n + q], theta, t, c, s;
+                if (apq == 0.0) continue;
+                theta = (a[q * n + q] - a[p * n + p]) / (2.0 * apq);
+                t = (theta >= 0.0 ? 1.0 : -1.0) / (fabs(theta) + sqrt(theta * theta + 1.0));
+                c = 1.0 / sqrt(t * t + 1.0), s = t * c;
+                for (k = 0; k < n; k++) { /* columns p and q */
+                    double akp = a[k * n + p], akq = a[k * n + q];
+                    a[k * n + p] = c * akp - s * akq, a[k * n + q] = s * akp + c * akq;
+                }
+                for (k = 0; k < n; k++) { /* rows p and q */
+                    double apk = a[p * n + k], aqk = a[q * n + k];
+                    a[p * n + k] = c * apk - s * aqk, a[q * n + k] = s * apk + c * aqk;
+                }
+            }
+    }
+    for (i = 0; i < n; i++) eigenvalues[i] = a[i * n + i];
+    for (i = 1; i < n; i++) /* insertion sort, ascending */
+        for (j = i; j > 0 && eigenvalues[j] < eigenvalues[j - 1]; j--) {
+            double swap = eigenvalues[j];
+            eigenvalues[j] = eigenvalues[j - 1], eigenvalues[j - 1] = swap;
+        }
+}

@@ -25,6 +25,11 @@ int cholesky(int n, double *a);
 /* Solves l l^T x = b in place with the factor from cholesky. */
 void cholesky_solve(int n, const double *l, double *b);
 
+/* The eigenvalues of a symmetric n x n matrix (n <= SYMMETRIC_MAX), ascending, by cyclic
+ * Jacobi rotations; a is destroyed. For diagnostics, not for speed. */
+#define SYMMETRIC_MAX 16
+void symmetric_eigenvalues(int n, double *a, double *eigenvalues);
+
 #if defined(__GNUC__)
 #pragma GCC visibility pop
 #endif

@@ -3,8 +3,10 @@
  * The same model as flexlink.runtime.amm and amm_modes (read their docstrings for the
  * derivation): clamped-mass modes of each link from the frequency equation 2.46, normalised
  * with the tip body; the De Luca-Siciliano closed form with B(q) kept to first order in the
- * deflections and h(q, q_dot) from its Christoffel symbols; DOPRI5 with error control over
- * each communication step (dopri.c). q = (theta1, theta2, delta_1, delta_2), y = (q, q_dot).
+ * deflections and h(q, q_dot) from its Christoffel symbols (amm_dynamics.py), or, with
+ * inertia_model = 1, the untruncated kinetic energy of the same kinematics
+ * (amm_untruncated.py); DOPRI5 with error control over each communication step (dopri.c).
+ * q = (theta1, theta2, delta_1, delta_2), y = (q, q_dot).
  */
 #include <math.h>
 #include <stdio.h>
@@ -22,6 +24,11 @@
 #define QUADRATURE_POINTS 64
 #define ROOT_RESIDUAL_LIMIT 1e-9
 #define MIN_INTERNAL_STEP 1e-12 /* s */
+#define FIRST_ORDER 0 /* inertia_model values, as in amm.py */
+#define UNTRUNCATED 1
+#define NEAR_SINGULAR_FRACTION 0.01 /* of B's smallest eigenvalue at rest: amm.py */
+/* rows of the untruncated velocity basis: (basis function, component) of both links */
+#define MAX_ROWS (2 * (1 + MAX_MODES) + 2 * (2 + MAX_MODES))
 
 typedef struct {
     int count;
@@ -40,6 +47,11 @@ typedef struct {
     double b0[MAX_Q * MAX_Q];
     double stiffness[MAX_Q], damping[MAX_Q]; /* zero for the joint angles */
     double tau[2];                           /* held over the step */
+    /* the untruncated model (amm_untruncated.py): Gram matrices of link 1's basis (x, phi1)
+     * and link 2's (1, x, phi2), the constant rotational inertia, the row count */
+    int untruncated, rows;
+    double gram1[(1 + MAX_MODES) * (1 + MAX_MODES)], gram2[(2 + MAX_MODES) * (2 + MAX_MODES)];
+    double b_rot[MAX_Q * MAX_Q];
 } Dynamics;
 
 typedef struct {
@@ -87,6 +99,8 @@ static int parameters_valid(const ModelInstance *comp) {
     for (i = 0; i < sizeof MASS_LIKE / sizeof MASS_LIKE[0]; i++)
         if (!require_non_negative(comp, MASS_LIKE[i])) return 0;
     if (!require_positive(comp, IDX_relative_tolerance)) return 0;
+    if (p[IDX_inertia_model] != FIRST_ORDER && p[IDX_inertia_model] != UNTRUNCATED)
+        return reject_parameter(comp, IDX_inertia_model, "must be 0 (first order) or 1 (untruncated)");
     if (p[IDX_max_internal_steps] < 1)
         return reject_parameter(comp, IDX_max_internal_steps, "must be a whole number of at least 1");
     for (link = 0; link < 2; link++) {
@@ -281,6 +295,42 @@ static void constant_inertia(const double *p, const LinkModes *link, Dynamics *d
     }
 }
 
+/* The constants of the untruncated model (amm_untruncated.py: _gram_link1, _gram_link2 and
+ * the rotational inertia of hub 1, hub 2 and the payload). */
+static void init_untruncated(const double *p, const LinkModes *link, Dynamics *d) {
+    const LinkModes *m1 = &link[0], *m2 = &link[1];
+    int n = d->n, n1 = m1->count, n2 = m2->count, s1 = 1 + n1, s2 = 2 + n2, i, j;
+    double l1 = m1->length, l2 = m2->length, m_p = m2->tip_mass, j_p = m2->tip_inertia;
+    double g2[MAX_Q] = {0}, gp[MAX_Q] = {0};
+    d->untruncated = p[IDX_inertia_model] == UNTRUNCATED;
+    d->rows = 2 * s1 + 2 * s2;
+    d->gram1[0] = m1->density * l1 * l1 * l1 / 3;
+    for (i = 0; i < n1; i++) {
+        d->gram1[1 + i] = d->gram1[(1 + i) * s1] = m1->moment_integral[i];
+        for (j = 0; j < n1; j++) /* int rho phi phi^T from the normalisation */
+            d->gram1[(1 + i) * s1 + 1 + j] = (i == j ? m1->density * l1 : 0.0) -
+                                             m1->tip_mass * m1->tip_value[i] * m1->tip_value[j] -
+                                             m1->tip_inertia * m1->tip_slope[i] * m1->tip_slope[j];
+    }
+    d->gram2[0] = m2->density * l2 + p[IDX_hub2_mass] + m_p;
+    d->gram2[1] = d->gram2[s2] = m2->density * l2 * l2 / 2 + m_p * l2;
+    d->gram2[s2 + 1] = m2->density * l2 * l2 * l2 / 3 + m_p * l2 * l2;
+    for (i = 0; i < n2; i++) {
+        d->gram2[2 + i] = d->gram2[(2 + i) * s2] = m2->mass_integral[i] + m_p * m2->tip_value[i];
+        d->gram2[s2 + 2 + i] = d->gram2[(2 + i) * s2 + 1] = m2->moment_integral[i] + m_p * l2 * m2->tip_value[i];
+        for (j = 0; j < n2; j++)
+            d->gram2[(2 + i) * s2 + 2 + j] = (i == j ? m2->density * l2 : 0.0) - j_p * m2->tip_slope[i] * m2->tip_slope[j];
+    }
+    /* hub 2 turns at g2 . q_dot, the payload at gp . q_dot */
+    g2[0] = g2[1] = gp[0] = gp[1] = 1.0;
+    for (i = 0; i < n1; i++) g2[2 + i] = gp[2 + i] = m1->tip_slope[i];
+    for (i = 0; i < n2; i++) gp[2 + n1 + i] = m2->tip_slope[i];
+    for (i = 0; i < n; i++)
+        for (j = 0; j < n; j++)
+            d->b_rot[i * n + j] = (i == 0 && j == 0 ? p[IDX_hub1_inertia] : 0.0) + p[IDX_hub2_inertia] * g2[i] * g2[j] +
+                                  p[IDX_payload_inertia] * gp[i] * gp[j];
+}
+
 static void init_dynamics(const double *p, const LinkModes *link, Dynamics *d) {
     const LinkModes *m1 = &link[0], *m2 = &link[1];
     double zeta = p[IDX_modal_damping_ratio];
@@ -305,6 +355,7 @@ static void init_dynamics(const double *p, const LinkModes *link, Dynamics *d) {
             d->damping[q] = 2.0 * zeta * omega * modal_mass;
         }
     constant_inertia(p, link, d);
+    init_untruncated(p, link, d);
 }
 
 static double dot(int n, const double *a, const double *b) {
@@ -318,7 +369,7 @@ static double dot(int n, const double *a, const double *b) {
  * X = P U^T + T1 W^T, first order in the deflections. T1 = (1, 0, ..., 0) picks row 0. */
 static void inertia(const Dynamics *d, double c, double s, double w, double e, double ws, double *b) {
     int n = d->n, i, j;
-    double u[MAX_Q], wv[MAX_Q];
+    double u[MAX_Q], wv[MAX_Q] = {0};
     for (j = 0; j < n; j++) {
         u[j] = (c * d->s2 - s * ws) * d->Om[j] + (c - s * e) * d->S2[j] - s * e * d->s2 * d->Th[j];
         wv[j] = s * w * d->s2 * d->Om[j] + s * w * d->S2[j];
@@ -355,34 +406,158 @@ static void coriolis(const Dynamics *d, const double *y, double c, double s, dou
     }
 }
 
-/* y' for y = (q, q_dot): B(q) q_ddot = [tau; 0] - h - [0; K delta + D delta_dot], by Cholesky.
- * Returns 0 when B is not positive definite (deflections too large for the first-order B). */
-static int rhs(const void *context, const double *y, double *dy) {
-    const Dynamics *d = context;
-    int n = d->n, i;
-    double b[MAX_Q * MAX_Q], h[MAX_Q], *force = dy + n;
-    double c = cos(y[1]), s = sin(y[1]);
-    double w = dot(n, d->A_ext, y), e = dot(n, d->B_ext, y), ws = dot(n, d->S2, y); /* tip deflection terms */
+/* The untruncated model's velocity basis (amm_untruncated.UntruncatedDynamics.
+ * velocity_basis): bq[r][k], the velocity column of q_dot_k over the rows r = (basis
+ * function, component), link 1's first, and acc[r], the acceleration at q_ddot = 0. */
+static void velocity_basis(const Dynamics *d, const double *y, double bq[MAX_ROWS][MAX_Q], double *acc) {
+    int n = d->n, n1 = d->n1, n2 = n - 2 - n1, o = 2 * (1 + n1), i, j, k;
+    const double *q_dot = y + n, *d1 = y + 2, *d2 = y + 2 + n1, *d1_dot = q_dot + 2, *d2_dot = q_dot + 2 + n1;
+    double th1_dot = q_dot[0], th_sum = q_dot[0] + q_dot[1], l1 = d->l1;
+    double w1e = dot(n, d->A_ext, y), e = dot(n, d->B_ext, y);
+    double w1e_dot = dot(n, d->A_ext, q_dot), e_dot = dot(n, d->B_ext, q_dot), c = cos(y[1]), s = sin(y[1]);
+    /* m1, m2 = E1 R(theta2) e_x, e_y; r1, r2 = R(theta2) e_x, e_y */
+    double m1[2], m2[2], r1[2], r2[2];
+    m1[0] = c - e * s, m1[1] = s + e * c, m2[0] = -m1[1], m2[1] = m1[0];
+    r1[0] = c, r1[1] = s, r2[0] = -s, r2[1] = c;
+    memset(bq, 0, sizeof(double) * MAX_ROWS * MAX_Q);
+    memset(acc, 0, sizeof(double) * MAX_ROWS);
+    /* link 1: basis x, then its modes */
+    bq[1][0] = 1.0;
+    acc[0] = -th1_dot * th1_dot;
+    for (i = 0; i < n1; i++) {
+        bq[2 + 2 * i][0] = -d1[i];
+        bq[3 + 2 * i][2 + i] = 1.0;
+        acc[2 + 2 * i] = -2.0 * th1_dot * d1_dot[i];
+        acc[3 + 2 * i] = -th1_dot * th1_dot * d1[i];
+    }
+    /* link 2: basis 1 (joint 2 at (l1, w1e)), basis x, then its modes */
+    bq[o][0] = -w1e, bq[o + 1][0] = l1;
+    acc[o] = -th1_dot * th1_dot * l1 - 2.0 * th1_dot * w1e_dot;
+    acc[o + 1] = -th1_dot * th1_dot * w1e;
+    for (k = 0; k < 2; k++) {
+        bq[o + 2 + k][0] = bq[o + 2 + k][1] = m2[k];
+        acc[o + 2 + k] = -th_sum * th_sum * m1[k] - 2.0 * e_dot * th_sum * r1[k];
+        for (j = 0; j < n1; j++) bq[o + 2 + k][2 + j] = r2[k] * d->B_ext[2 + j];
+    }
+    for (j = 0; j < n1; j++) bq[o + 1][2 + j] = d->A_ext[2 + j];
+    for (i = 0; i < n2; i++)
+        for (k = 0; k < 2; k++) {
+            double *row = bq[o + 4 + 2 * i + k];
+            row[0] = row[1] = -d2[i] * m1[k];
+            for (j = 0; j < n1; j++) row[2 + j] = -d2[i] * d->B_ext[2 + j] * r1[k];
+            row[2 + n1 + i] = m2[k];
+            acc[o + 4 + 2 * i + k] = -d2[i] * (th_sum * th_sum * m2[k] + 2.0 * e_dot * th_sum * r2[k]) -
+                                     2.0 * d2_dot[i] * (th_sum * m1[k] + e_dot * r1[k]);
+        }
+}
+
+/* B(q) (both triangles) and h(q, q_dot) of the untruncated kinetic energy:
+ * B = Q^T (G x I2) Q + B_rot, h = Q^T (G x I2) A, link by link. */
+static void untruncated_inertia(const Dynamics *d, const double *y, double *b, double *h) {
+    double bq[MAX_ROWS][MAX_Q], wq[MAX_ROWS][MAX_Q], acc[MAX_ROWS];
+    int n = d->n, size1 = 1 + d->n1, size2 = n - d->n1, o = 2 * size1, r, a, c, k, i, j;
+    velocity_basis(d, y, bq, acc);
+    for (r = 0; r < d->rows; r++) { /* wq = (G x I2) bq: row r = 2 a + c of its link */
+        int link2 = r >= o, size = link2 ? size2 : size1, first = link2 ? o : 0;
+        const double *g = link2 ? d->gram2 : d->gram1;
+        a = (r - first) / 2, c = (r - first) % 2;
+        for (k = 0; k < n; k++) {
+            double sum = 0.0;
+            int basis;
+            for (basis = 0; basis < size; basis++) sum += g[a * size + basis] * bq[first + 2 * basis + c][k];
+            wq[r][k] = sum;
+        }
+    }
+    for (i = 0; i < n; i++) {
+        h[i] = 0.0;
+        for (r = 0; r < d->rows; r++) h[i] += wq[r][i] * acc[r];
+        for (j = 0; j <= i; j++) {
+            double sum = d->b_rot[i * n + j];
+            for (r = 0; r < d->rows; r++) sum += bq[r][i] * wq[r][j];
+            b[i * n + j] = b[j * n + i] = sum;
+        }
+    }
+}
+
+/* B(q) and h(q, q_dot) of the selected inertia model (the first-order B: lower triangle). */
+static void inertia_and_h(const Dynamics *d, const double *y, double *b, double *h) {
+    int n = d->n;
+    double c, s, w, e, ws;
+    if (d->untruncated) {
+        untruncated_inertia(d, y, b, h);
+        return;
+    }
+    c = cos(y[1]), s = sin(y[1]);
+    w = dot(n, d->A_ext, y), e = dot(n, d->B_ext, y), ws = dot(n, d->S2, y); /* tip deflection terms */
     inertia(d, c, s, w, e, ws, b);
     coriolis(d, y, c, s, w, e, ws, h);
-    for (i = 0; i < n; i++) force[i] = (i < 2 ? d->tau[i] : 0.0) - h[i] - d->stiffness[i] * y[i] - d->damping[i] * y[n + i];
+}
+
+/* xdot = f(x, u) of the AMM for x = y = (q, q_dot), u = tau:
+ * B(q) q_ddot = [tau; 0] - h - [0; K delta + D delta_dot], by Cholesky. Returns 0 when B is
+ * not positive definite at y; overflowing terms give a non-finite dy (returned as 1), which
+ * the integrator rejects as such rather than as an indefinite B. */
+static int derivative(const Dynamics *d, const double *tau, const double *y, double *dy) {
+    int n = d->n, i, j;
+    double b[MAX_Q * MAX_Q], h[MAX_Q], *force = dy + n, sum = 0.0;
+    inertia_and_h(d, y, b, h);
+    for (i = 0; i < n; i++) {
+        force[i] = (i < 2 ? tau[i] : 0.0) - h[i] - d->stiffness[i] * y[i] - d->damping[i] * y[n + i];
+        sum += force[i];
+        for (j = 0; j <= i; j++) sum += b[i * n + j];
+    }
+    if (!isfinite(sum)) {
+        for (i = 0; i < 2 * n; i++) dy[i] = NAN;
+        return 1;
+    }
     if (!cholesky(n, b)) return 0;
     cholesky_solve(n, b, force);
     memcpy(dy, y + n, sizeof(double) * n);
     return 1;
 }
 
-/* T + U of the truncated model (what the equations conserve without damping). */
+/* The integrator's right-hand side: the torques held in the Dynamics over the step. */
+static int rhs(const void *context, const double *y, double *dy) {
+    const Dynamics *d = context;
+    return derivative(d, d->tau, y, dy);
+}
+
+/* The AMM's continuous right-hand side xdot = f(x, u), for Model Exchange: `model_data` is
+ * the model's data (model_initialize), x = (q, q_dot) has 2 n entries with n = 2 +
+ * modes_link1 + modes_link2 (link 1's modes, then link 2's), u = (tau1, tau2). Returns 1, or
+ * 0 when B(q) is not positive definite or x is not finite (xdot is then unspecified). */
+int amm_derivative(const void *model_data, const double *x, const double *u, double *xdot);
+int amm_derivative(const void *model_data, const double *x, const double *u, double *xdot) {
+    const Dynamics *d = &((const Data *)model_data)->dyn;
+    int i;
+    if (!derivative(d, u, x, xdot)) return 0;
+    for (i = 0; i < 2 * d->n; i++)
+        if (!isfinite(xdot[i])) return 0;
+    return 1;
+}
+
+/* T + U of the selected inertia model (what the equations conserve without damping). */
 static double energy(const Dynamics *d, const double *y) {
     int n = d->n, i, j;
-    double b[MAX_Q * MAX_Q], kinetic = 0.0, potential = 0.0;
-    inertia(d, cos(y[1]), sin(y[1]), dot(n, d->A_ext, y), dot(n, d->B_ext, y), dot(n, d->S2, y), b);
+    double b[MAX_Q * MAX_Q], h[MAX_Q], kinetic = 0.0, potential = 0.0;
+    inertia_and_h(d, y, b, h);
     for (i = 0; i < n; i++) {
         kinetic += y[n + i] * b[i * n + i] * y[n + i];
         for (j = 0; j < i; j++) kinetic += 2.0 * y[n + i] * b[i * n + j] * y[n + j];
         potential += d->stiffness[i] * y[i] * y[i];
     }
     return 0.5 * kinetic + 0.5 * potential;
+}
+
+/* The smallest and largest eigenvalue of B at the configuration of y. */
+static void inertia_extremes(const Dynamics *d, const double *y, double *smallest, double *largest) {
+    int n = d->n, i, j;
+    double b[MAX_Q * MAX_Q], h[MAX_Q], eigenvalues[MAX_Q];
+    inertia_and_h(d, y, b, h);
+    for (i = 0; i < n; i++)
+        for (j = 0; j < i; j++) b[j * n + i] = b[i * n + j]; /* the first-order B fills the lower triangle */
+    symmetric_eigenvalues(n, b, eigenvalues);
+    *smallest = eigenvalues[0], *largest = eigenvalues[n - 1];
 }
 
 /* --- the model interface ---------------------------------------------------------------- */
@@ -447,8 +622,32 @@ void model_publish(const void *data, double *values) {
 
 static const char *const FAILURES[] = {"", "the internal step size fell below the minimum",
                                        "more internal steps were needed than max_internal_steps allows",
-                                       "the inertia matrix B(q) is not positive definite (deflections too large "
-                                       "for the first-order model)"};
+                                       "the right-hand side cannot be evaluated at the start of the step"};
+static const char *const TRIAL_FAILURES[] = {"", "the inertia matrix B(q) is not positive definite there",
+                                             "a trial stage was not finite"};
+
+/* Why the integrator failed, when B(q) is the cause (amm.TLFMAmm._inertia_diagnosis):
+ * near-singular at the last accepted state y, or trials left the region where it is
+ * positive definite. Writes "" otherwise. */
+static void inertia_diagnosis(const Data *m, const double *y, const DopriResult *result, char *text, size_t size) {
+    const Dynamics *d = &m->dyn;
+    double smallest, largest, at_rest, largest_at_rest, rest[MAX_Y] = {0};
+    int indefinite = result->failed_trials > 0 && result->last_failure == DOPRI_TRIAL_RHS_FAILED;
+    const char *state;
+    inertia_extremes(d, y, &smallest, &largest);
+    inertia_extremes(d, rest, &at_rest, &largest_at_rest);
+    state = smallest <= 0.0                              ? "is not positive definite"
+                        : smallest < NEAR_SINGULAR_FRACTION * at_rest ? "is near-singular"
+                        : indefinite ? "is positive definite, but not at trial stages beyond it"
+                                     : NULL;
+    text[0] = '\0';
+    if (state == NULL) return;
+    snprintf(text, size, "; B(q) at the last accepted state %s: smallest eigenvalue %.3g (%.3g at rest), largest "
+             "%.3g, condition number %.3g%s", state, smallest, at_rest, largest,
+             smallest > 0.0 ? largest / smallest : INFINITY,
+             d->untruncated ? "" : " (the deflections are too large for the first-order inertia model; "
+                                   "inertia_model = 1, the untruncated kinetic energy, stays positive definite)");
+}
 
 fmi2Status model_step(ModelInstance *comp, double h) {
     Data *m = comp->data;
@@ -470,9 +669,14 @@ fmi2Status model_step(ModelInstance *comp, double h) {
     settings.max_steps = m->max_steps;
     status = dopri_integrate(rhs, d, n2, m->y, m->fsal_valid ? m->fsal_f : NULL, h, m->next_step, &settings, &result);
     if (status != DOPRI_OK) {
-        log_message(comp, fmi2Error, "step at t = %.17g with h = %.17g failed: %s (internal step %.3g s at %.6g s "
-                    "into the step); the state is kept at the start of the step", comp->s.time, h, FAILURES[status],
-                    result.h_failed, result.t_failed);
+        char trials[160] = "", diagnosis[400];
+        if (result.failed_trials > 0)
+            snprintf(trials, sizeof trials, " (%ld trials failed, the last because %s)", result.failed_trials,
+                     TRIAL_FAILURES[result.last_failure]);
+        inertia_diagnosis(m, result.y, &result, diagnosis, sizeof diagnosis);
+        log_message(comp, fmi2Error, "step at t = %.17g with h = %.17g failed: %s%s (internal step %.3g s at %.6g s "
+                    "into the step)%s; the state is kept at the start of the step", comp->s.time, h,
+                    FAILURES[status], trials, result.h_failed, result.t_failed, diagnosis);
         /* fmi2Error, not fmi2Discard: a master such as fmpy retries a discarded step of the
          * same size forever, and the pythonfmu variant reports these faults as errors too */
         return fmi2Error;
@@ -481,6 +685,6 @@ fmi2Status model_step(ModelInstance *comp, double h) {
     memcpy(m->fsal_f, result.f_end, sizeof(double) * n2);
     memcpy(m->fsal_tau, d->tau, sizeof d->tau);
     m->fsal_valid = 1;
-    m->next_step = result.next_step;
+    if (result.next_step >= MIN_INTERNAL_STEP) m->next_step = result.next_step; /* a tiny step must not poison the next */
     return fmi2OK;
 }

@@ -53,19 +53,25 @@ def _tlfm_decoupled(parameters):
 
 
 def _tlfm_amm(parameters):
-    """The AMM's continuous right-hand side (modes, B(q), h, K, D) and its output map; its
-    FMU integrator (the DOPRI5 in runtime/rk.py) is not used."""
+    """The AMM's equations of motion (2.48) assembled densely, B(q) q_ddot = [tau; 0] - h -
+    [0; K delta + D delta_dot] with the model's B(q) and h(q, q_dot) (the functions the
+    tests check against a sympy Lagrangian) and numpy's solver, for the inertia model the
+    parameters select. Neither the FMU's integrator (runtime/rk.py) nor its reduced
+    right-hand side (the `derivative` the FMUs step) is used."""
     from ..runtime.amm import TLFMAmm
     model = TLFMAmm(parameters)
+    dynamics = model.dynamics
     observed = model.observed_names()
     names = tuple(v.name for v in TLFMAmm.interface.outputs)
     picks = [observed.index(n) for n in names]
-    n = model.dynamics.n
+    n = dynamics.n
 
     def rhs(t, y, u):
-        force = np.zeros(n)
-        force[:2] = u
-        return model.dynamics.rhs(y, force)
+        q, q_dot = y[:n], y[n:]
+        force = -dynamics.coriolis(y)
+        force[:2] += u
+        force[2:] -= dynamics.stiffness * q[2:] + dynamics.damping * q_dot[2:]
+        return np.concatenate([q_dot, np.linalg.solve(dynamics.inertia(q), force)])
 
     return ContinuousModel(names, model.initial_state(), rhs,
                            lambda y: np.asarray(model.observed(y))[picks],

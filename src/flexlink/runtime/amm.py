@@ -260,9 +260,15 @@ class TLFMAmm(Model):
         smallest, largest = float(eigenvalues[0]), float(eigenvalues[-1])
         condition = largest / smallest if smallest > 0.0 else math.inf
         indefinite = error.last_failure is not None and "positive definite" in error.last_failure
-        if not (indefinite or smallest < NEAR_SINGULAR_FRACTION * at_rest):
+        if smallest <= 0.0:
+            state = "is not positive definite"
+        elif smallest < NEAR_SINGULAR_FRACTION * at_rest:
+            state = "is near-singular"
+        elif indefinite:
+            state = "is positive definite, but not at trial stages beyond it"
+        else:
             return ""
-        text = (f"; B(q) at the last accepted state is near-singular: smallest eigenvalue "
+        text = (f"; B(q) at the last accepted state {state}: smallest eigenvalue "
                 f"{smallest:.3g} ({at_rest:.3g} at rest), largest {largest:.3g}, condition "
                 f"number {condition:.3g}")
         if self.inertia_model == FIRST_ORDER:

@@ -253,11 +253,14 @@ class Dynamics:
         phi_v, phi_s = phi_v / m2, phi_s / m2                    # v2.f_2 / m2, sigma2.f_2 / m2
         g_c, g_t = c - s * e, s * w
         s2, vs, ss = self.s2, self.vs, self.ss
-        assembled = (np.array([
+        weights = [
             1.0, c * s2 - s * ws - g_c * vs, -s * e * s2, g_t * s2 - g_t * vs, -ss * g_c * g_c,
             -ss * g_c * g_t, -ss * g_t * g_t,
             h_p + g_c * phi_s, h_t1 + g_t * phi_s, h_om + phi_v, h_th, h_e2, h_b, h_a,
-        ]) @ self.assembly).tolist()
+        ]
+        if not math.isfinite(sum(weights)):  # overflowing forces: a non-finite trial, which
+            return self._nan                 # must not pass for an indefinite B(q)
+        assembled = (np.array(weights) @ self.assembly).tolist()
         size2 = SOLVE_SIZE * SOLVE_SIZE
         x = cholesky_solve(assembled[:size2], [
             f - el - hr for f, el, hr in zip(generalized_force, elastic, assembled[size2:])], r)

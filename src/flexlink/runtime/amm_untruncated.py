@@ -101,47 +101,55 @@ class UntruncatedDynamics:
         e1[0] = 1.0
         self.b_rot = (p["hub1_inertia"] * np.outer(e1, e1) + p["hub2_inertia"] * np.outer(g2, g2)
                       + p["payload_inertia"] * np.outer(gp, gp))
-        self.eye2 = np.eye(n2)
+        self.a1_list, self.b1_list = self.a1.tolist(), self.b1.tolist()
 
     def velocity_basis(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(Q, A): the velocity columns and the acceleration at q_ddot = 0 over the rows."""
-        n, o, l1 = self.n, self.o2, self.l1
-        f1, f2 = self.flex1, self.flex2
-        n1 = f1.stop - 2
-        q, q_dot = y[:n], y[n:]
-        d1, d2, d1_dot, d2_dot = q[f1], q[f2], q_dot[f1], q_dot[f2]
-        th1_dot, th_sum = float(q_dot[0]), float(q_dot[0] + q_dot[1])
-        w1e, e = float(self.a1 @ d1), float(self.b1 @ d1)
-        w1e_dot, e_dot = float(self.a1 @ d1_dot), float(self.b1 @ d1_dot)
-        c, s = math.cos(q[1]), math.sin(q[1])
-        m1 = np.array([c - e * s, s + e * c])      # E1 R(theta2) e_x
-        m2 = np.array([-m1[1], m1[0]])             # E1 R(theta2) e_y = J m1
-        r1, r2 = np.array([c, s]), np.array([-s, c])
-        big_q = np.zeros((self.rows, n))
-        acc = np.zeros(self.rows)
+        """(Q, A): the velocity columns and the acceleration at q_ddot = 0 over the rows.
+
+        Written in plain Python floats, row by row: at this size that is several times
+        faster than numpy slicing."""
+        n, l1 = self.n, self.l1
+        n1 = self.flex1.stop - 2
+        yl = y.tolist()
+        d1, d2 = yl[2:2 + n1], yl[2 + n1:n]
+        d1_dot, d2_dot = yl[n + 2:n + 2 + n1], yl[n + 2 + n1:]
+        a1, b1 = self.a1_list, self.b1_list
+        th1_dot, th_sum = yl[n], yl[n] + yl[n + 1]
+        w1e = e = w1e_dot = e_dot = 0.0
+        for a, b, d, d_dot in zip(a1, b1, d1, d1_dot):
+            w1e += a * d
+            e += b * d
+            w1e_dot += a * d_dot
+            e_dot += b * d_dot
+        c, s = math.cos(yl[1]), math.sin(yl[1])
+        m1 = (c - e * s, s + e * c)      # E1 R(theta2) e_x
+        m2 = (-m1[1], m1[0])             # E1 R(theta2) e_y = J m1
+        r1, r2 = (c, s), (-s, c)
+        zeros = [0.0] * n
+        th1_2, sum_2 = th1_dot * th1_dot, th_sum * th_sum
         # link 1: basis x, then its modes
-        big_q[1, 0] = 1.0
-        acc[0] = -th1_dot**2
-        big_q[2:o:2, 0] = -d1
-        big_q[3:o:2, f1] = np.eye(n1)
-        acc[2:o:2] = -2.0 * th1_dot * d1_dot
-        acc[3:o:2] = -th1_dot**2 * d1
+        rows = [zeros, [1.0] + zeros[1:]]
+        acc = [-th1_2, 0.0]
+        for i in range(n1):
+            x_row, y_row = zeros.copy(), zeros.copy()
+            x_row[0] = -d1[i]
+            y_row[2 + i] = 1.0
+            rows += [x_row, y_row]
+            acc += [-2.0 * th1_dot * d1_dot[i], -th1_2 * d1[i]]
         # link 2: basis 1 (joint 2 at c = (l1, w1e)), basis x, then its modes
-        big_q[o, 0], big_q[o + 1, 0] = -w1e, l1
-        big_q[o + 1, f1] = self.a1
-        acc[o] = -th1_dot**2 * l1 - 2.0 * th1_dot * w1e_dot
-        acc[o + 1] = -th1_dot**2 * w1e
-        big_q[o + 2:o + 4, 0] = big_q[o + 2:o + 4, 1] = m2
-        big_q[o + 2:o + 4, f1] = np.outer(r2, self.b1)
-        acc[o + 2:o + 4] = -th_sum**2 * m1 - 2.0 * e_dot * th_sum * r1
-        for k in range(2):  # the two components of link 2's modal rows
-            rows = slice(o + 4 + k, None, 2)
-            big_q[rows, 0] = big_q[rows, 1] = -d2 * m1[k]
-            big_q[rows, f1] = -np.outer(d2, self.b1) * r1[k]
-            big_q[rows, f2] = m2[k] * self.eye2
-            acc[rows] = (-d2 * (th_sum**2 * m2[k] + 2.0 * e_dot * th_sum * r2[k])
-                         - 2.0 * d2_dot * (th_sum * m1[k] + e_dot * r1[k]))
-        return big_q, acc
+        rows += [[-w1e] + zeros[1:], [l1, 0.0] + a1 + zeros[2 + n1:]]
+        acc += [-th1_2 * l1 - 2.0 * th1_dot * w1e_dot, -th1_2 * w1e]
+        for k in range(2):
+            rows.append([m2[k], m2[k]] + [r2[k] * b for b in b1] + zeros[2 + n1:])
+            acc.append(-sum_2 * m1[k] - 2.0 * e_dot * th_sum * r1[k])
+        for i in range(len(d2)):
+            for k in range(2):
+                row = [-d2[i] * m1[k]] * 2 + [-d2[i] * b * r1[k] for b in b1] + zeros[2 + n1:]
+                row[2 + n1 + i] = m2[k]
+                rows.append(row)
+                acc.append(-d2[i] * (sum_2 * m2[k] + 2.0 * e_dot * th_sum * r2[k])
+                           - 2.0 * d2_dot[i] * (th_sum * m1[k] + e_dot * r1[k]))
+        return np.array(rows), np.array(acc)
 
     def _inertia_and_h(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         big_q, acc = self.velocity_basis(y)
@@ -167,6 +175,8 @@ class UntruncatedDynamics:
         b, h = self._inertia_and_h(y)
         force = np.asarray(generalized_force, dtype=float) - h
         force[2:] -= self.stiffness * y[2:n] + self.damping * y[n + 2:]
+        if not math.isfinite(float(force.sum() + b.sum())):  # overflowing forces: a
+            return np.full(2 * n, math.nan)                  # non-finite trial
         try:
             np.linalg.cholesky(b)
         except np.linalg.LinAlgError:
@@ -174,7 +184,7 @@ class UntruncatedDynamics:
             # an overflowing state gets here
             raise MassMatrixError("the inertia matrix B(q) is not positive definite there "
                                   "(rounding)") from None
-        return np.concatenate([y[n:], np.linalg.solve(b, force)])
+        return y[n:].tolist() + np.linalg.solve(b, force).tolist()
 
     def energy(self, y: np.ndarray) -> float:
         """T + U of the untruncated model (what the equations conserve without damping)."""

@@ -15,7 +15,8 @@ the last accepted state, as a standard integrator with step rejection does.
 
 Failures raise IntegrationError with the cause (step size below `h_min`, or more than
 `max_steps` attempted steps, accepted plus rejected), the last accepted state and the reason
-the last failed trial gave. The step size passed in as memory is never used below `h_min`.
+the last failed trial gave. Neither the step size passed in as memory nor the first guess is
+used below `h_min`.
 """
 from __future__ import annotations
 
@@ -145,7 +146,7 @@ def integrate(f, y0: np.ndarray, span: float, *, rtol: float, atol: np.ndarray,
                                    f"the step: {error}", t=0.0, y=y, failed_trials=1,
                                    last_failure=str(error)) from None
     k1 = f0
-    h_wanted = max(h_start, h_min) if h_start else initial_step(k1, y, rtol, atol, span)
+    h_wanted = max(h_start if h_start else initial_step(k1, y, rtol, atol, span), h_min)
     with np.errstate(all="ignore"):  # a diverging trial is rejected below, not warned about
         return _integrate(f, y, k1, h_wanted, span, rtol, atol, h_min, max_steps)
 
