@@ -8,7 +8,9 @@ Prints medians, in microseconds:
 - the same for the SLFM FMU (an exact 4-state linear step): the floor of one raw doStep
   through ctypes, pythonfmu and the shared slave, i.e. what is not the AMM's own cost;
 - the model's step, its outputs (`observed`, published after every doStep) and its
-  right-hand side called in-process (no FMI at all).
+  right-hand side called in-process (no FMI at all);
+each for the first-order inertia model (the default) and the untruncated one
+(inertia_model = 1).
 
 Usage: .venv/bin/python bench/bench_amm.py [--stop 5] [--fmus DIR]
 """
@@ -24,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from flexlink.build import build_python_fmu
-from flexlink.runtime.amm import INTERFACE, TLFMAmm
+from flexlink.runtime.amm import FIRST_ORDER, INTERFACE, UNTRUNCATED, TLFMAmm
 from raw_fmi import lockstep_step_costs
 
 H = 1e-3
@@ -34,8 +36,8 @@ def square(t: float) -> float:
     return 0.2 if int(np.floor(2.0 * t + 1e-9)) % 2 == 0 else -0.2
 
 
-def time_in_process(stop: float) -> tuple[list[float], list[float], float, float]:
-    model = TLFMAmm(INTERFACE.defaults())
+def time_in_process(stop: float, inertia_model: int) -> tuple[list[float], list[float], float, float]:
+    model = TLFMAmm(INTERFACE.defaults() | {"inertia_model": inertia_model})
     state = model.initial_state()
     steps, observed = [], []
     for k in range(int(round(stop / H))):
@@ -73,18 +75,24 @@ def main() -> int:
     # one after the other: stepped in lockstep, the AMM would evict the SLFM's caches and
     # inflate the floor
     steps_count = int(round(args.stop / H))
-    (amm_steps,) = lockstep_step_costs([amm], square, steps_count, H)
     (floor_steps,) = lockstep_step_costs([slfm], square, steps_count, H)
-    steps, observed, rhs, rtol = time_in_process(args.stop)
-    amm_median, floor_median = statistics.median(amm_steps), statistics.median(floor_steps)
-    print(f"square wave, {args.stop:g} s at {H * 1e3:g} ms, relative tolerance {rtol:g}")
-    print(f"AMM FMU raw doStep, median          {us(amm_median)}   (p90 "
-          f"{us(float(np.percentile(amm_steps, 90)))})")
+    floor_median = statistics.median(floor_steps)
+    print(f"square wave, {args.stop:g} s at {H * 1e3:g} ms")
     print(f"SLFM FMU raw doStep, median (floor) {us(floor_median)}")
-    print(f"AMM model step in-process, median   {us(statistics.median(steps))}")
-    print(f"AMM outputs (observed), median      {us(statistics.median(observed))}")
-    print(f"AMM right-hand side, median         {us(rhs)}")
-    print(f"AMM model cost per 1 ms step (AMM doStep - SLFM doStep) {us(amm_median - floor_median)}")
+    for inertia_model, label in ((FIRST_ORDER, "first-order"), (UNTRUNCATED, "untruncated")):
+        (amm_steps,) = lockstep_step_costs([amm], square, steps_count, H,
+                                           {"inertia_model": inertia_model})
+        steps, observed, rhs, rtol = time_in_process(args.stop, inertia_model)
+        amm_median = statistics.median(amm_steps)
+        print(f"-- AMM, {label} inertia model (inertia_model = {inertia_model}), relative "
+              f"tolerance {rtol:g}")
+        print(f"AMM FMU raw doStep, median          {us(amm_median)}   (p90 "
+              f"{us(float(np.percentile(amm_steps, 90)))})")
+        print(f"AMM model step in-process, median   {us(statistics.median(steps))}")
+        print(f"AMM outputs (observed), median      {us(statistics.median(observed))}")
+        print(f"AMM right-hand side, median         {us(rhs)}")
+        print(f"AMM model cost per 1 ms step (AMM doStep - SLFM doStep) "
+              f"{us(amm_median - floor_median)}")
     return 0
 
 

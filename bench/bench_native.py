@@ -6,7 +6,9 @@
 - side by side, the pythonfmu variant in the same C host, with libpython preloaded and
   numpy on PYTHONPATH (GUIDE section 2).
 
-Each model runs its harness pulse scenario at 1 ms. Prints one table; `make bench` runs it.
+Each model runs its harness pulse scenario at 1 ms; the AMM twice, with the first-order
+inertia model (the default) and the untruncated one (inertia_model = 1). Prints one table;
+`make bench` runs it.
 """
 from __future__ import annotations
 
@@ -30,6 +32,9 @@ from flexlink.native import HostScenario, build_native_fmu, compile_host, unpack
 from native_support import pulse_scenario  # noqa: E402
 
 PYTHONFMU_STEPS = 1000  # the pythonfmu variant is slow: a shorter run of the same scenario
+# (label, model, Integer parameters): every model, and the AMM with the untruncated inertia
+ROWS = [(model, model, {}) for model in MODELS] + [
+    ("flexlink_tlfm_amm untruncated", "flexlink_tlfm_amm", {"inertia_model": 1})]
 FMPY_REPEATS = 7
 
 
@@ -58,6 +63,7 @@ def fmpy_step_ns(folder: Path, scenario: HostScenario) -> float:
         slave.reset()
         slave.setupExperiment(startTime=0.0)
         slave.enterInitializationMode()
+        slave.setInteger(list(scenario.integer_parameters), list(scenario.integer_parameters.values()))
         slave.exitInitializationMode()
         slave.setReal(scenario.inputs, [1e-3] * len(scenario.inputs))
         start = time.perf_counter()
@@ -75,14 +81,18 @@ def python_environment() -> dict[str, str]:
     return os.environ | {"LD_PRELOAD": str(libpython), "PYTHONPATH": site, "OPENBLAS_NUM_THREADS": "1"}
 
 
-def bench_model(model: str, host: Path, root: Path) -> dict[str, float]:
+def bench_model(model: str, host: Path, root: Path, integers: dict[str, int]) -> dict[str, float]:
+    interface = MODELS[model].interface
+    integer_parameters = {interface[name].value_reference: value for name, value in integers.items()}
     native = unpack(build_native_fmu(model, root / "native"), root / f"{model}_native")
     scenario = pulse_scenario(model, *native[:2])
+    scenario.integer_parameters = integer_parameters
     result = host_bench(host, scenario, root)
     result["fmpy_ns"] = fmpy_step_ns(root / f"{model}_native", scenario)
     folder = root / f"{model}_python"
     binary, guid, _ = unpack(build_python_fmu(model, root / "python"), folder)
     python = pulse_scenario(model, binary, guid)
+    python.integer_parameters = integer_parameters
     python.steps = PYTHONFMU_STEPS
     python.resources = (folder / "resources").as_uri()
     python_result = host_bench(host, python, root, env=python_environment())
@@ -96,11 +106,11 @@ def main() -> int:
         root = Path(tmp)
         host = compile_host(root / "host")
         print("median cost per 1 ms doStep, pulse scenario (ns; cycle = set inputs + doStep + get outputs)")
-        print(f"{'model':26s} {'C host':>9s} {'C cycle':>9s} {'fmpy':>9s} {'pythonfmu':>11s} {'ratio':>7s}")
-        for model in MODELS:
-            r = bench_model(model, host, root)
+        print(f"{'model':30s} {'C host':>9s} {'C cycle':>9s} {'fmpy':>9s} {'pythonfmu':>11s} {'ratio':>7s}")
+        for label, model, integers in ROWS:
+            r = bench_model(model, host, root, integers)
             ratio = r["python_do_step_ns"] / r["do_step_ns"]
-            print(f"{model:26s} {r['do_step_ns']:9.0f} {r['cycle_ns']:9.0f} {r['fmpy_ns']:9.0f} "
+            print(f"{label:30s} {r['do_step_ns']:9.0f} {r['cycle_ns']:9.0f} {r['fmpy_ns']:9.0f} "
                   f"{r['python_do_step_ns']:11.0f} {ratio:6.0f}x")
     return 0
 

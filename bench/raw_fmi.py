@@ -16,7 +16,7 @@ from fmpy.fmi2 import FMU2Slave
 class RawInstance:
     """One initialised instance; every input receives the same signal value."""
 
-    def __init__(self, fmu: Path):
+    def __init__(self, fmu: Path, integers: dict[str, int] | None = None):
         description = read_model_description(str(fmu))
         refs = {v.name: v.valueReference for v in description.modelVariables}
         self.inputs = [refs[v.name] for v in description.modelVariables if v.causality == "input"]
@@ -27,6 +27,8 @@ class RawInstance:
         self.slave.instantiate()
         self.slave.setupExperiment(startTime=0.0)
         self.slave.enterInitializationMode()
+        integers = integers or {}
+        self.slave.setInteger([refs[name] for name in integers], list(integers.values()))
         self.slave.exitInitializationMode()
         self._do_step = self.slave.fmi2DoStep
 
@@ -46,9 +48,11 @@ class RawInstance:
         self.slave.fmi2FreeInstance(self.slave.component)
 
 
-def lockstep_step_costs(fmus: list[Path], signal, steps: int, h: float) -> list[list[float]]:
-    """Per-step fmi2DoStep costs (s) of each FMU, all stepped together on signal(t)."""
-    instances = [RawInstance(fmu) for fmu in fmus]
+def lockstep_step_costs(fmus: list[Path], signal, steps: int, h: float,
+                        integers: dict[str, int] | None = None) -> list[list[float]]:
+    """Per-step fmi2DoStep costs (s) of each FMU, all stepped together on signal(t);
+    `integers` are Integer parameters set in every FMU before initialisation."""
+    instances = [RawInstance(fmu, integers) for fmu in fmus]
     costs = [[] for _ in fmus]
     for k in range(steps):
         t = k * h

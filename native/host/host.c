@@ -12,6 +12,7 @@
  * SCENARIO is a text file of lines `key values...`:
  *   library PATH.so | guid GUID | resources URI | step H | steps N | tolerance TOL
  *   param VR VALUE    set before initialisation
+ *   iparam VR VALUE   an Integer parameter, set before initialisation
  *   output VR         recorded after every step
  *   input VR          an input; `at K VR VALUE` sets it from step K on (default 0)
  *   invalid VR VALUE  (misuse) a non-physical parameter value
@@ -45,6 +46,7 @@ typedef struct {
     fmi2SetRealTYPE *set_real;
     fmi2GetIntegerTYPE *get_integer;
     fmi2SetBooleanTYPE *set_boolean;
+    fmi2SetIntegerTYPE *set_integer;
     fmi2DoStepTYPE *do_step;
     fmi2GetFMUstateTYPE *get_state;
     fmi2SetFMUstateTYPE *set_state;
@@ -58,9 +60,10 @@ typedef struct {
     char library[1024], guid[128], resources[1024], foreign_library[1024], foreign_guid[128];
     double step, tolerance;
     long steps;
-    size_t n_params, n_outputs, n_inputs, n_events, n_invalid, n_fixed;
-    fmi2ValueReference param_vr[MAX_ITEMS], output_vr[MAX_ITEMS], input_vr[MAX_ITEMS];
+    size_t n_params, n_iparams, n_outputs, n_inputs, n_events, n_invalid, n_fixed;
+    fmi2ValueReference param_vr[MAX_ITEMS], iparam_vr[MAX_ITEMS], output_vr[MAX_ITEMS], input_vr[MAX_ITEMS];
     double param_value[MAX_ITEMS];
+    fmi2Integer iparam_value[MAX_ITEMS];
     long event_step[MAX_ITEMS];
     fmi2ValueReference event_vr[MAX_ITEMS];
     double event_value[MAX_ITEMS];
@@ -120,6 +123,7 @@ static void load(Api *api, const char *path) {
     LOAD(api, set_real, "fmi2SetReal");
     LOAD(api, get_integer, "fmi2GetInteger");
     LOAD(api, set_boolean, "fmi2SetBoolean");
+    LOAD(api, set_integer, "fmi2SetInteger");
     LOAD(api, do_step, "fmi2DoStep");
     LOAD(api, get_state, "fmi2GetFMUstate");
     LOAD(api, set_state, "fmi2SetFMUstate");
@@ -154,6 +158,10 @@ static void parse_line(Scenario *s, const char *line) {
     if (strcmp(key, "param") == 0 && sscanf(line, "%*s %u %lf", &vr, &value) == 2) {
         i = add(&s->n_params, key);
         s->param_vr[i] = vr, s->param_value[i] = value;
+    } else if (strcmp(key, "iparam") == 0 && sscanf(line, "%*s %u %ld", &vr, &k) == 2 && k >= -2147483647L &&
+               k <= 2147483647L) {
+        i = add(&s->n_iparams, key);
+        s->iparam_vr[i] = vr, s->iparam_value[i] = (fmi2Integer)k;
     } else if (strcmp(key, "output") == 0 && sscanf(line, "%*s %u", &vr) == 1) {
         s->output_vr[add(&s->n_outputs, key)] = vr;
     } else if (strcmp(key, "input") == 0 && sscanf(line, "%*s %u", &vr) == 1) {
@@ -208,6 +216,7 @@ static void initialise(const Api *api, const Scenario *s, fmi2Component c) {
     check(api->setup_experiment(c, s->tolerance > 0, s->tolerance, 0.0, fmi2False, 0.0), "fmi2SetupExperiment");
     check(api->enter_initialization(c), "fmi2EnterInitializationMode");
     check(api->set_real(c, s->param_vr, s->n_params, s->param_value), "fmi2SetReal (parameters)");
+    check(api->set_integer(c, s->iparam_vr, s->n_iparams, s->iparam_value), "fmi2SetInteger (parameters)");
     check(api->exit_initialization(c), "fmi2ExitInitializationMode");
 }
 

@@ -198,6 +198,7 @@ class HostScenario:
     outputs: list[int]
     events: list[tuple[int, int, float]] = field(default_factory=list)
     parameters: dict[int, float] = field(default_factory=dict)
+    integer_parameters: dict[int, int] = field(default_factory=dict)
     tolerance: float | None = None
     resources: str | None = None
     invalid: list[tuple[int, float]] = field(default_factory=list)
@@ -211,6 +212,7 @@ class HostScenario:
         lines += [f"resources {self.resources}"] if self.resources else []
         lines += [f"foreign {self.foreign[0]} {self.foreign[1]}"] if self.foreign else []
         lines += [f"param {vr} {value!r}" for vr, value in self.parameters.items()]
+        lines += [f"iparam {vr} {int(value)}" for vr, value in self.integer_parameters.items()]
         lines += [f"input {vr}" for vr in self.inputs] + [f"output {vr}" for vr in self.outputs]
         lines += [f"at {k} {vr} {value!r}" for k, vr, value in self.events]
         lines += [f"invalid {vr} {value!r}" for vr, value in self.invalid]

@@ -99,7 +99,7 @@ INTERFACE = ModelInterface(
                display_unit="deg"),
         output("tip_x", 18, "m", "End-effector (payload) x position in the base frame"),
         output("tip_y", 19, "m", "End-effector (payload) y position in the base frame"),
-        local("energy", 20, "J", "Total mechanical energy T + U of the (truncated) model"),
+        local("energy", 20, "J", "Total mechanical energy T + U of the selected inertia model"),
         *_link_parameters(),
         parameter("hub1_inertia", 106, "kg.m2", "Hub 1 rotor inertia J_h1", 0.1, min=0.0,
                   provenance=GUIDE),
