@@ -7,13 +7,14 @@ import shutil
 
 import numpy as np
 import pytest
+from fmi_session import FmuSession
 from fmpy import simulate_fmu
-from fmpy.fmi1 import FMICallException
 
 from flexlink.harness.reference import reference_result
 from flexlink.harness.scenario import load_scenario
 from flexlink.harness.signals import input_table
 from harness_support import HARNESS, run_cli
+from flexlink.runtime.amm import INTERFACE
 from native_support import pulse_case
 
 MODEL = "flexlink_tlfm_amm"
@@ -27,21 +28,35 @@ def fmus(native_fmus, python_fmus):
 
 
 def simulate(fmu, scenario, start_values, stop=None):
-    """(result, log messages, fmpy exception or None) of one scenario run."""
-    grid = scenario.grid
-    messages = []
+    """Run a scenario through raw FMI calls, stopping at the first refused step: (time
+    reached, outputs ANGLES at every point reached, logged error messages, last status).
 
-    def logger(environment, instance, status, category, message):
-        messages.append(message.decode(errors="replace"))
-
+    Not fmpy's simulate_fmu with a logger: that replaces the one logger fmpy's proxy keeps
+    for the whole process, which the other tests' sessions rely on."""
+    session = FmuSession(fmu, "validity")
     try:
-        result = simulate_fmu(str(fmu), stop_time=stop or grid.stop, output_interval=grid.step,
-                              input=input_table(scenario.inputs_of(MODEL), grid),
-                              start_values=start_values, output=ANGLES, logger=logger,
-                              debug_logging=True)  # pythonfmu drops its messages otherwise
-    except FMICallException as error:
-        return None, messages, error
-    return result, messages, None
+        session.slave.setupExperiment(startTime=0.0)
+        session.slave.enterInitializationMode()
+        for name, value in start_values.items():
+            if INTERFACE[name].type == "Integer":
+                session.slave.setInteger([session.refs[name]], [int(value)])
+            else:
+                session.set(name, value)
+        session.slave.exitInitializationMode()
+        grid, signals = scenario.grid, scenario.inputs_of(MODEL)
+        rows, status = [session.get(*ANGLES)], "ok"
+        for k in range(int(round(((stop or grid.stop) - grid.start) / grid.step))):
+            for signal in signals:
+                session.set(signal.name, signal.value_at_index(k))
+            status = session.step_status(grid.step)
+            if status != "ok":
+                break
+            rows.append(session.get(*ANGLES))
+        rows = np.array(rows)
+        return session.time, {name: rows[:, j] for j, name in enumerate(ANGLES)}, \
+            session.errors(), status
+    finally:
+        session.close()
 
 
 @pytest.fixture(scope="module")
@@ -62,9 +77,10 @@ def test_payload_sweep_runs_to_the_end_where_the_first_order_model_holds(fmus, v
     scenario, committed = pulse_case(MODEL)
     maxima = []
     for payload in (0.10, 0.11, 0.12):
-        result, messages, error = simulate(fmus[variant], scenario, {"payload_mass": payload})
-        assert error is None and result["time"][-1] == pytest.approx(5.0), (payload, messages)
-        assert len(result) == 5001
+        reached, result, messages, status = simulate(fmus[variant], scenario,
+                                                     {"payload_mass": payload})
+        assert status == "ok" and reached == pytest.approx(5.0), (payload, messages)
+        assert len(result["theta2"]) == 5001
         expected = committed if payload == 0.10 else tight_solution if payload == 0.12 else None
         if expected is not None:
             for name in ANGLES:
@@ -80,18 +96,25 @@ def test_payload_beyond_the_first_order_model_fails_naming_the_inertia_matrix(
         fmus, variant, payload, fails_at):
     """Where the first-order B(q) turns singular (a tight scipy run of the same equations
     fails there too), the native FMU refuses the step with fmi2Error and the pythonfmu one
-    with fmi2Discard, after which fmpy returns a short result without raising. Either way
-    the message names B(q), its smallest eigenvalue and the untruncated model."""
+    with fmi2Discard, keeping the state. The message names B(q), its smallest eigenvalue
+    and the untruncated model."""
     scenario, _ = pulse_case(MODEL)
-    result, messages, error = simulate(fmus[variant], scenario, {"payload_mass": payload})
+    reached, _, messages, status = simulate(fmus[variant], scenario, {"payload_mass": payload})
+    assert status == ("error" if variant == "native" else "discard")
+    assert reached == pytest.approx(fails_at, abs=1e-9)
     failure = next(m for m in messages if "near-singular" in m)
     assert "smallest eigenvalue" in failure and "inertia_model = 1" in failure
-    if variant == "native":
-        assert error is not None and result is None
-        assert float(failure.split("step at t = ")[1].split()[0]) == pytest.approx(fails_at)
-    else:
-        assert error is None and result["time"][-1] == pytest.approx(fails_at, abs=2e-3)
-        assert len(result) < 5001
+
+
+def test_fmpy_returns_a_short_pythonfmu_result_without_raising(fmus):
+    """The trap the harness guards against: after fmi2Discard, fmpy's simulate_fmu stops and
+    returns the rows it has."""
+    scenario, _ = pulse_case(MODEL)
+    grid = scenario.grid
+    result = simulate_fmu(str(fmus["python"]), stop_time=grid.stop, output_interval=grid.step,
+                          input=input_table(scenario.inputs_of(MODEL), grid),
+                          start_values={"payload_mass": 0.3}, output=["theta2"])
+    assert result["time"][-1] == pytest.approx(0.327) and len(result) < 400
 
 
 @pytest.mark.parametrize("variant", VARIANTS)
@@ -100,10 +123,9 @@ def test_three_modes_per_link_fail_naming_a_near_singular_inertia_matrix(fmus, v
     near-singular at t = 1.343 s (smallest eigenvalue about 1e-7 and falling, against 1.6e-5
     at rest); the message says so instead of only "step-size underflow"."""
     scenario = load_scenario(HARNESS / "tlfm_amm_square" / "scenario.toml")
-    result, messages, error = simulate(fmus[variant], scenario,
-                                       {"modes_link1": 3, "modes_link2": 3}, stop=1.5)
-    if variant == "python":
-        assert result["time"][-1] == pytest.approx(1.343, abs=2e-3)
+    reached, _, messages, status = simulate(fmus[variant], scenario,
+                                            {"modes_link1": 3, "modes_link2": 3}, stop=1.5)
+    assert status != "ok" and reached == pytest.approx(1.343, abs=1e-9)
     failure = next(m for m in messages if "B(q)" in m)
     assert "near-singular" in failure and "fell below the minimum" in failure
     smallest = float(failure.split("smallest eigenvalue ")[1].split()[0])
@@ -114,7 +136,6 @@ def test_three_modes_per_link_fail_naming_a_near_singular_inertia_matrix(fmus, v
 def test_a_tiny_first_step_does_not_poison_later_steps(fmus, variant):
     """A first doStep of 1e-13 s (below the 1e-12 s minimum internal step) is taken, and the
     following 1 ms steps run and give what they give without it."""
-    from fmi_session import FmuSession
     tiny, plain = FmuSession(fmus[variant], "tiny"), FmuSession(fmus[variant], "plain")
     try:
         tiny.initialize()
@@ -133,8 +154,8 @@ def test_a_tiny_first_step_does_not_poison_later_steps(fmus, variant):
 
 def test_harness_refuses_a_short_pythonfmu_result(python_fmus, tmp_path, capsys):
     """The untruncated scenario with the first-order model: the pythonfmu FMU discards the
-    step at t = 0.327 s and fmpy hands back 328 rows without an exception. The harness must
-    report that as a failure, not compare the rows it got."""
+    step at t = 0.327 s and fmpy hands back the rows up to there without an exception. The
+    harness must report that as a failure, not compare the rows it got."""
     case = tmp_path / "tlfm_amm_untruncated_pulse"
     shutil.copytree(HARNESS / "tlfm_amm_untruncated_pulse", case)
     scenario = case / "scenario.toml"

@@ -1,7 +1,7 @@
 /* TLFM, AMM: the two-link flexible manipulator by the assumed-mode method, in C.
  *
- * The same model as flexlink.runtime.amm and amm_modes (read their docstrings for the
- * derivation): clamped-mass modes of each link from the frequency equation 2.46, normalised
+ * The same model as flexlink.runtime.amm, amm_modes, amm_dynamics and amm_untruncated (read
+ * their docstrings for the derivation): clamped-mass modes of each link from the frequency equation 2.46, normalised
  * with the tip body; the De Luca-Siciliano closed form with B(q) kept to first order in the
  * deflections and h(q, q_dot) from its Christoffel symbols (amm_dynamics.py), or, with
  * inertia_model = 1, the untruncated kinetic energy of the same kinematics
@@ -39,7 +39,7 @@ typedef struct {
     double omega[MAX_MODES];
 } LinkModes;
 
-/* The constant vectors and matrices of B(q) and h(q, q_dot) (see amm.py's docstring). */
+/* The constant vectors and matrices of B(q) and h(q, q_dot) (see amm_dynamics.py's docstring). */
 typedef struct {
     int n, n1;
     double l1, s2;
@@ -269,9 +269,9 @@ static void set_links(const double *p, LinkModes *link) {
     link[1].tip_inertia = p[IDX_payload_inertia];
 }
 
-/* --- dynamics (amm.py, Dynamics) -------------------------------------------------------- */
+/* --- dynamics (amm_dynamics.py, amm_untruncated.py) ----------------------------------- */
 
-/* B0: the part of B(q) that depends on neither theta2 nor delta (amm.constant_inertia). */
+/* B0: the part of B(q) that depends on neither theta2 nor delta (amm_dynamics.constant_inertia). */
 static void constant_inertia(const double *p, const LinkModes *link, Dynamics *d) {
     const LinkModes *m1 = &link[0], *m2 = &link[1];
     int n = d->n, f1 = 2, f2 = 2 + m1->count, i, j;
@@ -380,7 +380,7 @@ static void inertia(const Dynamics *d, double c, double s, double w, double e, d
     b[0] += wv[0];
 }
 
-/* h(q, q_dot) of the truncated B by its Christoffel symbols (amm.Dynamics.coriolis). */
+/* h(q, q_dot) of the truncated B by its Christoffel symbols (amm_dynamics.Dynamics.coriolis). */
 static void coriolis(const Dynamics *d, const double *y, double c, double s, double w, double e, double ws,
                      double *h) {
     int n = d->n, i;

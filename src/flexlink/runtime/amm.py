@@ -254,9 +254,12 @@ class TLFMAmm(Model):
         """Why the integrator failed, when B(q) is the cause: B at the last accepted state
         is near-singular, or trial stages left the region where it is positive definite."""
         n = self.dynamics.n
-        with np.errstate(all="ignore"):
-            eigenvalues = np.linalg.eigvalsh(self.dynamics.inertia(error.y[:n]))
-            at_rest = float(np.linalg.eigvalsh(self.dynamics.inertia(np.zeros(n)))[0])
+        try:
+            with np.errstate(all="ignore"):
+                eigenvalues = np.linalg.eigvalsh(self.dynamics.inertia(error.y[:n]))
+                at_rest = float(np.linalg.eigvalsh(self.dynamics.inertia(np.zeros(n)))[0])
+        except np.linalg.LinAlgError:  # a B(q) that is not even finite says nothing more
+            return ""
         smallest, largest = float(eigenvalues[0]), float(eigenvalues[-1])
         condition = largest / smallest if smallest > 0.0 else math.inf
         indefinite = error.last_failure is not None and "positive definite" in error.last_failure
