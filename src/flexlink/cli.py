@@ -26,9 +26,9 @@ def _reference(args) -> int:
 
 
 def _docs(args) -> int:
-    from .docs import update_readme
-    changed = update_readme(Path(args.readme))
-    print(f"{args.readme}: {'interface tables updated' if changed else 'up to date'}")
+    from .docs import update_page
+    changed = update_page(Path(args.page))
+    print(f"{args.page}: {'interface tables updated' if changed else 'up to date'}")
     return 0
 
 
@@ -75,8 +75,9 @@ def main(argv: list[str] | None = None) -> int:
                            help="where to write without --update-reference (default: build/reference)")
     reference.set_defaults(run=_harness_errors(_reference))
 
-    docs = commands.add_parser("docs", help="regenerate the README's interface tables")
-    docs.add_argument("--readme", default="README.md")
+    docs = commands.add_parser("docs", help="regenerate the interface tables of docs/models.md")
+    docs.add_argument("--page", default="docs/models.md",
+                      help="the page holding the generated block (default: docs/models.md)")
     docs.set_defaults(run=_docs)
 
     args = parser.parse_args(argv)

@@ -1,6 +1,6 @@
-"""The README's interface tables, generated from the model interfaces.
+"""The interface tables of docs/models.md, generated from the model interfaces.
 
-`flexlink docs` rewrites the block between the markers below; a test fails when the README
+`flexlink docs` rewrites the block between the markers below; a test fails when the page
 and the interfaces disagree, so the tables never drift from what the FMUs expose.
 """
 from __future__ import annotations
@@ -33,7 +33,7 @@ def _row(variable: Variable) -> str:
 def interface_table(interface: ModelInterface) -> str:
     ordered = sorted(interface.variables,
                      key=lambda v: (CAUSALITY_ORDER.index(v.causality), v.value_reference))
-    lines = [f"### `{interface.model_identifier}`: {interface.model_name}", "",
+    lines = [f"## `{interface.model_identifier}`: {interface.model_name}", "",
              interface.description, "",
              "| variable | value ref. | causality | unit (display) | default | description; "
              "*provenance* |", "|---|---|---|---|---|---|"]
@@ -46,11 +46,11 @@ def generated_block() -> str:
     return f"{BEGIN}\n{tables}\n{END}"
 
 
-def update_readme(readme: Path) -> bool:
+def update_page(page: Path) -> bool:
     """Rewrite the generated block; returns True when the file changed."""
-    text = readme.read_text()
+    text = page.read_text()
     start, end = text.index(BEGIN), text.index(END) + len(END)
     updated = text[:start] + generated_block() + text[end:]
     if updated != text:
-        readme.write_text(updated)
+        page.write_text(updated)
     return updated != text

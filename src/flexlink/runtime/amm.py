@@ -62,7 +62,8 @@ from .interface import ModelInterface, Variable, input_, local, output, paramete
 from .model import Model
 from .rk import IntegrationError, integrate
 
-GUIDE = "GUIDE section 1 (De Luca-Siciliano worked example behind the printed B, K, D)"
+GUIDE = ("De Luca-Siciliano 1991 worked example, the data behind the thesis's printed B, K, D "
+         "(thesis section 2.5.4)")
 DEFAULT_TOLERANCE = 1e-8
 DEFAULT_DAMPING_RATIO = 0.05 / math.sqrt(0.1)  # the printed D = 0.1 sqrt(K), rho l = 0.1 kg
 MAX_INTERNAL_STEPS = 10000
@@ -103,7 +104,7 @@ INTERFACE = ModelInterface(
     model_identifier="flexlink_tlfm_amm",
     model_name="TLFM, AMM: two-link flexible manipulator, assumed-mode method",
     description="Planar two-link flexible manipulator, Euler-Bernoulli links with clamped-mass "
-                "modes, De Luca-Siciliano closed-form dynamics (seed sections 2.5.1-2.5.4). "
+                "modes, De Luca-Siciliano closed-form dynamics (thesis sections 2.5.1-2.5.4). "
                 "Inputs: joint torques.",
     default_tolerance=DEFAULT_TOLERANCE,
     needs_tolerance=True,
@@ -117,10 +118,10 @@ INTERFACE = ModelInterface(
         output("theta2_dot", 13, "rad/s", "Joint 2 rate", display_unit="deg/s"),
         output("alpha1", 14, "rad", "Link 1 tip deflection angle y1(l1)/l1", display_unit="deg"),
         output("alpha2", 15, "rad", "Link 2 tip deflection angle y2(l2)/l2", display_unit="deg"),
-        output("tip_angle1", 16, "rad", "Seed's absolute tip angle of link 1, theta1 + alpha1",
+        output("tip_angle1", 16, "rad", "Thesis's absolute tip angle of link 1, theta1 + alpha1",
                display_unit="deg"),
         output("tip_angle2", 17, "rad",
-               "Seed's absolute tip angle of link 2, tip_angle1 + theta2 + alpha2",
+               "Thesis's absolute tip angle of link 2, tip_angle1 + theta2 + alpha2",
                display_unit="deg"),
         output("tip_x", 18, "m", "End-effector (payload) x position in the base frame"),
         output("tip_y", 19, "m", "End-effector (payload) y position in the base frame"),
@@ -135,17 +136,17 @@ INTERFACE = ModelInterface(
         parameter("payload_inertia", 110, "kg.m2", "Payload inertia J_p", 0.0005, min=0.0,
                   provenance=GUIDE),
         parameter("modes_link1", 111, "1", "Number of assumed modes of link 1", 2, min=1,
-                  max=MAX_MODES, type="Integer", provenance="seed section 2.5.3 (m_i = 2)"),
+                  max=MAX_MODES, type="Integer", provenance="thesis section 2.5.3 (m_i = 2)"),
         parameter("modes_link2", 112, "1", "Number of assumed modes of link 2", 2, min=1,
-                  max=MAX_MODES, type="Integer", provenance="seed section 2.5.3 (m_i = 2)"),
+                  max=MAX_MODES, type="Integer", provenance="thesis section 2.5.3 (m_i = 2)"),
         parameter("modal_damping_ratio", 113, "1",
                   "Damping ratio zeta of every mode: D = diag(2 zeta omega_ij rho_i l_i)",
                   DEFAULT_DAMPING_RATIO, min=0.0,
                   provenance="reproduces the printed D = 0.1 sqrt(K): 0.05/sqrt(rho l)"),
         parameter("relative_tolerance", 114, "1",
                   "Relative tolerance of the internal DOPRI5 (absolute = the same, in SI "
-                  "units); in the native variant a master's fmi2SetupExperiment tolerance "
-                  "takes precedence (pythonfmu 0.7.0 does not pass it on)",
+                  "units), used when the master's fmi2SetupExperiment defines no tolerance; "
+                  "a tolerance it defines takes precedence",
                   DEFAULT_TOLERANCE, min=0.0,
                   provenance="gives < 1e-6 rad against a tight reference"),
         parameter("max_internal_steps", 115, "1",
@@ -570,9 +571,9 @@ def cholesky_solve(a: list[float], r: list[float], size: int) -> list[float]:
 class TLFMAmm(Model):
     """The AMM model behind the flexlink_tlfm_amm FMU.
 
-    Tolerance: pythonfmu 0.7.0 never passes the master's fmi2SetupExperiment tolerance to
-    Python, so the parameter relative_tolerance sets it; an explicit `tolerance` argument
-    (what the native variant receives from the master) takes precedence.
+    Tolerance: a `tolerance` argument (the master's fmi2SetupExperiment tolerance, which
+    pythonfmu 0.7.0 passes on to the slave) takes precedence; without one, the parameter
+    relative_tolerance sets it.
     """
 
     interface = INTERFACE

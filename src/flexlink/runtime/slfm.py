@@ -15,13 +15,13 @@ from .errors import require_efficiency, require_finite, require_non_negative, re
 from .interface import ModelInterface, input_, output, parameter
 from .model import LinearModel
 
-TABLE = "seed Table 2.1"
+TABLE = "thesis Table 2.1"
 
 INTERFACE = ModelInterface(
     model_identifier="flexlink_slfm",
     model_name="SLFM: single flexible link on a geared DC motor",
     description="Single-link flexible manipulator (Quanser SLFM), linear 4-state model, "
-                "seed equations 2.19-2.21. Input: motor voltage.",
+                "thesis eq. 2.19-2.21. Input: motor voltage.",
     variables=(
         input_("V_m", 1, "V", "Motor armature voltage"),
         output("theta", 10, "rad", "Hub (motor shaft) angle", display_unit="deg"),
@@ -37,7 +37,7 @@ INTERFACE = ModelInterface(
         parameter("torque_constant", 103, "N.m/A", "Motor torque constant K_t", 0.00767,
                   min=0.0, provenance=TABLE),
         parameter("back_emf_constant", 104, "V.s/rad", "Motor back-emf constant K_m", 0.00767,
-                  min=0.0, provenance="seed Table 2.1; its unit V s/deg read as V s/rad, the "
+                  min=0.0, provenance="thesis Table 2.1; its unit V s/deg read as V s/rad, the "
                   "unit that reproduces the printed A"),
         parameter("viscous_damping", 105, "N.m.s/rad", "Equivalent viscous damping B_eq at the hub",
                   0.004, min=0.0, provenance=TABLE),

@@ -55,7 +55,7 @@ def _stage_variables(i: int, stage: str) -> list:
                   for k, (name, unit, text) in enumerate(OUTPUTS)]
     variables += [parameter(f"{stage}_{suffix}", 100 * i + k, unit, f"{stage.capitalize()} {text}",
                             values[i - 1], variability="fixed",
-                            provenance=f"printed {printed}, seed section 2.5")
+                            provenance=f"printed {printed}, thesis section 2.5")
                   for k, (suffix, unit, text, *values) in enumerate(COEFFICIENTS)]
     variables += [parameter(name.format(**fmt), 100 * i + 50 + k, unit, text.format(**fmt), 0.0,
                             display_unit=angle_display(unit))
@@ -66,7 +66,7 @@ def _stage_variables(i: int, stage: str) -> list:
 INTERFACE = ModelInterface(
     model_identifier="flexlink_tlfm_decoupled",
     model_name="TLFM, decoupled: two independent single flexible links",
-    description="Two-link flexible manipulator (Quanser TLFM) by the decoupled approach, seed "
+    description="Two-link flexible manipulator (Quanser TLFM) by the decoupled approach, thesis "
                 "section 2.4.1: shoulder and elbow as independent linear 4-state models. "
                 "Inputs: motor voltages.",
     variables=tuple(_stage_variables(1, "shoulder") + _stage_variables(2, "elbow")),
