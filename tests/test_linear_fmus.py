@@ -12,6 +12,7 @@ from fmpy.validation import validate_fmu
 from flexlink.catalog import MODELS
 from flexlink.harness.reference import integrate_held
 from flexlink.runtime import slfm, tlfm_decoupled
+from flexlink.runtime.errors import number_text
 
 
 LINEAR = {"flexlink_slfm": slfm, "flexlink_tlfm_decoupled": tlfm_decoupled}
@@ -199,7 +200,7 @@ def test_unphysical_parameter_is_rejected_at_exit_initialization(session, model,
     # pythonfmu ignores exitInitializationMode's result, so the rejection is logged there
     # and every doStep is refused until a reset
     fmu.slave.exitInitializationMode()
-    assert any("exitInitializationMode" in m and name in m and repr(value) in m
+    assert any("exitInitializationMode" in m and name in m and number_text(value) in m
                for m in fmu.errors()), fmu.errors()
     assert fmu.step_status(1e-3) == "discard"
     assert fmu.step_status(1e-3) == "discard"
@@ -240,7 +241,7 @@ def test_foreign_or_corrupt_state_is_rejected_and_the_state_kept(session):
     (lambda saved: saved["values"].pop("link_stiffness"), "values are incomplete"),
     (lambda saved: saved.update(state=[0.0, 1.0]), "not have the model's 4 entries"),
     (lambda saved: saved.update(time="soon"), "not made of numbers"),
-    (lambda saved: saved["values"].update(link_stiffness=-1.0), "link_stiffness = -1.0"),
+    (lambda saved: saved["values"].update(link_stiffness=-1.0), "link_stiffness = -1 is invalid"),
 ])
 def test_malformed_saved_state_is_rejected_by_name_and_the_state_kept(session, damage, cause):
     fmu = session("flexlink_slfm")

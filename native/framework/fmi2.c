@@ -116,30 +116,45 @@ static int settable(const ModelInstance *comp, int idx, double value, const char
     return 1;
 }
 
+const char *number_text(double value, char buffer[NUMBER_TEXT_SIZE]) {
+    int digits;
+    for (digits = 15; digits < 17; digits++) {
+        snprintf(buffer, NUMBER_TEXT_SIZE, "%.*g", digits, value);
+        if (!isfinite(value) || strtod(buffer, NULL) == value) return buffer;
+    }
+    snprintf(buffer, NUMBER_TEXT_SIZE, "%.17g", value);
+    return buffer;
+}
+
 int reject_parameter(const ModelInstance *comp, int idx, const char *reason) {
-    log_message(comp, fmi2Error, "parameter %s = %.17g is invalid: %s", model_variables[idx].name,
-                comp->s.values[idx], reason);
+    char text[NUMBER_TEXT_SIZE];
+    log_message(comp, fmi2Error, "parameter %s = %s is invalid: %s", model_variables[idx].name,
+                number_text(comp->s.values[idx], text), reason);
     return 0;
 }
 
-int require_finite(const ModelInstance *comp, int idx) {
-    return isfinite(comp->s.values[idx]) || reject_parameter(comp, idx, "must be a finite number");
+/* The generated rule of one parameter (flexlink.runtime.interface.Bounds.admits). */
+static const char *rule_problem(const ParameterRule *rule, double value) {
+    if (!isfinite(value)) return "must be a finite number";
+    if ((rule->integer && value != floor(value)) || value < rule->low || (rule->low_open && value == rule->low) ||
+        value > rule->high || (rule->high_open && value == rule->high))
+        return rule->requirement;
+    return NULL;
 }
 
-int require_positive(const ModelInstance *comp, int idx) {
-    return require_finite(comp, idx) &&
-           (comp->s.values[idx] > 0.0 || reject_parameter(comp, idx, "must be positive"));
+/* Every parameter against its rule, in value-reference order as the Python check goes. */
+static int parameters_valid(const ModelInstance *comp) {
+    int i;
+    for (i = 0; i < N_PARAMETERS; i++) {
+        const char *problem = rule_problem(&parameter_rules[i], comp->s.values[parameter_rules[i].idx]);
+        if (problem != NULL) return reject_parameter(comp, parameter_rules[i].idx, problem);
+    }
+    return 1;
 }
 
-int require_non_negative(const ModelInstance *comp, int idx) {
-    return require_finite(comp, idx) &&
-           (comp->s.values[idx] >= 0.0 || reject_parameter(comp, idx, "must not be negative"));
-}
-
-int require_efficiency(const ModelInstance *comp, int idx) {
-    double value = comp->s.values[idx];
-    return require_finite(comp, idx) &&
-           ((value > 0.0 && value <= 1.0) || reject_parameter(comp, idx, "an efficiency must lie in (0, 1]"));
+/* The model's data from the parameters in comp->s.values, after checking their rules. */
+static fmi2Status prepare(const ModelInstance *comp, void *data) {
+    return parameters_valid(comp) ? model_initialize(comp, data) : fmi2Error;
 }
 
 /* --- lifecycle ------------------------------------------------------------------------ */
@@ -152,7 +167,7 @@ static fmi2Status restart(ModelInstance *comp) {
     comp->s.time = 0.0;
     comp->s.tolerance = 0.0;
     for (i = 0; i < N_VARIABLES; i++) comp->s.values[i] = model_variables[i].start;
-    if (model_initialize(comp, comp->data) != fmi2OK) return fmi2Error;
+    if (prepare(comp, comp->data) != fmi2OK) return fmi2Error;
     model_publish(comp->data, comp->s.values);
     return fmi2OK;
 }
@@ -251,7 +266,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     if (comp == NULL) return fmi2Error;
     /* Prepared aside, so rejected parameters leave the instance as it was: the master can
      * correct them and call again. */
-    if (model_initialize(comp, comp->scratch) != fmi2OK) return fmi2Error;
+    if (prepare(comp, comp->scratch) != fmi2OK) return fmi2Error;
     prepared = comp->scratch;
     comp->scratch = comp->data;
     comp->data = prepared;

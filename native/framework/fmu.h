@@ -39,6 +39,24 @@ typedef struct {
 /* Sorted by value reference (the generator guarantees it); values[] uses the same order. */
 extern const VariableInfo model_variables[N_VARIABLES];
 
+/* A parameter's valid range (flexlink.runtime.interface.Bounds): finite, whole if
+ * `integer`, within [low, high] with the ends excluded where open. `requirement` is the
+ * message's reason, the same words as the Python models use. */
+typedef struct {
+    int idx;
+    double low, high;
+    int low_open, high_open, integer;
+    const char *requirement;
+} ParameterRule;
+
+extern const ParameterRule parameter_rules[N_PARAMETERS];
+
+/* The continuous state in the interface's order (the AMM lists its largest state), each
+ * state's start parameter, and the inputs: indices into model_variables. */
+extern const int state_value[N_STATES];
+extern const int state_start[N_STATES];
+extern const int input_index[N_INPUTS];
+
 typedef enum {
     PHASE_INSTANTIATED = 1, PHASE_INITIALIZATION = 2, PHASE_STEPPING = 4, PHASE_TERMINATED = 8
 } Phase;
@@ -68,20 +86,24 @@ void log_message(const ModelInstance *comp, fmi2Status status, const char *forma
 #endif
     ;
 
-/* Parameter checks at exitInitializationMode, with the messages of flexlink.runtime.errors.
- * Each returns 1 when the parameter values[idx] is acceptable, else logs and returns 0. */
-int require_finite(const ModelInstance *comp, int idx);
-int require_positive(const ModelInstance *comp, int idx);
-int require_non_negative(const ModelInstance *comp, int idx);
-int require_efficiency(const ModelInstance *comp, int idx);
+/* The shortest of %.15g, %.16g and %.17g that reads back as `value` (what
+ * flexlink.runtime.errors.number_text prints): both variants word a number alike. */
+#define NUMBER_TEXT_SIZE 32
+const char *number_text(double value, char buffer[NUMBER_TEXT_SIZE]);
+
+/* Logs "parameter <name> = <value> is invalid: <reason>" (the Python models' message) and
+ * returns 0. The framework checks every parameter's rule before model_initialize; a model
+ * file calls this only for what no single rule says. */
 int reject_parameter(const ModelInstance *comp, int idx, const char *reason);
 
 /* --- implemented by each model file --------------------------------------------------- */
 
 extern const size_t model_data_size;
 
-/* Checks the parameters in comp->s.values and prepares `data` (initial state, matrices).
- * Returns fmi2Error with a log message when a parameter makes no physical sense. */
+/* Prepares `data` (initial state, matrices) from the parameters in comp->s.values, which
+ * already satisfy their rules. Returns fmi2Error with a log message when they make no
+ * physical sense together or give a model that cannot be used (matrices, frequencies or
+ * energy not finite). */
 fmi2Status model_initialize(const ModelInstance *comp, void *data);
 
 /* Writes the outputs and locals of the state held in `data` into `values`. */

@@ -7,31 +7,10 @@
 
 const size_t model_data_size = sizeof(LinearSystem);
 
-static const int STATE_START[LINEAR_STATES] = {IDX_theta_start, IDX_alpha_start, IDX_theta_dot_start,
-                                               IDX_alpha_dot_start};
-static const int STATE_OUTPUT[LINEAR_STATES] = {IDX_theta, IDX_alpha, IDX_theta_dot, IDX_alpha_dot};
-
-static int parameters_valid(const ModelInstance *comp) {
-    static const int positive[] = {IDX_gear_ratio, IDX_torque_constant, IDX_back_emf_constant, IDX_hub_inertia,
-                                   IDX_link_inertia, IDX_armature_resistance, IDX_link_stiffness};
-    static const int non_negative[] = {IDX_viscous_damping, IDX_rotor_inertia};
-    size_t i;
-    if (!require_efficiency(comp, IDX_gear_efficiency) || !require_efficiency(comp, IDX_motor_efficiency))
-        return 0;
-    for (i = 0; i < sizeof positive / sizeof positive[0]; i++)
-        if (!require_positive(comp, positive[i])) return 0;
-    for (i = 0; i < sizeof non_negative / sizeof non_negative[0]; i++)
-        if (!require_non_negative(comp, non_negative[i])) return 0;
-    for (i = 0; i < LINEAR_STATES; i++)
-        if (!require_finite(comp, STATE_START[i])) return 0;
-    return 1;
-}
-
 fmi2Status model_initialize(const ModelInstance *comp, void *data) {
     const double *p = comp->s.values;
     double eta_g, k_g, k_s, j_l, j_total, p1, p2, p3, p4, x0[LINEAR_STATES];
     int i;
-    if (!parameters_valid(comp)) return fmi2Error;
     eta_g = p[IDX_gear_efficiency];
     k_g = p[IDX_gear_ratio];
     k_s = p[IDX_link_stiffness];
@@ -46,7 +25,7 @@ fmi2Status model_initialize(const ModelInstance *comp, void *data) {
     {
         const double a[LINEAR_STATES * LINEAR_STATES] = {0, 0, 1, 0, 0, 0, 0, 1, 0, p2, -p1, 0, 0, -p4, p1, 0};
         const double b[LINEAR_STATES] = {0, 0, p3, -p3};
-        for (i = 0; i < LINEAR_STATES; i++) x0[i] = p[STATE_START[i]];
+        for (i = 0; i < LINEAR_STATES; i++) x0[i] = p[state_start[i]];
         linear_init(data, a, b, x0);
     }
     return fmi2OK;
@@ -55,13 +34,13 @@ fmi2Status model_initialize(const ModelInstance *comp, void *data) {
 void model_publish(const void *data, double *values) {
     const LinearSystem *link = data;
     int i;
-    for (i = 0; i < LINEAR_STATES; i++) values[STATE_OUTPUT[i]] = link->x[i];
+    for (i = 0; i < LINEAR_STATES; i++) values[state_value[i]] = link->x[i];
 }
 
 fmi2Status model_step(ModelInstance *comp, double h) {
     LinearSystem *link = comp->data;
     double next[LINEAR_STATES];
-    if (linear_advance(comp, link, comp->s.values[IDX_V_m], h, next) != fmi2OK) return fmi2Error;
+    if (linear_advance(comp, link, comp->s.values[input_index[0]], h, next) != fmi2OK) return fmi2Error;
     memcpy(link->x, next, sizeof next);
     return fmi2OK;
 }

@@ -56,48 +56,29 @@ typedef struct {
 
 const size_t model_data_size = sizeof(Data);
 
-static const int LENGTH_LIKE[] = {IDX_link1_length, IDX_link2_length, IDX_link1_density, IDX_link2_density,
-                                  IDX_link1_flexural_rigidity, IDX_link2_flexural_rigidity};
-static const int MASS_LIKE[] = {IDX_hub1_inertia, IDX_hub2_inertia, IDX_hub2_mass, IDX_payload_mass,
-                                IDX_payload_inertia, IDX_modal_damping_ratio};
-static const int MODES[2] = {IDX_modes_link1, IDX_modes_link2};
-static const int DELTA[2][MAX_MODES] = {{IDX_delta11, IDX_delta12, IDX_delta13},
-                                        {IDX_delta21, IDX_delta22, IDX_delta23}};
-static const int DELTA_DOT[2][MAX_MODES] = {{IDX_delta11_dot, IDX_delta12_dot, IDX_delta13_dot},
-                                            {IDX_delta21_dot, IDX_delta22_dot, IDX_delta23_dot}};
 static const int FREQUENCY[2][MAX_MODES] = {
     {IDX_natural_frequency11, IDX_natural_frequency12, IDX_natural_frequency13},
     {IDX_natural_frequency21, IDX_natural_frequency22, IDX_natural_frequency23}};
-static const int DELTA_START[2][MAX_MODES] = {{IDX_delta11_start, IDX_delta12_start, IDX_delta13_start},
-                                              {IDX_delta21_start, IDX_delta22_start, IDX_delta23_start}};
-static const int DELTA_DOT_START[2][MAX_MODES] = {
-    {IDX_delta11_dot_start, IDX_delta12_dot_start, IDX_delta13_dot_start},
-    {IDX_delta21_dot_start, IDX_delta22_dot_start, IDX_delta23_dot_start}};
+
+/* The interface lists the largest state, (theta1, theta2, delta_1 (3), delta_2 (3)) and the
+ * rates in that order: slot of mode j of link k, and of its rate. */
+typedef char interface_lists_the_largest_state[N_STATES == 2 * MAX_Q ? 1 : -1];
+#define MODE_SLOT(k, j) (2 + MAX_MODES * (k) + (j))
+#define RATE_SLOT(k, j) (MAX_Q + MODE_SLOT(k, j))
 
 /* --- parameters ----------------------------------------------------------------------- */
 
+/* What no single parameter rule says: a link's unused modes start at rest. */
 static int parameters_valid(const ModelInstance *comp) {
     const double *p = comp->s.values;
-    size_t i;
     int link, j;
-    for (i = 0; i < N_VARIABLES; i++)
-        if (model_variables[i].causality == CAUSALITY_PARAMETER && !require_finite(comp, (int)i)) return 0;
-    for (i = 0; i < sizeof LENGTH_LIKE / sizeof LENGTH_LIKE[0]; i++)
-        if (!require_positive(comp, LENGTH_LIKE[i])) return 0;
-    for (i = 0; i < sizeof MASS_LIKE / sizeof MASS_LIKE[0]; i++)
-        if (!require_non_negative(comp, MASS_LIKE[i])) return 0;
-    if (!require_positive(comp, IDX_relative_tolerance)) return 0;
-    if (p[IDX_max_internal_steps] < 1)
-        return reject_parameter(comp, IDX_max_internal_steps, "must be a whole number of at least 1");
     for (link = 0; link < 2; link++) {
-        double count = p[MODES[link]];
-        if (count < 1) return reject_parameter(comp, MODES[link], "must be a whole number of at least 1");
-        if (count > MAX_MODES) return reject_parameter(comp, MODES[link], "at most 3 modes per link are supported");
-        for (j = (int)count; j < MAX_MODES; j++) {
-            if (p[DELTA_START[link][j]] != 0.0)
-                return reject_parameter(comp, DELTA_START[link][j], "this link has fewer modes");
-            if (p[DELTA_DOT_START[link][j]] != 0.0)
-                return reject_parameter(comp, DELTA_DOT_START[link][j], "this link has fewer modes");
+        int count = (int)p[link == 0 ? IDX_modes_link1 : IDX_modes_link2];
+        char reason[64];
+        snprintf(reason, sizeof reason, "link %d has only %d modes", link + 1, count);
+        for (j = count; j < MAX_MODES; j++) {
+            if (p[state_start[MODE_SLOT(link, j)]] != 0.0) return reject_parameter(comp, state_start[MODE_SLOT(link, j)], reason);
+            if (p[state_start[RATE_SLOT(link, j)]] != 0.0) return reject_parameter(comp, state_start[RATE_SLOT(link, j)], reason);
         }
     }
     return 1;
@@ -399,12 +380,11 @@ fmi2Status model_initialize(const ModelInstance *comp, void *data) {
     init_dynamics(p, m->link, &m->dyn);
     m->rtol = comp->s.tolerance > 0.0 ? comp->s.tolerance : p[IDX_relative_tolerance];
     m->max_steps = (long)p[IDX_max_internal_steps];
-    m->y[0] = p[IDX_theta1_start], m->y[1] = p[IDX_theta2_start];
-    m->y[m->dyn.n] = p[IDX_theta1_dot_start], m->y[m->dyn.n + 1] = p[IDX_theta2_dot_start];
+    for (k = 0; k < 2; k++) m->y[k] = p[state_start[k]], m->y[m->dyn.n + k] = p[state_start[MAX_Q + k]];
     for (k = 0, q = 2; k < 2; k++)
         for (j = 0; j < m->link[k].count; j++, q++) {
-            m->y[q] = p[DELTA_START[k][j]];
-            m->y[m->dyn.n + q] = p[DELTA_DOT_START[k][j]];
+            m->y[q] = p[state_start[MODE_SLOT(k, j)]];
+            m->y[m->dyn.n + q] = p[state_start[RATE_SLOT(k, j)]];
         }
     return fmi2OK;
 }
@@ -438,8 +418,8 @@ void model_publish(const void *data, double *values) {
         int q = k == 0 ? 2 : 2 + l1->count; /* the link's first modal coordinate in q */
         for (j = 0; j < MAX_MODES; j++) {
             int used = j < m->link[k].count;
-            values[DELTA[k][j]] = used ? y[q + j] : 0.0;
-            values[DELTA_DOT[k][j]] = used ? y[n + q + j] : 0.0;
+            values[state_value[MODE_SLOT(k, j)]] = used ? y[q + j] : 0.0;
+            values[state_value[RATE_SLOT(k, j)]] = used ? y[n + q + j] : 0.0;
             values[FREQUENCY[k][j]] = used ? m->link[k].omega[j] / (2 * PI) : 0.0;
         }
     }

@@ -57,8 +57,9 @@ import math
 import numpy as np
 
 from .amm_modes import MAX_MODES, LinkModes, TipBody, link_modes
-from .errors import ParameterError, StepError, require_finite, require_non_negative, require_positive
-from .interface import ModelInterface, Variable, input_, local, output, parameter
+from .errors import ParameterError, StepError
+from .interface import (NON_NEGATIVE, POSITIVE, ModelInterface, Variable, input_, local, output,
+                        parameter, whole)
 from .model import Model
 from .rk import IntegrationError, integrate
 
@@ -66,6 +67,9 @@ GUIDE = "GUIDE section 1 (De Luca-Siciliano worked example behind the printed B,
 DEFAULT_TOLERANCE = 1e-8
 DEFAULT_DAMPING_RATIO = 0.05 / math.sqrt(0.1)  # the printed D = 0.1 sqrt(K), rho l = 0.1 kg
 MAX_INTERNAL_STEPS = 10000
+# The most max_internal_steps may be: a doStep then costs at most about 1e6 right-hand
+# sides x 7 stages (seconds in C, minutes in Python), never unbounded.
+MAX_INTERNAL_STEPS_LIMIT = 1_000_000
 MIN_INTERNAL_STEP = 1e-12  # s
 LINKS = (1, 2)
 MODES = tuple(range(1, MAX_MODES + 1))
@@ -76,7 +80,7 @@ def _link_parameters() -> list[Variable]:
             ("density", 102, "kg/m", "linear mass density rho{i}", 0.2, None),
             ("flexural_rigidity", 104, "N.m2", "flexural rigidity (EI){i}", 1.0, None))
     return [parameter(f"link{i}_{name}", vr + i - 1, unit, f"Link {i} {text.format(i=i)}", start,
-                      min=0.0, provenance=GUIDE)
+                      bounds=POSITIVE, provenance=GUIDE)
             for name, vr, unit, text, start, _ in rows for i in LINKS]
 
 
@@ -107,6 +111,8 @@ INTERFACE = ModelInterface(
                 "Inputs: joint torques.",
     default_tolerance=DEFAULT_TOLERANCE,
     needs_tolerance=True,
+    states=tuple(["theta1", "theta2"] + [f"delta{i}{j}" for i in LINKS for j in MODES]
+                 + ["theta1_dot", "theta2_dot"] + [f"delta{i}{j}_dot" for i in LINKS for j in MODES]),
     variables=tuple([
         input_("tau1", 1, "N.m", "Joint 1 (shoulder) torque"),
         input_("tau2", 2, "N.m", "Joint 2 (elbow) torque"),
@@ -126,31 +132,33 @@ INTERFACE = ModelInterface(
         output("tip_y", 19, "m", "End-effector (payload) y position in the base frame"),
         local("energy", 20, "J", "Total mechanical energy T + U of the (truncated) model"),
         *_link_parameters(),
-        parameter("hub1_inertia", 106, "kg.m2", "Hub 1 rotor inertia J_h1", 0.1, min=0.0,
+        parameter("hub1_inertia", 106, "kg.m2", "Hub 1 rotor inertia J_h1", 0.1, bounds=NON_NEGATIVE,
                   provenance=GUIDE),
         parameter("hub2_inertia", 107, "kg.m2", "Hub 2 rotor inertia J_h2 (turns with link 2)",
-                  0.1, min=0.0, provenance=GUIDE),
-        parameter("hub2_mass", 108, "kg", "Hub 2 mass m_h2", 1.0, min=0.0, provenance=GUIDE),
-        parameter("payload_mass", 109, "kg", "Payload mass m_p", 0.1, min=0.0, provenance=GUIDE),
-        parameter("payload_inertia", 110, "kg.m2", "Payload inertia J_p", 0.0005, min=0.0,
+                  0.1, bounds=NON_NEGATIVE, provenance=GUIDE),
+        parameter("hub2_mass", 108, "kg", "Hub 2 mass m_h2", 1.0, bounds=NON_NEGATIVE, provenance=GUIDE),
+        parameter("payload_mass", 109, "kg", "Payload mass m_p", 0.1, bounds=NON_NEGATIVE, provenance=GUIDE),
+        parameter("payload_inertia", 110, "kg.m2", "Payload inertia J_p", 0.0005, bounds=NON_NEGATIVE,
                   provenance=GUIDE),
-        parameter("modes_link1", 111, "1", "Number of assumed modes of link 1", 2, min=1,
-                  max=MAX_MODES, type="Integer", provenance="seed section 2.5.3 (m_i = 2)"),
-        parameter("modes_link2", 112, "1", "Number of assumed modes of link 2", 2, min=1,
-                  max=MAX_MODES, type="Integer", provenance="seed section 2.5.3 (m_i = 2)"),
+        parameter("modes_link1", 111, "1", "Number of assumed modes of link 1", 2,
+                  bounds=whole(1, MAX_MODES), type="Integer", provenance="seed section 2.5.3 (m_i = 2)"),
+        parameter("modes_link2", 112, "1", "Number of assumed modes of link 2", 2,
+                  bounds=whole(1, MAX_MODES), type="Integer", provenance="seed section 2.5.3 (m_i = 2)"),
         parameter("modal_damping_ratio", 113, "1",
                   "Damping ratio zeta of every mode: D = diag(2 zeta omega_ij rho_i l_i)",
-                  DEFAULT_DAMPING_RATIO, min=0.0,
+                  DEFAULT_DAMPING_RATIO, bounds=NON_NEGATIVE,
                   provenance="reproduces the printed D = 0.1 sqrt(K): 0.05/sqrt(rho l)"),
         parameter("relative_tolerance", 114, "1",
                   "Relative tolerance of the internal DOPRI5 (absolute = the same, in SI "
                   "units); in the native variant a master's fmi2SetupExperiment tolerance "
                   "takes precedence (pythonfmu 0.7.0 does not pass it on)",
-                  DEFAULT_TOLERANCE, min=0.0,
+                  DEFAULT_TOLERANCE, bounds=POSITIVE,
                   provenance="gives < 1e-6 rad against a tight reference"),
         parameter("max_internal_steps", 115, "1",
                   "Most internal steps (accepted + rejected) in one doStep", MAX_INTERNAL_STEPS,
-                  min=1, type="Integer", provenance="a 1 ms step needs 1-2; bound of a stuck step"),
+                  bounds=whole(1, MAX_INTERNAL_STEPS_LIMIT), type="Integer",
+                  provenance="a 1 ms step needs 1-2; bound of a stuck step. At most 1e6, so "
+                  "that one doStep stays bounded in time"),
         parameter("theta1_start", 200, "rad", "Initial joint 1 angle", 0.0, display_unit="deg"),
         parameter("theta2_start", 201, "rad", "Initial joint 2 angle", 0.0, display_unit="deg"),
         parameter("theta1_dot_start", 202, "rad/s", "Initial joint 1 rate", 0.0,
@@ -161,28 +169,10 @@ INTERFACE = ModelInterface(
     ]),
 )
 
-POSITIVE_PARAMETERS = ("link1_length", "link2_length", "link1_density", "link2_density",
-                       "link1_flexural_rigidity", "link2_flexural_rigidity")
-NON_NEGATIVE_PARAMETERS = ("hub1_inertia", "hub2_inertia", "hub2_mass", "payload_mass",
-                           "payload_inertia", "modal_damping_ratio")
-
-
 def validate(p: dict[str, float]) -> None:
-    for v in INTERFACE.parameters:
-        require_finite(v.name, p[v.name])
-    for name in POSITIVE_PARAMETERS:
-        require_positive(name, p[name])
-    for name in NON_NEGATIVE_PARAMETERS:
-        require_non_negative(name, p[name])
-    require_positive("relative_tolerance", p["relative_tolerance"])
-    for name in ("modes_link1", "modes_link2", "max_internal_steps"):
-        if p[name] != int(p[name]) or p[name] < 1:
-            raise ParameterError(name, p[name], "must be a whole number of at least 1")
+    INTERFACE.check(p)
     for i in LINKS:
         count = int(p[f"modes_link{i}"])
-        if count > MAX_MODES:
-            raise ParameterError(f"modes_link{i}", p[f"modes_link{i}"],
-                                 f"at most {MAX_MODES} modes per link are supported")
         for j in range(count + 1, MAX_MODES + 1):
             for name in (f"delta{i}{j}_start", f"delta{i}{j}_dot_start"):
                 if p[name] != 0.0:

@@ -1,37 +1,31 @@
 """Errors a model raises; the FMU layer turns them into fmi2Error with a log message."""
+import math
+
+
+def number_text(value) -> str:
+    """The shortest of %.15g, %.16g and %.17g that reads back as the same double: what the
+    native FMUs print (fmi2.c's number_text), so both variants word a message alike."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError, OverflowError):
+        return repr(value)
+    if not math.isfinite(x):
+        return f"{x:g}"
+    for digits in (15, 16):
+        text = f"{x:.{digits}g}"
+        if float(text) == x:
+            return text
+    return f"{x:.17g}"
 
 
 class ParameterError(ValueError):
     """A parameter value that makes no physical sense. Names the parameter and its value."""
 
     def __init__(self, name: str, value, reason: str):
-        super().__init__(f"parameter {name} = {value!r} is invalid: {reason}")
+        super().__init__(f"parameter {name} = {number_text(value)} is invalid: {reason}")
         self.name = name
         self.value = value
 
 
 class StepError(RuntimeError):
     """A step that could not be taken; the state is left as it was before the step."""
-
-
-def require_finite(name: str, value: float) -> None:
-    if not (value == value and abs(value) != float("inf")):
-        raise ParameterError(name, value, "must be a finite number")
-
-
-def require_positive(name: str, value: float) -> None:
-    require_finite(name, value)
-    if value <= 0.0:
-        raise ParameterError(name, value, "must be positive")
-
-
-def require_non_negative(name: str, value: float) -> None:
-    require_finite(name, value)
-    if value < 0.0:
-        raise ParameterError(name, value, "must not be negative")
-
-
-def require_efficiency(name: str, value: float) -> None:
-    require_finite(name, value)
-    if not 0.0 < value <= 1.0:
-        raise ParameterError(name, value, "an efficiency must lie in (0, 1]")

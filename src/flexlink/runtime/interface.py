@@ -13,6 +13,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from .errors import ParameterError, number_text
+
 DEG_PER_RAD = 180.0 / math.pi
 
 # SI base-unit exponents of every unit the models use (FMI 2.0 BaseUnit attributes).
@@ -54,9 +56,73 @@ VARIABILITIES = ("fixed", "tunable", "continuous", "discrete")
 
 
 @dataclass(frozen=True)
+class Bounds:
+    """A parameter's valid range: the one rule that the modelDescription's min/max, the
+    Python check and the native C check table are all generated from.
+
+    Every parameter must also be finite. An open bound excludes its end (FMI's min/max are
+    closed, so the modelDescription shows the end and the check refuses it). `integer`
+    values must be whole and need finite bounds inside the 32-bit range of fmi2Integer.
+    `why` is the physical reason, appended to the message."""
+
+    low: float = -math.inf
+    high: float = math.inf
+    low_open: bool = False
+    high_open: bool = False
+    integer: bool = False
+    why: str = ""
+
+    def __post_init__(self):
+        if not self.low <= self.high:
+            raise ValueError(f"bounds [{self.low}, {self.high}] are empty")
+        if self.integer and not (INT_MIN <= self.low and self.high <= INT_MAX):
+            raise ValueError("whole-number bounds must lie inside the 32-bit integer range")
+
+    def admits(self, value: float) -> bool:
+        """Whether a finite value satisfies the rule (the C table's check, line for line)."""
+        if self.integer and value != math.floor(value):
+            return False
+        if value < self.low or (self.low_open and value == self.low):
+            return False
+        return not (value > self.high or (self.high_open and value == self.high))
+
+    def requirement(self) -> str:
+        """What the rule asks for, as the error message says it."""
+        low, high = number_text(self.low), number_text(self.high)
+        if self.integer:
+            text = f"must be a whole number of at least {low}"
+            text += f" and at most {high}" if math.isfinite(self.high) else ""
+        elif math.isfinite(self.low) and math.isfinite(self.high):
+            text = (f"must lie in {'(' if self.low_open else '['}{low}, {high}"
+                    f"{')' if self.high_open else ']'}")
+        elif self.low == 0.0:
+            text = "must be positive" if self.low_open else "must not be negative"
+        elif self.high == 0.0:
+            text = "must be negative" if self.high_open else "must not be positive"
+        elif math.isfinite(self.low):
+            text = f"must be {'greater than' if self.low_open else 'at least'} {low}"
+        elif math.isfinite(self.high):
+            text = f"must be {'less than' if self.high_open else 'at most'} {high}"
+        else:
+            text = "must be a finite number"
+        return f"{text} ({self.why})" if self.why else text
+
+
+INT_MIN, INT_MAX = -2**31, 2**31 - 1
+ANY = Bounds()
+POSITIVE = Bounds(0.0, low_open=True)
+NON_NEGATIVE = Bounds(0.0)
+EFFICIENCY = Bounds(0.0, 1.0, low_open=True)
+
+
+def whole(low: int, high: int) -> Bounds:
+    return Bounds(low, high, integer=True)
+
+
+@dataclass(frozen=True)
 class Variable:
     """One FMI scalar variable. `start` is in SI units; `provenance` says where a default
-    comes from (written into the README, not into the FMU)."""
+    comes from (written into the README, not into the FMU); `bounds` is a parameter's rule."""
 
     name: str
     value_reference: int
@@ -65,8 +131,7 @@ class Variable:
     description: str
     start: float | int | None = None
     variability: str = "continuous"
-    min: float | None = None
-    max: float | None = None
+    bounds: Bounds = ANY
     display_unit: str | None = None
     type: str = "Real"
     provenance: str = ""
@@ -82,16 +147,35 @@ class Variable:
             raise ValueError(f"{self.name}: display unit {self.display_unit} does not fit {self.unit}")
         if self.causality in ("parameter", "input") and self.start is None:
             raise ValueError(f"{self.name}: a {self.causality} needs a start value")
+        if self.bounds.integer != (self.type == "Integer"):
+            raise ValueError(f"{self.name}: an Integer needs whole-number bounds and only it")
+        if self.start is not None and not self.bounds.admits(self.start):
+            raise ValueError(f"{self.name}: start {self.start} {self.bounds.requirement()}")
+
+    @property
+    def min(self) -> float | None:
+        """The modelDescription's min (FMI min is closed; an open bound shows its end)."""
+        return self.bounds.low if math.isfinite(self.bounds.low) else None
+
+    @property
+    def max(self) -> float | None:
+        return self.bounds.high if math.isfinite(self.bounds.high) else None
+
+    def problem(self, value: float) -> str | None:
+        """Why `value` is not acceptable for this parameter, or None."""
+        if not math.isfinite(value):
+            return "must be a finite number"
+        return None if self.bounds.admits(value) else self.bounds.requirement()
 
 
-def parameter(name, vr, unit, description, start, *, min=None, max=None, display_unit=None,
+def parameter(name, vr, unit, description, start, *, bounds=ANY, display_unit=None,
               provenance="", type="Real", variability="fixed") -> Variable:
-    return Variable(name, vr, "parameter", unit, description, start, variability, min, max,
+    return Variable(name, vr, "parameter", unit, description, start, variability, bounds,
                     display_unit, type, provenance)
 
 
-def input_(name, vr, unit, description, start=0.0, *, min=None, max=None) -> Variable:
-    return Variable(name, vr, "input", unit, description, start, "continuous", min, max)
+def input_(name, vr, unit, description, start=0.0) -> Variable:
+    return Variable(name, vr, "input", unit, description, start, "continuous")
 
 
 def output(name, vr, unit, description, *, display_unit=None) -> Variable:
@@ -118,6 +202,9 @@ class ModelInterface:
     default_step_size: float = 1e-3
     default_tolerance: float | None = None
     needs_tolerance: bool = False  # True for models that integrate with error control
+    # the continuous state in the order the models keep it, each an output or local with a
+    # start parameter <name>_start (the AMM lists its largest state: three modes per link)
+    states: tuple[str, ...] = ()
     _by_name: dict = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self):
@@ -128,6 +215,11 @@ class ModelInterface:
         if len(set(refs)) != len(refs):
             raise ValueError(f"{self.model_identifier}: duplicate value references")
         object.__setattr__(self, "_by_name", {v.name: v for v in self.variables})
+        for name in self.states:
+            if name not in self or self[name].causality not in ("output", "local") \
+                    or self[f"{name}_start"].causality != "parameter":
+                raise ValueError(f"{self.model_identifier}: state {name} needs an output or "
+                                 f"local and a parameter {name}_start")
 
     def __getitem__(self, name: str) -> Variable:
         return self._by_name[name]
@@ -149,6 +241,17 @@ class ModelInterface:
     @property
     def outputs(self) -> list[Variable]:
         return self.with_causality("output")
+
+    @property
+    def state_starts(self) -> list[str]:
+        return [f"{name}_start" for name in self.states]
+
+    def check(self, values: dict[str, float]) -> None:
+        """Raises ParameterError for the first parameter that breaks its rule."""
+        for v in self.parameters:
+            reason = v.problem(values[v.name])
+            if reason is not None:
+                raise ParameterError(v.name, values[v.name], reason)
 
     def defaults(self) -> dict[str, float]:
         """Start values of all parameters, by name (SI)."""

@@ -46,22 +46,17 @@ class Model:
 class LinearModel(Model):
     """x' = A x + B u with the states as outputs; subclasses supply `state_space()`."""
 
-    state_parameters: tuple[str, ...]  # the parameters holding the initial state, in order
-
     def __init__(self, parameters, tolerance=None):
         super().__init__(parameters, tolerance)
-        self.validate()
+        self.interface.check(self.parameters)
         self.a, self.b = self.state_space()
         self.stepper = LinearStepper(self.a, self.b)
-
-    def validate(self) -> None:
-        raise NotImplementedError
 
     def state_space(self) -> tuple[np.ndarray, np.ndarray]:
         raise NotImplementedError
 
     def initial_state(self):
-        return np.array([self.parameters[name] for name in self.state_parameters], dtype=float)
+        return np.array([self.parameters[name] for name in self.interface.state_starts], dtype=float)
 
     def step(self, state, inputs, h):
         return self.stepper.step(state, inputs, h)

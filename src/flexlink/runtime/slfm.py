@@ -11,8 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import require_efficiency, require_finite, require_non_negative, require_positive
-from .interface import ModelInterface, input_, output, parameter
+from .interface import EFFICIENCY, NON_NEGATIVE, POSITIVE, ModelInterface, input_, output, parameter
 from .model import LinearModel
 
 TABLE = "seed Table 2.1"
@@ -22,37 +21,38 @@ INTERFACE = ModelInterface(
     model_name="SLFM: single flexible link on a geared DC motor",
     description="Single-link flexible manipulator (Quanser SLFM), linear 4-state model, "
                 "seed equations 2.19-2.21. Input: motor voltage.",
+    states=("theta", "alpha", "theta_dot", "alpha_dot"),
     variables=(
         input_("V_m", 1, "V", "Motor armature voltage"),
         output("theta", 10, "rad", "Hub (motor shaft) angle", display_unit="deg"),
         output("alpha", 11, "rad", "Tip deflection angle relative to the hub", display_unit="deg"),
         output("theta_dot", 12, "rad/s", "Hub angular rate", display_unit="deg/s"),
         output("alpha_dot", 13, "rad/s", "Tip deflection rate", display_unit="deg/s"),
-        parameter("gear_efficiency", 100, "1", "Gearbox efficiency eta_g", 0.9, min=0.0, max=1.0,
+        parameter("gear_efficiency", 100, "1", "Gearbox efficiency eta_g", 0.9, bounds=EFFICIENCY,
                   provenance=TABLE),
-        parameter("motor_efficiency", 101, "1", "Motor efficiency eta_m", 0.69, min=0.0, max=1.0,
+        parameter("motor_efficiency", 101, "1", "Motor efficiency eta_m", 0.69, bounds=EFFICIENCY,
                   provenance=TABLE),
         parameter("gear_ratio", 102, "1", "Gear ratio K_g (motor turns per hub turn)", 70.0,
-                  min=0.0, provenance=TABLE),
+                  bounds=POSITIVE, provenance=TABLE),
         parameter("torque_constant", 103, "N.m/A", "Motor torque constant K_t", 0.00767,
-                  min=0.0, provenance=TABLE),
+                  bounds=POSITIVE, provenance=TABLE),
         parameter("back_emf_constant", 104, "V.s/rad", "Motor back-emf constant K_m", 0.00767,
-                  min=0.0, provenance="seed Table 2.1; its unit V s/deg read as V s/rad, the "
+                  bounds=POSITIVE, provenance="seed Table 2.1; its unit V s/deg read as V s/rad, the "
                   "unit that reproduces the printed A"),
         parameter("viscous_damping", 105, "N.m.s/rad", "Equivalent viscous damping B_eq at the hub",
-                  0.004, min=0.0, provenance=TABLE),
+                  0.004, bounds=NON_NEGATIVE, provenance=TABLE),
         parameter("hub_inertia", 106, "kg.m2", "Equivalent hub inertia J_eq (without the rotor)",
-                  0.002, min=0.0, provenance=TABLE),
-        parameter("rotor_inertia", 107, "kg.m2", "Motor rotor inertia J_m", 3.87e-7, min=0.0,
+                  0.002, bounds=POSITIVE, provenance=TABLE),
+        parameter("rotor_inertia", 107, "kg.m2", "Motor rotor inertia J_m", 3.87e-7, bounds=NON_NEGATIVE,
                   provenance="not in Table 2.1; rotor inertia of the SRV02 motor, the value "
                   "that reproduces the printed A and b"),
         parameter("link_inertia", 108, "kg.m2", "Link moment of inertia J_l about the hub", 0.00195,
-                  min=0.0, provenance="fitted to the printed A (Table 2.1's 1.3978 does not "
+                  bounds=POSITIVE, provenance="fitted to the printed A (Table 2.1's 1.3978 does not "
                   "reproduce it)"),
         parameter("armature_resistance", 109, "Ohm", "Motor armature resistance R_m", 2.6,
-                  min=0.0, provenance=TABLE),
+                  bounds=POSITIVE, provenance=TABLE),
         parameter("link_stiffness", 110, "N.m/rad", "Torsional stiffness K_s of the link", 0.7883,
-                  min=0.0, provenance="fitted to the printed A (Table 2.1's 0.0057 N m/deg "
+                  bounds=POSITIVE, provenance="fitted to the printed A (Table 2.1's 0.0057 N m/deg "
                   "does not reproduce it)"),
         parameter("theta_start", 200, "rad", "Initial hub angle", 0.0, display_unit="deg"),
         parameter("alpha_start", 201, "rad", "Initial tip deflection angle", 0.0, display_unit="deg"),
@@ -87,19 +87,6 @@ def state_space(p: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
 
 class SLFM(LinearModel):
     interface = INTERFACE
-    state_parameters = ("theta_start", "alpha_start", "theta_dot_start", "alpha_dot_start")
-
-    def validate(self):
-        p = self.parameters
-        for name in ("gear_efficiency", "motor_efficiency"):
-            require_efficiency(name, p[name])
-        for name in ("gear_ratio", "torque_constant", "back_emf_constant", "hub_inertia",
-                     "link_inertia", "armature_resistance", "link_stiffness"):
-            require_positive(name, p[name])
-        for name in ("viscous_damping", "rotor_inertia"):
-            require_non_negative(name, p[name])
-        for name in self.state_parameters:
-            require_finite(name, p[name])
 
     def state_space(self):
         return state_space(self.parameters)

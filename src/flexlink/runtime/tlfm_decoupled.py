@@ -12,29 +12,33 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import ParameterError, require_finite
-from .interface import ModelInterface, angle_display, input_, output, parameter
+from .interface import ANY, Bounds, ModelInterface, angle_display, input_, output, parameter
 from .model import LinearModel
 
 STAGES = ("shoulder", "elbow")
 
-# (suffix, unit, description, printed shoulder value (A1/b1), printed elbow value (A2/b2))
+# a positive link stiffness pulls the hub towards the tip and the tip back
+STIFF_HUB = Bounds(0.0, low_open=True, why="positive link stiffness")
+STIFF_TIP = Bounds(high=0.0, high_open=True, why="positive link stiffness")
+DAMPED = Bounds(high=0.0, why="non-negative damping")
+
+# (suffix, unit, description, rule, printed shoulder value (A1/b1), printed elbow value (A2/b2))
 COEFFICIENTS = (
     ("hub_acc_per_deflection", "1/s2", "hub acceleration per unit tip deflection (A row 3, col 2)",
-     628.89, 2271.7),
+     STIFF_HUB, 628.89, 2271.7),
     ("hub_acc_per_hub_rate", "1/s", "hub acceleration per unit hub rate (A row 3, col 3)",
-     -62.95, -496.8),
+     DAMPED, -62.95, -496.8),
     ("hub_acc_per_deflection_rate", "1/s",
-     "hub acceleration per unit deflection rate (A row 3, col 4)", 0.0, 28.4),
+     "hub acceleration per unit deflection rate (A row 3, col 4)", ANY, 0.0, 28.4),
     ("deflection_acc_per_deflection", "1/s2",
-     "deflection acceleration per unit tip deflection (A row 4, col 2)", -863.33, -3336.2),
+     "deflection acceleration per unit tip deflection (A row 4, col 2)", STIFF_TIP, -863.33, -3336.2),
     ("deflection_acc_per_hub_rate", "1/s",
-     "deflection acceleration per unit hub rate (A row 4, col 3)", 62.95, 496.8),
+     "deflection acceleration per unit hub rate (A row 4, col 3)", ANY, 62.95, 496.8),
     ("deflection_acc_per_deflection_rate", "1/s",
-     "deflection acceleration per unit deflection rate (A row 4, col 4)", 0.0, -41.6),
-    ("hub_acc_per_volt", "rad/(s2.V)", "hub acceleration per volt (b row 3)", 140.47, 288.12),
+     "deflection acceleration per unit deflection rate (A row 4, col 4)", ANY, 0.0, -41.6),
+    ("hub_acc_per_volt", "rad/(s2.V)", "hub acceleration per volt (b row 3)", ANY, 140.47, 288.12),
     ("deflection_acc_per_volt", "rad/(s2.V)", "deflection acceleration per volt (b row 4)",
-     -140.47, -288.12),
+     ANY, -140.47, -288.12),
 )
 STATE_START = (("theta{i}_start", "rad", "Initial {stage} hub angle"),
                ("alpha{i}_start", "rad", "Initial {stage} tip deflection angle"),
@@ -54,9 +58,8 @@ def _stage_variables(i: int, stage: str) -> list:
                          display_unit=angle_display(unit))
                   for k, (name, unit, text) in enumerate(OUTPUTS)]
     variables += [parameter(f"{stage}_{suffix}", 100 * i + k, unit, f"{stage.capitalize()} {text}",
-                            values[i - 1], variability="fixed",
-                            provenance=f"printed {printed}, seed section 2.5")
-                  for k, (suffix, unit, text, *values) in enumerate(COEFFICIENTS)]
+                            values[i - 1], bounds=rule, provenance=f"printed {printed}, seed section 2.5")
+                  for k, (suffix, unit, text, rule, *values) in enumerate(COEFFICIENTS)]
     variables += [parameter(name.format(**fmt), 100 * i + 50 + k, unit, text.format(**fmt), 0.0,
                             display_unit=angle_display(unit))
                   for k, (name, unit, text) in enumerate(STATE_START)]
@@ -70,6 +73,7 @@ INTERFACE = ModelInterface(
                 "section 2.4.1: shoulder and elbow as independent linear 4-state models. "
                 "Inputs: motor voltages.",
     variables=tuple(_stage_variables(1, "shoulder") + _stage_variables(2, "elbow")),
+    states=tuple(name.format(i=i) for i in (1, 2) for name, *_ in OUTPUTS),
 )
 
 
@@ -97,23 +101,6 @@ def state_space(p: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
 
 class TLFMDecoupled(LinearModel):
     interface = INTERFACE
-    state_parameters = tuple(name.format(i=i) for i in (1, 2) for name, *_ in STATE_START)
-
-    def validate(self):
-        p = self.parameters
-        for v in self.interface.parameters:
-            require_finite(v.name, p[v.name])
-        for stage in STAGES:
-            # a positive link stiffness pulls the hub towards the tip and the tip back
-            if p[f"{stage}_hub_acc_per_deflection"] <= 0:
-                name = f"{stage}_hub_acc_per_deflection"
-                raise ParameterError(name, p[name], "must be positive (positive link stiffness)")
-            if p[f"{stage}_deflection_acc_per_deflection"] >= 0:
-                name = f"{stage}_deflection_acc_per_deflection"
-                raise ParameterError(name, p[name], "must be negative (positive link stiffness)")
-            if p[f"{stage}_hub_acc_per_hub_rate"] > 0:
-                name = f"{stage}_hub_acc_per_hub_rate"
-                raise ParameterError(name, p[name], "must not be positive (non-negative damping)")
 
     def state_space(self):
         return state_space(self.parameters)
