@@ -14,6 +14,7 @@
 #include <string.h>
 
 #include "fmu.h"
+#include "state.h"
 
 /* A master's time may differ from ours by accumulated rounding; more than this is a
  * mismatch (the same bound as the pythonfmu slave). */
@@ -22,16 +23,6 @@
 
 #define ALL_PHASES (PHASE_INSTANTIATED | PHASE_INITIALIZATION | PHASE_STEPPING | PHASE_TERMINATED)
 #define SETTABLE_PHASES (PHASE_INSTANTIATED | PHASE_INITIALIZATION | PHASE_STEPPING)
-
-/* An FMU state, in memory and serialised alike: this header, then CommonState, then the
- * model data. The identifier and GUID reject a blob of another model or another build. */
-typedef struct {
-    char identifier[64];
-    char guid[48];
-    unsigned long size;
-} StateHeader;
-
-#define STATE_SIZE (sizeof(StateHeader) + sizeof(CommonState) + model_data_size)
 
 static const char *const PHASE_NAMES[] = {"", "instantiated", "initialization mode", "", "stepping",
                                           "", "", "", "terminated"};
@@ -133,27 +124,37 @@ int reject_parameter(const ModelInstance *comp, int idx, const char *reason) {
     return 0;
 }
 
-/* The generated rule of one parameter (flexlink.runtime.interface.Bounds.admits). */
-static const char *rule_problem(const ParameterRule *rule, double value) {
-    if (!isfinite(value)) return "must be a finite number";
-    if ((rule->integer && value != floor(value)) || value < rule->low || (rule->low_open && value == rule->low) ||
-        value > rule->high || (rule->high_open && value == rule->high))
-        return rule->requirement;
+/* The generated rule of one parameter (flexlink.runtime.interface.Variable.problem). */
+const char *parameter_problem(int idx, double value) {
+    int i;
+    for (i = 0; i < N_PARAMETERS; i++) {
+        const ParameterRule *rule = &parameter_rules[i];
+        if (rule->idx != idx) continue;
+        if (!isfinite(value)) return "must be a finite number";
+        if ((rule->integer && value != floor(value)) || value < rule->low || (rule->low_open && value == rule->low) ||
+            value > rule->high || (rule->high_open && value == rule->high))
+            return rule->requirement;
+        return NULL;
+    }
     return NULL;
+}
+
+int integer_value(double value) {
+    return isfinite(value) && value == floor(value) && value >= -2147483648.0 && value <= 2147483647.0;
 }
 
 /* Every parameter against its rule, in value-reference order as the Python check goes. */
 static int parameters_valid(const ModelInstance *comp) {
     int i;
     for (i = 0; i < N_PARAMETERS; i++) {
-        const char *problem = rule_problem(&parameter_rules[i], comp->s.values[parameter_rules[i].idx]);
-        if (problem != NULL) return reject_parameter(comp, parameter_rules[i].idx, problem);
+        int idx = parameter_rules[i].idx;
+        const char *problem = parameter_problem(idx, comp->s.values[idx]);
+        if (problem != NULL) return reject_parameter(comp, idx, problem);
     }
     return 1;
 }
 
-/* The model's data from the parameters in comp->s.values, after checking their rules. */
-static fmi2Status prepare(const ModelInstance *comp, void *data) {
+fmi2Status prepare_model(const ModelInstance *comp, void *data) {
     return parameters_valid(comp) ? model_initialize(comp, data) : fmi2Error;
 }
 
@@ -167,7 +168,7 @@ static fmi2Status restart(ModelInstance *comp) {
     comp->s.time = 0.0;
     comp->s.tolerance = 0.0;
     for (i = 0; i < N_VARIABLES; i++) comp->s.values[i] = model_variables[i].start;
-    if (prepare(comp, comp->data) != fmi2OK) return fmi2Error;
+    if (prepare_model(comp, comp->data) != fmi2OK) return fmi2Error;
     model_publish(comp->data, comp->s.values);
     return fmi2OK;
 }
@@ -266,7 +267,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     if (comp == NULL) return fmi2Error;
     /* Prepared aside, so rejected parameters leave the instance as it was: the master can
      * correct them and call again. */
-    if (prepare(comp, comp->scratch) != fmi2OK) return fmi2Error;
+    if (prepare_model(comp, comp->scratch) != fmi2OK) return fmi2Error;
     prepared = comp->scratch;
     comp->scratch = comp->data;
     comp->data = prepared;
@@ -302,6 +303,15 @@ static fmi2Status get_values(fmi2Component c, const fmi2ValueReference vr[], siz
     for (i = 0; i < nvr; i++) {
         int idx = typed_index(comp, vr[i], type, function);
         if (idx < 0) return fmi2Error;
+        if (type == TYPE_INTEGER && !integer_value(comp->s.values[idx])) {
+            char text[NUMBER_TEXT_SIZE];
+            log_message(comp, fmi2Error, "%s: %s holds %s, not a 32-bit whole number", function,
+                        model_variables[idx].name, number_text(comp->s.values[idx], text));
+            return fmi2Error;
+        }
+    }
+    for (i = 0; i < nvr; i++) {
+        int idx = variable_index(vr[i]);
         if (type == TYPE_REAL) reals[i] = comp->s.values[idx];
         else integers[i] = (fmi2Integer)comp->s.values[idx];
     }
@@ -480,81 +490,47 @@ fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2Stri
 
 /* --- FMU state ------------------------------------------------------------------------ */
 
-static void write_header(StateHeader *header) {
-    memset(header, 0, sizeof *header);
-    strncpy(header->identifier, MODEL_IDENTIFIER, sizeof header->identifier - 1);
-    strncpy(header->guid, MODEL_GUID, sizeof header->guid - 1);
-    header->size = (unsigned long)STATE_SIZE;
-}
+/* An in-memory FMUstate is the serialised state itself (state.c), in a buffer of
+ * state_capacity() bytes so that it can be overwritten by any later state. */
 
-static int known_phase(Phase phase) {
-    return phase == PHASE_INSTANTIATED || phase == PHASE_INITIALIZATION || phase == PHASE_STEPPING ||
-           phase == PHASE_TERMINATED;
-}
-
-/* Whether `size` bytes at `blob` are a state of this very model and build; logs why not.
- * Both the length given and the header's must be this build's STATE_SIZE: a blob whose
- * header merely agrees with a short length would otherwise be copied past its end. The
- * phase is checked because it indexes PHASE_NAMES; the rest of the content is trusted. */
-static int state_fits(const ModelInstance *comp, const void *blob, size_t size, const char *function) {
-    StateHeader header, expected;
-    Phase phase;
-    if (size < sizeof header) {
-        log_message(comp, fmi2Error, "%s: %lu bytes are too few for an FMU state", function, (unsigned long)size);
-        return 0;
-    }
-    memcpy(&header, blob, sizeof header);
-    write_header(&expected);
-    if (memcmp(header.identifier, expected.identifier, sizeof header.identifier) != 0 ||
-        memcmp(header.guid, expected.guid, sizeof header.guid) != 0) {
-        header.identifier[sizeof header.identifier - 1] = '\0';
-        log_message(comp, fmi2Error, "%s: the FMU state belongs to %s, not to %s %s", function,
-                    header.identifier, MODEL_IDENTIFIER, MODEL_GUID);
-        return 0;
-    }
-    if (size != STATE_SIZE || header.size != STATE_SIZE) {
-        log_message(comp, fmi2Error, "%s: the FMU state has %lu bytes and its header says %lu; this build's "
-                    "state has %lu", function, (unsigned long)size, header.size, (unsigned long)STATE_SIZE);
-        return 0;
-    }
-    memcpy(&phase, (const unsigned char *)blob + sizeof header + offsetof(CommonState, phase), sizeof phase);
-    if (!known_phase(phase)) {
-        log_message(comp, fmi2Error, "%s: the FMU state is corrupt (phase %d)", function, (int)phase);
+/* Whether a state handed in by the master is one of ours; logs why not. */
+static int own_state(const ModelInstance *comp, const unsigned char *blob, const char *function) {
+    if (!state_header_fits(comp, blob, state_capacity(), function)) return 0;
+    if (state_length(blob) > state_capacity()) {
+        log_message(comp, fmi2Error, "%s: the FMU state says it has %lu bytes, more than a state of this model",
+                    function, (unsigned long)state_length(blob));
         return 0;
     }
     return 1;
-}
-
-static void save(const ModelInstance *comp, unsigned char *blob) {
-    StateHeader header;
-    write_header(&header);
-    memcpy(blob, &header, sizeof header);
-    memcpy(blob + sizeof header, &comp->s, sizeof comp->s);
-    memcpy(blob + sizeof header + sizeof comp->s, comp->data, model_data_size);
 }
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     ModelInstance *comp = checked(c, ALL_PHASES, "fmi2GetFMUstate");
     if (comp == NULL || !non_null(comp, FMUstate, "FMUstate", "fmi2GetFMUstate")) return fmi2Error;
     /* FMI: a non-NULL *FMUstate is a state of ours to overwrite. */
-    if (*FMUstate != NULL && !state_fits(comp, *FMUstate, STATE_SIZE, "fmi2GetFMUstate")) return fmi2Error;
-    if (*FMUstate == NULL) *FMUstate = malloc(STATE_SIZE);
+    if (*FMUstate != NULL && !own_state(comp, *FMUstate, "fmi2GetFMUstate")) return fmi2Error;
+    if (*FMUstate == NULL) *FMUstate = malloc(state_capacity());
     if (*FMUstate == NULL) {
         log_message(comp, fmi2Error, "fmi2GetFMUstate: out of memory");
         return fmi2Error;
     }
-    save(comp, *FMUstate);
+    state_encode(comp, *FMUstate);
     return fmi2OK;
 }
 
+/* Takes over a state after checking every field; on any failure nothing changes. */
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
     ModelInstance *comp = checked(c, ALL_PHASES, "fmi2SetFMUstate");
-    const unsigned char *blob = FMUstate;
+    CommonState s;
+    void *restored;
     if (comp == NULL || !non_null(comp, FMUstate, "FMUstate", "fmi2SetFMUstate") ||
-        !state_fits(comp, FMUstate, STATE_SIZE, "fmi2SetFMUstate"))
+        !own_state(comp, FMUstate, "fmi2SetFMUstate") ||
+        !state_decode(comp, FMUstate, state_length(FMUstate), "fmi2SetFMUstate", &s, comp->scratch))
         return fmi2Error;
-    memcpy(&comp->s, blob + sizeof(StateHeader), sizeof comp->s);
-    memcpy(comp->data, blob + sizeof(StateHeader) + sizeof comp->s, model_data_size);
+    restored = comp->scratch;
+    comp->scratch = comp->data;
+    comp->data = restored;
+    comp->s = s;
     return fmi2OK;
 }
 
@@ -569,9 +545,10 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
     ModelInstance *comp = checked(c, ALL_PHASES, "fmi2SerializedFMUstateSize");
     if (comp == NULL || !non_null(comp, FMUstate, "FMUstate", "fmi2SerializedFMUstateSize") ||
-        !non_null(comp, size, "size", "fmi2SerializedFMUstateSize"))
+        !non_null(comp, size, "size", "fmi2SerializedFMUstateSize") ||
+        !own_state(comp, FMUstate, "fmi2SerializedFMUstateSize"))
         return fmi2Error;
-    *size = STATE_SIZE;
+    *size = state_length(FMUstate);
     return fmi2OK;
 }
 
@@ -580,31 +557,33 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
     ModelInstance *comp = checked(c, ALL_PHASES, "fmi2SerializeFMUstate");
     if (comp == NULL || !non_null(comp, FMUstate, "FMUstate", "fmi2SerializeFMUstate") ||
         !non_null(comp, serializedState, "serializedState", "fmi2SerializeFMUstate") ||
-        !state_fits(comp, FMUstate, STATE_SIZE, "fmi2SerializeFMUstate"))
+        !own_state(comp, FMUstate, "fmi2SerializeFMUstate"))
         return fmi2Error;
-    if (size != STATE_SIZE) {
+    if (size != state_length(FMUstate)) {
         log_message(comp, fmi2Error, "fmi2SerializeFMUstate: the buffer has %lu bytes, the state %lu",
-                    (unsigned long)size, (unsigned long)STATE_SIZE);
+                    (unsigned long)size, (unsigned long)state_length(FMUstate));
         return fmi2Error;
     }
-    memcpy(serializedState, FMUstate, STATE_SIZE);
+    memcpy(serializedState, FMUstate, size);
     return fmi2OK;
 }
 
+/* A serialised state is checked as fully as one being set: a bad one is refused here. */
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
                                    fmi2FMUstate *FMUstate) {
     ModelInstance *comp = checked(c, ALL_PHASES, "fmi2DeSerializeFMUstate");
+    CommonState s;
     if (comp == NULL || !non_null(comp, serializedState, "serializedState", "fmi2DeSerializeFMUstate") ||
         !non_null(comp, FMUstate, "FMUstate", "fmi2DeSerializeFMUstate") ||
-        !state_fits(comp, serializedState, size, "fmi2DeSerializeFMUstate"))
+        !state_decode(comp, (const unsigned char *)serializedState, size, "fmi2DeSerializeFMUstate", &s,
+                      comp->scratch))
         return fmi2Error;
-    if (*FMUstate != NULL && !state_fits(comp, *FMUstate, STATE_SIZE, "fmi2DeSerializeFMUstate"))
-        return fmi2Error;
-    if (*FMUstate == NULL) *FMUstate = malloc(STATE_SIZE);
+    if (*FMUstate != NULL && !own_state(comp, *FMUstate, "fmi2DeSerializeFMUstate")) return fmi2Error;
+    if (*FMUstate == NULL) *FMUstate = malloc(state_capacity());
     if (*FMUstate == NULL) {
         log_message(comp, fmi2Error, "fmi2DeSerializeFMUstate: out of memory");
         return fmi2Error;
     }
-    memcpy(*FMUstate, serializedState, STATE_SIZE);
+    memcpy(*FMUstate, serializedState, size);
     return fmi2OK;
 }

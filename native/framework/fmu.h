@@ -96,6 +96,15 @@ const char *number_text(double value, char buffer[NUMBER_TEXT_SIZE]);
  * file calls this only for what no single rule says. */
 int reject_parameter(const ModelInstance *comp, int idx, const char *reason);
 
+/* Why `value` breaks the rule of the parameter model_variables[idx], or NULL. */
+const char *parameter_problem(int idx, double value);
+
+/* Whether a stored value is a whole number inside fmi2Integer's 32-bit range. */
+int integer_value(double value);
+
+/* The parameters' rules, then model_initialize: the model data from comp->s.values. */
+fmi2Status prepare_model(const ModelInstance *comp, void *data);
+
 /* --- implemented by each model file --------------------------------------------------- */
 
 extern const size_t model_data_size;
@@ -108,6 +117,22 @@ fmi2Status model_initialize(const ModelInstance *comp, void *data);
 
 /* Writes the outputs and locals of the state held in `data` into `values`. */
 void model_publish(const void *data, double *values);
+
+/* The model's independent state inside an FMU state (state.c): the continuous state and
+ * the integrator's memory, MODEL_STATE_MAX doubles at most. Everything else in `data` is
+ * derived from the parameters and rebuilt on reading. */
+#define MODEL_STATE_MAX 32
+#define MODEL_FIELD_SIZE 48
+extern const size_t model_state_capacity; /* the most entries model_save writes */
+size_t model_state_length(const void *data);
+void model_save(const void *data, double *state);
+
+/* Takes `model_state_length(data)` saved entries into `data`, just prepared from the
+ * saved parameters. Returns NULL, or the reason the entry *entry is refused. */
+const char *model_load(void *data, const double *state, size_t *entry);
+
+/* The name of entry `entry` of the model state, for messages. */
+void model_state_name(const void *data, size_t entry, char field[MODEL_FIELD_SIZE]);
 
 /* Advances comp->data by h with the inputs held. On failure it logs, returns fmi2Error and
  * leaves comp->data as it was. */

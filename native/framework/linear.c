@@ -1,4 +1,5 @@
 #include <math.h>
+#include <stdio.h>
 #include <string.h>
 
 #include "linalg.h"
@@ -12,6 +13,26 @@ void linear_init(LinearSystem *system, const double *a, const double *b, const d
     memcpy(system->a, a, sizeof system->a);
     memcpy(system->b, b, sizeof system->b);
     memcpy(system->x, x0, sizeof system->x);
+}
+
+void linear_save(const LinearSystem *systems, int count, double *state) {
+    int k;
+    for (k = 0; k < count; k++) memcpy(state + N * k, systems[k].x, sizeof systems[k].x);
+}
+
+const char *linear_load(LinearSystem *systems, int count, const double *state, size_t *entry) {
+    int k, i;
+    for (k = 0; k < count; k++)
+        for (i = 0; i < N; i++) {
+            *entry = (size_t)(N * k + i);
+            if (!isfinite(state[*entry])) return "must be a finite number";
+            systems[k].x[i] = state[*entry];
+        }
+    return NULL;
+}
+
+void linear_state_name(size_t entry, char field[MODEL_FIELD_SIZE]) {
+    snprintf(field, MODEL_FIELD_SIZE, "%s", entry < N_STATES ? model_variables[state_value[entry]].name : "?");
 }
 
 /* Phi(h) and Gamma(h) from the exponential of the augmented matrix [[A, B], [0, 0]] h. */

@@ -20,7 +20,8 @@ typedef struct {
     double gamma[LINEAR_STATES];
 } Transition;
 
-/* One 4-state, single-input system: plain old data, so it is part of the FMU state. */
+/* One 4-state, single-input system. Only x is the system's state; the rest follows from
+ * the parameters (a, b) or is a cache (the transitions), rebuilt after a state is read. */
 typedef struct {
     double a[LINEAR_STATES * LINEAR_STATES];
     double b[LINEAR_STATES];
@@ -30,6 +31,12 @@ typedef struct {
 } LinearSystem;
 
 void linear_init(LinearSystem *system, const double *a, const double *b, const double *x0);
+
+/* The FMU-state part of `count` systems in a row (state.c): their x, one after the other,
+ * in the order of the interface's states. */
+void linear_save(const LinearSystem *systems, int count, double *state);
+const char *linear_load(LinearSystem *systems, int count, const double *state, size_t *entry);
+void linear_state_name(size_t entry, char field[MODEL_FIELD_SIZE]);
 
 /* The state after a step of h with input u, into `next` (system->x stays: a model with
  * several systems commits only when all succeeded). Returns fmi2Error when the transition

@@ -44,3 +44,21 @@ fmi2Status model_step(ModelInstance *comp, double h) {
     memcpy(link->x, next, sizeof next);
     return fmi2OK;
 }
+
+const size_t model_state_capacity = LINEAR_STATES * 1;
+
+size_t model_state_length(const void *data) {
+    (void)data;
+    return model_state_capacity;
+}
+
+void model_save(const void *data, double *state) { linear_save(data, 1, state); }
+
+const char *model_load(void *data, const double *state, size_t *entry) {
+    return linear_load(data, 1, state, entry);
+}
+
+void model_state_name(const void *data, size_t entry, char field[MODEL_FIELD_SIZE]) {
+    (void)data;
+    linear_state_name(entry, field);
+}

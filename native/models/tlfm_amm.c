@@ -464,3 +464,39 @@ fmi2Status model_step(ModelInstance *comp, double h) {
     m->next_step = result.next_step;
     return fmi2OK;
 }
+
+/* --- the model state inside an FMU state ---------------------------------------------- */
+
+/* y (2n entries), then the integrator's memory; the modes, B0, K, D and the FSAL cache are
+ * rebuilt from the parameters. */
+const size_t model_state_capacity = MAX_Y + 1;
+
+size_t model_state_length(const void *data) { return (size_t)(2 * ((const Data *)data)->dyn.n + 1); }
+
+void model_save(const void *data, double *state) {
+    const Data *m = data;
+    memcpy(state, m->y, sizeof(double) * 2 * m->dyn.n);
+    state[2 * m->dyn.n] = m->next_step;
+}
+
+const char *model_load(void *data, const double *state, size_t *entry) {
+    Data *m = data;
+    size_t n2 = (size_t)(2 * m->dyn.n);
+    double next_step = state[n2];
+    for (*entry = 0; *entry < n2; (*entry)++) {
+        if (!isfinite(state[*entry])) return "must be a finite number";
+        m->y[*entry] = state[*entry];
+    }
+    if (!(next_step == 0.0 || (isfinite(next_step) && next_step >= MIN_INTERNAL_STEP)))
+        return "must be 0 (no step taken yet) or a finite step of at least 1e-12 s";
+    m->next_step = next_step;
+    return NULL;
+}
+
+void model_state_name(const void *data, size_t entry, char field[MODEL_FIELD_SIZE]) {
+    const Data *m = data;
+    size_t n = (size_t)m->dyn.n, j = entry % n, n1 = (size_t)m->link[0].count;
+    int slot = j < 2 ? (int)j : j < 2 + n1 ? MODE_SLOT(0, (int)(j - 2)) : MODE_SLOT(1, (int)(j - 2 - n1));
+    if (entry >= 2 * n) snprintf(field, MODEL_FIELD_SIZE, "next_internal_step (the integrator's memory)");
+    else snprintf(field, MODEL_FIELD_SIZE, "%s", model_variables[state_value[entry < n ? slot : MAX_Q + slot]].name);
+}
