@@ -175,7 +175,7 @@ def test_too_many_substeps_is_a_discard_with_the_state_kept(session):
 
 def test_step_size_underflow_is_a_discard_with_the_state_kept(session):
     fmu = session()
-    fmu.initialize({"theta1_dot_start": 1e160})  # its kinetic energy overflows
+    fmu.initialize({"theta1_dot_start": 1e100})  # finite energy, but no step resolves it
     before = fmu.get(*OUTPUTS)
     assert fmu.step_status(1e-3) == "discard"
     assert any("fell below the minimum" in m for m in fmu.errors()), fmu.errors()

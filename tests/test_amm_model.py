@@ -217,9 +217,10 @@ def test_step_faults_keep_nothing():
         m.step(np.full_like(state, np.nan), np.zeros(2), 1e-3)
     with pytest.raises(StepError, match="internal steps"):
         model(max_internal_steps=3).step(state, np.array([0.2, 0.2]), 0.5)
+    fast = state.copy()
+    fast[m.dynamics.n] = 1e160  # theta1_dot past any step the integrator can resolve
     with pytest.raises(StepError, match="minimum"):
-        model(theta1_dot_start=1e160).step(model(theta1_dot_start=1e160).initial_state(),
-                                           np.zeros(2), 1e-3)
+        m.step(fast, np.zeros(2), 1e-3)
     assert np.all(state == 0.0)
 
 

@@ -154,8 +154,58 @@ static int parameters_valid(const ModelInstance *comp) {
     return 1;
 }
 
+#define LOGGED "" /* the model refused and logged why itself */
+#define REASON_SIZE 160
+
+/* The model from comp's parameters into `data`: NULL, LOGGED or why it is unusable. */
+static const char *set_up(const ModelInstance *comp, void *data, char reason[REASON_SIZE]) {
+    double values[N_VARIABLES];
+    const char *unusable = NULL;
+    int i;
+    if (model_initialize(comp, data, &unusable) != fmi2OK) return unusable != NULL ? unusable : LOGGED;
+    memcpy(values, comp->s.values, sizeof values);
+    model_publish(data, values);
+    for (i = 0; i < N_VARIABLES; i++)
+        if ((model_variables[i].causality == CAUSALITY_OUTPUT || model_variables[i].causality == CAUSALITY_LOCAL) &&
+            !isfinite(values[i])) {
+            snprintf(reason, REASON_SIZE, "gives a non-finite initial %s", model_variables[i].name);
+            return reason;
+        }
+    return NULL;
+}
+
+/* The parameter to name for an unusable model: the first (by value reference) whose
+ * default alone makes it usable, else the first that differs from its default
+ * (flexlink.runtime.model.Model._culprit). Trials run silently in `data`. */
+static int culprit(const ModelInstance *comp, void *data) {
+    ModelInstance trial = *comp;
+    char reason[REASON_SIZE];
+    int i, first_changed = -1;
+    trial.logger = NULL;
+    for (i = 0; i < N_PARAMETERS; i++) {
+        int idx = parameter_rules[i].idx;
+        if (comp->s.values[idx] == model_variables[idx].start) continue;
+        if (first_changed < 0) first_changed = idx;
+        trial.s = comp->s;
+        trial.s.values[idx] = model_variables[idx].start;
+        if (parameters_valid(&trial) && set_up(&trial, data, reason) == NULL) return idx;
+    }
+    return first_changed >= 0 ? first_changed : parameter_rules[0].idx;
+}
+
 fmi2Status prepare_model(const ModelInstance *comp, void *data) {
-    return parameters_valid(comp) ? model_initialize(comp, data) : fmi2Error;
+    char text[REASON_SIZE];
+    const char *reason;
+    if (!parameters_valid(comp)) return fmi2Error;
+    reason = set_up(comp, data, text);
+    if (reason == NULL) return fmi2OK;
+    if (reason[0] != '\0') {
+        /* the culprit's trials overwrite the reason's buffer */
+        char kept[REASON_SIZE];
+        snprintf(kept, sizeof kept, "%s", reason);
+        reject_parameter(comp, culprit(comp, data), kept);
+    }
+    return fmi2Error;
 }
 
 /* --- lifecycle ------------------------------------------------------------------------ */

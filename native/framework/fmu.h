@@ -102,18 +102,26 @@ const char *parameter_problem(int idx, double value);
 /* Whether a stored value is a whole number inside fmi2Integer's 32-bit range. */
 int integer_value(double value);
 
-/* The parameters' rules, then model_initialize: the model data from comp->s.values. */
+/* The parameters' rules, then model_initialize and the initial outputs: the model data
+ * from comp->s.values, or fmi2Error with a message naming the parameter. */
 fmi2Status prepare_model(const ModelInstance *comp, void *data);
 
 /* --- implemented by each model file --------------------------------------------------- */
 
 extern const size_t model_data_size;
 
+/* Why parameters that each pass their rule still give no usable model, in the words of
+ * flexlink.runtime.errors; the framework names the parameter whose default alone makes
+ * the model usable, and refuses a non-finite initial output itself. */
+#define NOT_FINITE "gives derived matrices or frequencies that are not finite"
+#define SINGULAR_INERTIA "gives an inertia matrix B0 that is singular in double precision"
+#define SMALLEST_PIVOT 1e-12 /* B0 is singular when a squared Cholesky pivot is below this
+                              * fraction of its largest diagonal entry */
+
 /* Prepares `data` (initial state, matrices) from the parameters in comp->s.values, which
- * already satisfy their rules. Returns fmi2Error with a log message when they make no
- * physical sense together or give a model that cannot be used (matrices, frequencies or
- * energy not finite). */
-fmi2Status model_initialize(const ModelInstance *comp, void *data);
+ * already satisfy their rules. Returns fmi2Error either with *unusable set to one of the
+ * reasons above, or, for a fault it has logged itself, with *unusable left NULL. */
+fmi2Status model_initialize(const ModelInstance *comp, void *data, const char **unusable);
 
 /* Writes the outputs and locals of the state held in `data` into `values`. */
 void model_publish(const void *data, double *values);

@@ -61,12 +61,15 @@ int lu_solve(int n, double *a, double *b, int nrhs) {
 int expm(int n, const double *a, double *result) {
     double scaled[EXPM_MAX * EXPM_MAX], power[EXPM_MAX * EXPM_MAX], next[EXPM_MAX * EXPM_MAX];
     double denominator[EXPM_MAX * EXPM_MAX];
-    double norm = norm1(n, a);
-    int squarings = norm > 0.0 ? (int)ceil(log2(norm / SCALED_NORM)) : 0;
-    int i, k;
-    if (n > EXPM_MAX || !isfinite(norm)) return 0;
-    if (squarings < 0) squarings = 0;
-    for (i = 0; i < n * n; i++) scaled[i] = a[i] / ldexp(1.0, squarings);
+    double norm;
+    int squarings = 0, i, k;
+    if (n > EXPM_MAX) return 0;
+    norm = norm1(n, a);
+    if (!isfinite(norm)) return 0;
+    /* log2(norm) - log2(0.5) stays finite where norm / 0.5 would overflow, so the cast is
+     * defined (at most 1026); ldexp scales without forming 2^squarings, which overflows */
+    if (norm > SCALED_NORM) squarings = (int)ceil(log2(norm) - log2(SCALED_NORM));
+    for (i = 0; i < n * n; i++) scaled[i] = ldexp(a[i], -squarings);
     for (i = 0; i < n * n; i++) power[i] = result[i] = denominator[i] = (i % (n + 1) == 0) ? 1.0 : 0.0;
     for (k = 1; k <= 6; k++) {
         multiply(n, power, scaled, next);

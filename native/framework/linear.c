@@ -8,12 +8,6 @@
 #define N LINEAR_STATES
 #define AUGMENTED (LINEAR_STATES + 1)
 
-void linear_init(LinearSystem *system, const double *a, const double *b, const double *x0) {
-    memset(system, 0, sizeof *system);
-    memcpy(system->a, a, sizeof system->a);
-    memcpy(system->b, b, sizeof system->b);
-    memcpy(system->x, x0, sizeof system->x);
-}
 
 void linear_save(const LinearSystem *systems, int count, double *state) {
     int k;
@@ -52,6 +46,21 @@ static int discretise(const LinearSystem *system, double h, Transition *transiti
     return 1;
 }
 
+int linear_init(LinearSystem *system, const double *a, const double *b, const double *x0) {
+    int i;
+    memset(system, 0, sizeof *system);
+    memcpy(system->a, a, sizeof system->a);
+    memcpy(system->b, b, sizeof system->b);
+    memcpy(system->x, x0, sizeof system->x);
+    for (i = 0; i < N * N; i++)
+        if (!isfinite(a[i])) return 0;
+    for (i = 0; i < N; i++)
+        if (!isfinite(b[i])) return 0;
+    if (!discretise(system, DEFAULT_STEP_SIZE, &system->cache[0])) return 0;
+    system->next_slot = 1;
+    return 1;
+}
+
 static const Transition *transition_for(const ModelInstance *comp, LinearSystem *system, double h) {
     Transition *slot;
     int i;
@@ -60,7 +69,8 @@ static const Transition *transition_for(const ModelInstance *comp, LinearSystem 
     slot = &system->cache[system->next_slot];
     if (!discretise(system, h, slot)) {
         slot->h = 0.0;
-        log_message(comp, fmi2Error, "the transition matrix for step size %g is not finite", h);
+        char text[NUMBER_TEXT_SIZE];
+        log_message(comp, fmi2Error, "the transition matrix for step size %s is not finite", number_text(h, text));
         return NULL;
     }
     system->next_slot = (system->next_slot + 1) % LINEAR_CACHE;

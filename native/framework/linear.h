@@ -30,7 +30,9 @@ typedef struct {
     int next_slot; /* the slot a new step size replaces (round robin) */
 } LinearSystem;
 
-void linear_init(LinearSystem *system, const double *a, const double *b, const double *x0);
+/* Sets up the system; returns 0 when A or B is not finite or the transition of the
+ * interface's default step is not (a model whose every step would fail). */
+int linear_init(LinearSystem *system, const double *a, const double *b, const double *x0);
 
 /* The FMU-state part of `count` systems in a row (state.c): their x, one after the other,
  * in the order of the interface's states. */

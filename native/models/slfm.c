@@ -7,7 +7,7 @@
 
 const size_t model_data_size = sizeof(LinearSystem);
 
-fmi2Status model_initialize(const ModelInstance *comp, void *data) {
+fmi2Status model_initialize(const ModelInstance *comp, void *data, const char **unusable) {
     const double *p = comp->s.values;
     double eta_g, k_g, k_s, j_l, j_total, p1, p2, p3, p4, x0[LINEAR_STATES];
     int i;
@@ -26,7 +26,10 @@ fmi2Status model_initialize(const ModelInstance *comp, void *data) {
         const double a[LINEAR_STATES * LINEAR_STATES] = {0, 0, 1, 0, 0, 0, 0, 1, 0, p2, -p1, 0, 0, -p4, p1, 0};
         const double b[LINEAR_STATES] = {0, 0, p3, -p3};
         for (i = 0; i < LINEAR_STATES; i++) x0[i] = p[state_start[i]];
-        linear_init(data, a, b, x0);
+        if (!linear_init(data, a, b, x0)) {
+            *unusable = NOT_FINITE;
+            return fmi2Error;
+        }
     }
     return fmi2OK;
 }

@@ -366,18 +366,67 @@ static double energy(const Dynamics *d, const double *y) {
     return 0.5 * kinetic + 0.5 * potential;
 }
 
+/* --- parameters that pass their rules but give no usable model (amm.py, same checks) --- */
+
+/* The tip loads and each link's rho l and rho l^3: finite, the scales positive. */
+static int usable_scales(const LinkModes *link) {
+    int k;
+    for (k = 0; k < 2; k++) {
+        double l = link[k].length, rho = link[k].density, scale1 = rho * l, scale3 = rho * l * l * l;
+        if (!(isfinite(link[k].tip_mass) && isfinite(link[k].tip_inertia) && isfinite(scale1) && isfinite(scale3) &&
+              scale1 > 0.0 && scale3 > 0.0))
+            return 0;
+    }
+    return 1;
+}
+
+static int all_finite(int n, const double *x) {
+    int i;
+    for (i = 0; i < n; i++)
+        if (!isfinite(x[i])) return 0;
+    return 1;
+}
+
+/* The modal constants, B0, K and D finite, and B0 positive definite: NULL or why not. */
+static const char *usable_constants(const Data *m) {
+    const Dynamics *d = &m->dyn;
+    double factor[MAX_Q * MAX_Q], largest = 0.0;
+    int k;
+    for (k = 0; k < 2; k++) {
+        const LinkModes *l = &m->link[k];
+        if (!(all_finite(l->count, l->omega) && all_finite(l->count, l->tip_value) &&
+              all_finite(l->count, l->tip_slope) && all_finite(l->count, l->mass_integral) &&
+              all_finite(l->count, l->moment_integral)))
+            return NOT_FINITE;
+    }
+    if (!(all_finite(d->n * d->n, d->b0) && all_finite(d->n, d->stiffness) && all_finite(d->n, d->damping)))
+        return NOT_FINITE;
+    memcpy(factor, d->b0, sizeof(double) * d->n * d->n);
+    if (!cholesky(d->n, factor)) return SINGULAR_INERTIA;
+    for (k = 0; k < d->n; k++) largest = fmax(largest, d->b0[k * d->n + k]);
+    for (k = 0; k < d->n; k++)
+        if (factor[k * d->n + k] * factor[k * d->n + k] < SMALLEST_PIVOT * largest) return SINGULAR_INERTIA;
+    return NULL;
+}
+
 /* --- the model interface ---------------------------------------------------------------- */
 
-fmi2Status model_initialize(const ModelInstance *comp, void *data) {
+fmi2Status model_initialize(const ModelInstance *comp, void *data, const char **unusable) {
     Data *m = data;
     const double *p = comp->s.values;
     int k, j, q;
     if (!parameters_valid(comp)) return fmi2Error;
     memset(m, 0, sizeof *m);
     set_links(p, m->link);
+    if (!usable_scales(m->link)) {
+        *unusable = NOT_FINITE;
+        return fmi2Error;
+    }
     for (k = 0; k < 2; k++)
         if (!link_modes(comp, k, &m->link[k])) return fmi2Error;
     init_dynamics(p, m->link, &m->dyn);
+    *unusable = usable_constants(m);
+    if (*unusable != NULL) return fmi2Error;
     m->rtol = comp->s.tolerance > 0.0 ? comp->s.tolerance : p[IDX_relative_tolerance];
     m->max_steps = (long)p[IDX_max_internal_steps];
     for (k = 0; k < 2; k++) m->y[k] = p[state_start[k]], m->y[m->dyn.n + k] = p[state_start[MAX_Q + k]];

@@ -32,7 +32,7 @@ static const Stage STAGE[STAGES] = {
      IDX_elbow_hub_acc_per_volt, IDX_elbow_deflection_acc_per_volt},
 };
 
-static void init_stage(const double *p, int k, LinearSystem *system) {
+static int init_stage(const double *p, int k, LinearSystem *system) {
     const Stage *s = &STAGE[k];
     const double a[LINEAR_STATES * LINEAR_STATES] = {
         0, 0, 1, 0,
@@ -43,13 +43,17 @@ static void init_stage(const double *p, int k, LinearSystem *system) {
     double x0[LINEAR_STATES];
     int i;
     for (i = 0; i < LINEAR_STATES; i++) x0[i] = p[state_start[LINEAR_STATES * k + i]];
-    linear_init(system, a, b, x0);
+    return linear_init(system, a, b, x0);
 }
 
-fmi2Status model_initialize(const ModelInstance *comp, void *data) {
+fmi2Status model_initialize(const ModelInstance *comp, void *data, const char **unusable) {
     Data *d = data;
     int k;
-    for (k = 0; k < STAGES; k++) init_stage(comp->s.values, k, &d->stage[k]);
+    for (k = 0; k < STAGES; k++)
+        if (!init_stage(comp->s.values, k, &d->stage[k])) {
+            *unusable = NOT_FINITE;
+            return fmi2Error;
+        }
     return fmi2OK;
 }
 

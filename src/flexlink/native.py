@@ -97,7 +97,8 @@ def interface_header(interface: ModelInterface, identifier: str, guid: str) -> s
             f"#define N_VARIABLES {len(variables)}\n"
             f"#define N_PARAMETERS {len(interface.parameters)}\n"
             f"#define N_STATES {len(interface.states)}\n"
-            f"#define N_INPUTS {len(interface.inputs)}\n\n"
+            f"#define N_INPUTS {len(interface.inputs)}\n"
+            f"#define DEFAULT_STEP_SIZE {interface.default_step_size!r}\n\n"
             "/* Position of each variable in model_variables and values[] (by value reference). */\n"
             f"enum {{\n{indices}\n}};\n\n#endif\n")
 

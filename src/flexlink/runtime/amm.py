@@ -57,7 +57,7 @@ import math
 import numpy as np
 
 from .amm_modes import MAX_MODES, LinkModes, TipBody, link_modes
-from .errors import ParameterError, StepError
+from .errors import NOT_FINITE, SINGULAR_INERTIA, SMALLEST_PIVOT, ParameterError, StepError
 from .interface import (NON_NEGATIVE, POSITIVE, ModelInterface, Variable, input_, local, output,
                         parameter, whole)
 from .model import Model
@@ -177,6 +177,31 @@ def validate(p: dict[str, float]) -> None:
             for name in (f"delta{i}{j}_start", f"delta{i}{j}_dot_start"):
                 if p[name] != 0.0:
                     raise ParameterError(name, p[name], f"link {i} has only {count} modes")
+
+
+def usable_scales(p: dict[str, float]) -> bool:
+    """Whether the tip loads and each link's mass scales rho l and rho l^3 are finite and
+    the scales positive: the frequency equation is written in their ratios (tlfm_amm.c
+    checks the same)."""
+    tips = tip_bodies(p)
+    numbers = [t.mass for t in tips] + [t.inertia for t in tips]
+    scales = [p[f"link{i}_density"] * p[f"link{i}_length"] ** k for i in LINKS for k in (1, 3)]
+    return all(math.isfinite(x) for x in numbers + scales) and all(x > 0.0 for x in scales)
+
+
+def usable_constants(p: dict[str, float], link1: LinkModes, link2: LinkModes) -> str | None:
+    """Why the modal constants and B0, K, D are unusable (not finite, B0 singular), or None
+    (tlfm_amm.c checks the same)."""
+    b0 = constant_inertia(p, link1, link2, 2 + link1.count + link2.count)
+    arrays = [b0]
+    for link in (link1, link2):
+        arrays += [link.omega, link.tip_value, link.tip_slope, link.mass_integral, link.moment_integral,
+                   link.omega**2 * link.modal_mass,
+                   2.0 * p["modal_damping_ratio"] * link.omega * link.modal_mass]
+    if not all(np.isfinite(a).all() for a in arrays):
+        return NOT_FINITE
+    pivots = np.diag(np.linalg.cholesky(b0)) ** 2
+    return SINGULAR_INERTIA if pivots.min() < SMALLEST_PIVOT * np.diag(b0).max() else None
 
 
 def tip_bodies(p: dict[str, float]) -> tuple[TipBody, TipBody]:
@@ -567,11 +592,17 @@ class TLFMAmm(Model):
 
     interface = INTERFACE
 
-    def __init__(self, parameters, tolerance=None):
-        super().__init__(parameters, tolerance)
-        p = self.parameters
-        validate(p)
+    def validate(self):
+        validate(self.parameters)
+
+    def prepare(self):
+        p, tolerance = self.parameters, self.tolerance
+        if not usable_scales(p):
+            return NOT_FINITE
         self.link1, self.link2 = modes(p)
+        unusable = usable_constants(p, self.link1, self.link2)
+        if unusable is not None:
+            return unusable
         self.dynamics = Dynamics(p, self.link1, self.link2, p["modal_damping_ratio"])
         self.rtol = float(tolerance) if tolerance else float(p["relative_tolerance"])
         # absolute tolerance = relative tolerance in SI units (rad, m, rad/s, m/s)
@@ -580,6 +611,7 @@ class TLFMAmm(Model):
         self._next_step: float | None = None
         self._fsal = None  # (state bytes, force bytes, f(state)): saves one rhs per step
         self._observed_plan()
+        return None
 
     # --- state layout ----------------------------------------------------------------
 

@@ -27,5 +27,18 @@ class ParameterError(ValueError):
         self.value = value
 
 
+# Why parameters that each pass their rule still give no usable model (the native FMUs say
+# the same, fmu.h): the parameter named is the one whose default alone makes it usable.
+NOT_FINITE = "gives derived matrices or frequencies that are not finite"
+SINGULAR_INERTIA = "gives an inertia matrix B0 that is singular in double precision"
+# B0 counts as singular when a Cholesky pivot squared falls below this fraction of its
+# largest diagonal entry: solving with it would lose about 12 of the 16 digits
+SMALLEST_PIVOT = 1e-12
+
+
+def non_finite_initial(name: str) -> str:
+    return f"gives a non-finite initial {name}"
+
+
 class StepError(RuntimeError):
     """A step that could not be taken; the state is left as it was before the step."""

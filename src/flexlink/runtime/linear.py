@@ -5,9 +5,11 @@ x(t+h) = Phi(h) x(t) + Gamma(h) u, with [[Phi, Gamma], [0, I]] = expm([[A, B], [
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from .errors import StepError
+from .errors import StepError, number_text
 
 # Pade(6,6) with scaling so that ||M||_1 <= 0.5: truncation error below 1e-16.
 _PADE6 = (1.0, 1 / 2, 5 / 44, 1 / 66, 1 / 792, 1 / 15840, 1 / 665280)
@@ -16,9 +18,13 @@ _SCALED_NORM = 0.5
 
 def expm(matrix: np.ndarray) -> np.ndarray:
     """Matrix exponential by Pade(6,6) approximation with scaling and squaring."""
-    norm = np.linalg.norm(matrix, 1)
-    squarings = max(0, int(np.ceil(np.log2(norm / _SCALED_NORM)))) if norm > 0 else 0
-    scaled = matrix / 2.0**squarings
+    norm = float(np.linalg.norm(matrix, 1))
+    if not math.isfinite(norm):  # the caller finds the result not finite and refuses
+        return np.full(matrix.shape, math.nan)
+    # log2(norm) - log2(0.5), not log2(norm / 0.5): the quotient overflows for norms past
+    # 2^1023, and ldexp scales without forming 2^squarings, which overflows past 2^1023
+    squarings = max(0, math.ceil(math.log2(norm) - math.log2(_SCALED_NORM))) if norm > 0 else 0
+    scaled = np.ldexp(matrix, -squarings)
     identity = np.eye(matrix.shape[0])
     power = identity
     numerator = _PADE6[0] * identity
@@ -39,7 +45,8 @@ def zero_order_hold(a: np.ndarray, b: np.ndarray, h: float) -> tuple[np.ndarray,
     augmented = np.zeros((n + m, n + m))
     augmented[:n, :n] = a
     augmented[:n, n:] = b
-    exp_augmented = expm(augmented * h)
+    with np.errstate(over="ignore"):  # a product past the double range: expm gives NaN
+        exp_augmented = expm(augmented * h)
     return exp_augmented[:n, :n], exp_augmented[:n, n:]
 
 
@@ -68,7 +75,7 @@ class LinearStepper:
                 self._cache.pop(next(iter(self._cache)))
             phi, gamma = zero_order_hold(self.a, self.b, h)
             if not (np.all(np.isfinite(phi)) and np.all(np.isfinite(gamma))):
-                raise StepError(f"the transition matrix for step size {h!r} is not finite")
+                raise StepError(f"the transition matrix for step size {number_text(h)} is not finite")
             transition = self._cache[h] = np.hstack((phi, gamma))
         self._last_h, self._last_transition = h, transition
         return transition

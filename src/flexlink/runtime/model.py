@@ -1,8 +1,11 @@
 """What every model offers the FMU layers, and the shared linear-model implementation."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+from .errors import NOT_FINITE, SINGULAR_INERTIA, ParameterError, StepError, non_finite_initial
 from .interface import ModelInterface
 from .linear import LinearStepper
 
@@ -19,8 +22,55 @@ class Model:
     interface: ModelInterface
 
     def __init__(self, parameters: dict[str, float], tolerance: float | None = None):
+        reason = self._set_up(parameters, tolerance)
+        if reason is not None:
+            name = self._culprit()
+            raise ParameterError(name, self.parameters[name], reason)
+
+    def _set_up(self, parameters, tolerance) -> str | None:
+        """Checks the parameters' rules and the model's own checks (ParameterError), then
+        prepares the numerics; returns why the model is unusable, or None."""
         self.parameters = dict(parameters)
         self.tolerance = tolerance
+        self.interface.check(self.parameters)
+        self.validate()
+        try:
+            with np.errstate(all="ignore"):
+                reason = self.prepare()
+                if reason is None:
+                    observed = self.observed(self.initial_state())
+        except np.linalg.LinAlgError:
+            return SINGULAR_INERTIA
+        except ArithmeticError:  # Python floats raise on overflow and division by zero
+            return NOT_FINITE
+        if reason is not None:
+            return reason
+        for name, value in zip(self.observed_names(), observed):
+            if not math.isfinite(value):
+                return non_finite_initial(name)
+        return None
+
+    def _culprit(self) -> str:
+        """The parameter to name for an unusable model: the first (by value reference) whose
+        default alone makes it usable, else the first that differs from its default (the
+        native framework's choice too)."""
+        defaults = {v.name: v.start for v in sorted(self.interface.parameters, key=lambda v: v.value_reference)}
+        changed = [name for name, start in defaults.items() if self.parameters[name] != start]
+        for name in changed:
+            trial = object.__new__(type(self))
+            try:
+                if trial._set_up(self.parameters | {name: defaults[name]}, self.tolerance) is None:
+                    return name
+            except ParameterError:
+                pass
+        return changed[0] if changed else next(iter(defaults))
+
+    def validate(self) -> None:
+        """Checks beyond each parameter's own rule; raises ParameterError."""
+
+    def prepare(self) -> str | None:
+        """Builds the numerics from the parameters; returns why they are unusable, or None."""
+        raise NotImplementedError
 
     @classmethod
     def observed_names(cls) -> list[str]:
@@ -46,11 +96,16 @@ class Model:
 class LinearModel(Model):
     """x' = A x + B u with the states as outputs; subclasses supply `state_space()`."""
 
-    def __init__(self, parameters, tolerance=None):
-        super().__init__(parameters, tolerance)
-        self.interface.check(self.parameters)
+    def prepare(self):
         self.a, self.b = self.state_space()
+        if not (np.isfinite(self.a).all() and np.isfinite(self.b).all()):
+            return NOT_FINITE
         self.stepper = LinearStepper(self.a, self.b)
+        try:  # the default step: a model whose every step would fail is refused now
+            self.stepper.transition(self.interface.default_step_size)
+        except StepError:
+            return NOT_FINITE
+        return None
 
     def state_space(self) -> tuple[np.ndarray, np.ndarray]:
         raise NotImplementedError
