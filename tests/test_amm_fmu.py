@@ -200,6 +200,7 @@ def test_non_finite_state_is_a_discard(session):
     ("link1_length", 0.0, "must be positive"), ("link2_density", -0.2, "must be positive"),
     ("link1_flexural_rigidity", 0.0, "must be positive"), ("payload_mass", -0.1, "negative"),
     ("hub2_inertia", -1.0, "negative"), ("link1_density", 1e-310, "frequency equation"),
+    ("link2_length", 1e200, "not finite"), ("hub2_mass", 1e30, "singular in double precision"),
 ])
 def test_invalid_parameter_or_root_failure_is_rejected(session, name, value, cause):
     fmu = session()

@@ -189,7 +189,7 @@ def test_bad_step_size_or_time_is_rejected_and_the_state_kept(session, h, curren
 @pytest.mark.parametrize("model, name, value", [
     ("flexlink_slfm", "link_inertia", -1e-3), ("flexlink_slfm", "gear_efficiency", 1.5),
     ("flexlink_slfm", "armature_resistance", 0.0), ("flexlink_slfm", "gear_ratio", -70.0),
-    ("flexlink_slfm", "link_stiffness", 0.0),
+    ("flexlink_slfm", "link_stiffness", 0.0), ("flexlink_slfm", "gear_ratio", 1e200),
     ("flexlink_tlfm_decoupled", "elbow_hub_acc_per_deflection", -2271.7),
 ])
 def test_unphysical_parameter_is_rejected_at_exit_initialization(session, model, name, value):

@@ -1,0 +1,159 @@
+"""Inputs that used to pass the checks and then break the model: huge steps of the linear
+models, parameters that pass their rules but give no usable model, and integers stored out
+of range. Both variants must agree: the Python model and the native FMU."""
+from __future__ import annotations
+
+import math
+import re
+
+import numpy as np
+import pytest
+from fmi_session import FmuSession
+from fmpy.fmi1 import FMICallException
+from state_blob import Blob
+
+from flexlink.catalog import MODELS
+from flexlink.runtime import slfm, tlfm_decoupled
+from flexlink.runtime.errors import ParameterError, StepError, number_text
+
+SLFM, DECOUPLED, AMM = "flexlink_slfm", "flexlink_tlfm_decoupled", "flexlink_tlfm_amm"
+
+
+@pytest.fixture
+def native(native_fmus):
+    opened = []
+
+    def open_(model: str) -> FmuSession:
+        session = FmuSession(native_fmus[model], "hardening")
+        opened.append(session)
+        return session
+
+    yield open_
+    for session in opened:
+        session.close()
+
+
+# --- huge steps --------------------------------------------------------------------------
+
+def slfm_steady_rate(voltage: float) -> float:
+    """Equations 2.19-2.20 held at V: alpha_ddot = theta_ddot = 0 gives (p2 - p4) alpha = 0,
+    so alpha = 0 (p4 > p2) and theta_dot = p3 V / p1."""
+    p1, _, p3, _ = slfm.coefficients(slfm.INTERFACE.defaults())
+    return p3 * voltage / p1
+
+
+def decoupled_steady_state(stage: str, voltage: float) -> tuple[float, float]:
+    """(alpha, theta_dot) where both accelerations of the stage vanish with alpha_dot = 0."""
+    p = tlfm_decoupled.INTERFACE.defaults()
+    c = {suffix: p[f"{stage}_{suffix}"] for suffix, *_ in tlfm_decoupled.COEFFICIENTS}
+    matrix = [[c["hub_acc_per_deflection"], c["hub_acc_per_hub_rate"]],
+              [c["deflection_acc_per_deflection"], c["deflection_acc_per_hub_rate"]]]
+    alpha, rate = np.linalg.solve(matrix, [-c["hub_acc_per_volt"] * voltage, -c["deflection_acc_per_volt"] * voltage])
+    return alpha, rate
+
+
+@pytest.mark.parametrize("h", [1e3, 1e305])
+def test_huge_slfm_step_reaches_the_steady_rate(native, h):
+    """After 1e305 s the link turns at the steady rate: theta = rate h to rounding."""
+    rate = slfm_steady_rate(1.0)
+    fmu = native(SLFM)
+    fmu.initialize()
+    fmu.step(h, {"V_m": 1.0})
+    theta, alpha, theta_dot, alpha_dot = fmu.get("theta", "alpha", "theta_dot", "alpha_dot")
+    assert theta / h == pytest.approx(rate, rel=1e-3 if h < 1e4 else 1e-12)
+    assert theta_dot == pytest.approx(rate, rel=1e-12)
+    assert abs(alpha) < 1e-12 and abs(alpha_dot) < 1e-12
+    model = slfm.SLFM(slfm.INTERFACE.defaults())
+    np.testing.assert_allclose(model.step(model.initial_state(), np.array([1.0]), h),
+                               [theta, alpha, theta_dot, alpha_dot], rtol=1e-12, atol=1e-12)
+
+
+def test_huge_decoupled_step_reaches_the_steady_state(native):
+    fmu = native(DECOUPLED)
+    fmu.initialize()
+    fmu.step(1e300, {"V_m1": 1.0, "V_m2": -0.5})
+    for i, stage, voltage in ((1, "shoulder", 1.0), (2, "elbow", -0.5)):
+        alpha, rate = decoupled_steady_state(stage, voltage)
+        values = fmu.get(f"theta{i}", f"alpha{i}", f"theta{i}_dot", f"alpha{i}_dot")
+        np.testing.assert_allclose(values, [rate * 1e300, alpha, rate, 0.0], rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("h", [1e306, 1.7e308])
+def test_step_past_the_double_range_is_an_error_that_keeps_the_state(native, h):
+    """A h overflows: both variants refuse the step with the same words, the state stays."""
+    fmu = native(SLFM)
+    fmu.initialize()
+    fmu.step(1e-3, {"V_m": 1.0})
+    before = fmu.get("theta", "alpha", "theta_dot", "alpha_dot")
+    assert fmu.step_status(h) == "error"
+    words = f"the transition matrix for step size {number_text(h)} is not finite"
+    assert words in fmu.errors()[-1]
+    np.testing.assert_array_equal(fmu.get("theta", "alpha", "theta_dot", "alpha_dot"), before)
+    assert fmu.step_status(1e-3) == "ok"
+    model = slfm.SLFM(slfm.INTERFACE.defaults())
+    with pytest.raises(StepError, match=re.escape(words)):
+        model.step(model.initial_state(), np.array([1.0]), h)
+
+
+# --- parameters that pass their rules but give no usable model ---------------------------
+
+# (model, parameters, the parameter to name, why): each value is finite and inside its rule
+UNUSABLE = [
+    (SLFM, {"gear_ratio": 1e200}, "gear_ratio", "gives derived matrices or frequencies that are not finite"),
+    # J_eq + J_m K_g^2 eta_g = 1e-200 and J_l = 1e-200: p4 = K_s (J_l + J) / (J_l J) overflows
+    (SLFM, {"link_inertia": 1e-200, "hub_inertia": 1e-200, "rotor_inertia": 0.0}, "hub_inertia",
+     "gives derived matrices or frequencies that are not finite"),
+    (DECOUPLED, {"elbow_hub_acc_per_volt": 1e308, "elbow_hub_acc_per_deflection": 1e308},
+     "elbow_hub_acc_per_deflection", "gives derived matrices or frequencies that are not finite"),
+    (AMM, {"theta1_dot_start": 1e300}, "theta1_dot_start", "gives a non-finite initial energy"),
+    (AMM, {"link2_length": 1e200}, "link2_length", "gives derived matrices or frequencies that are not finite"),
+    (AMM, {"link1_density": 1e-200, "link1_length": 1e-200}, "link1_length",
+     "gives derived matrices or frequencies that are not finite"),
+    # hub 2 outweighs the links by 1e31: B0's smallest pivot is 1e-31 of its largest entry
+    (AMM, {"hub2_mass": 1e30}, "hub2_mass", "gives an inertia matrix B0 that is singular in double precision"),
+]
+
+
+@pytest.mark.parametrize("model, parameters, culprit, reason", UNUSABLE)
+def test_unusable_parameters_are_refused_alike_naming_one(native, model, parameters, culprit, reason):
+    expected = f"parameter {culprit} = {number_text(parameters[culprit])} is invalid: {reason}"
+    with pytest.raises(ParameterError) as refused:
+        MODELS[model](MODELS[model].interface.defaults() | parameters)
+    assert str(refused.value) == expected
+    fmu = native(model)
+    fmu.slave.setupExperiment(startTime=0.0)
+    fmu.slave.enterInitializationMode()
+    for name, value in parameters.items():
+        fmu.set(name, value)
+    with pytest.raises(FMICallException):
+        fmu.slave.exitInitializationMode()
+    assert fmu.errors()[-1] == expected
+    # corrected, the same instance initialises and steps
+    for name in parameters:
+        fmu.set(name, MODELS[model].interface[name].start)
+    fmu.slave.exitInitializationMode()
+    assert fmu.step_status(1e-3) == "ok"
+
+
+def test_large_but_usable_start_is_accepted_with_finite_energy():
+    """1e150 rad/s: T ~ 1e299 J is still a double; the model is built (a step then fails)."""
+    model = MODELS[AMM](MODELS[AMM].interface.defaults() | {"theta1_dot_start": 1e150})
+    energy = model.observed(model.initial_state())[model.observed_names().index("energy")]
+    assert math.isfinite(energy) and energy > 1e298
+
+
+# --- integers ----------------------------------------------------------------------------
+
+@pytest.mark.parametrize("value, words", [(1e10, "must be a whole 32-bit number"), (2.5, "must be a whole 32-bit number"),
+                                          (math.inf, "must be a finite number")])
+def test_integer_stored_out_of_range_never_gets_in(native, value, words):
+    """Before initialisation a state may hold parameters that break their rules, but an
+    Integer must still be a 32-bit whole number: fmi2GetInteger could not return it."""
+    fmu = native(AMM)
+    blob = Blob.parse(bytes(fmu.slave.serializeFMUstate(fmu.slave.getFMUstate())))
+    assert blob.phase == 1
+    blob.set_value(MODELS[AMM].interface["max_internal_steps"].value_reference, value)
+    with pytest.raises(FMICallException):
+        fmu.slave.deSerializeFMUstate(blob.bytes())
+    assert f"field max_internal_steps = {number_text(value)} is invalid: {words}" in fmu.errors()[-1]
+    assert fmu.slave.getInteger([MODELS[AMM].interface["max_internal_steps"].value_reference]) == [10000]
