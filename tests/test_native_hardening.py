@@ -157,3 +157,30 @@ def test_integer_stored_out_of_range_never_gets_in(native, value, words):
         fmu.slave.deSerializeFMUstate(blob.bytes())
     assert f"field max_internal_steps = {number_text(value)} is invalid: {words}" in fmu.errors()[-1]
     assert fmu.slave.getInteger([MODELS[AMM].interface["max_internal_steps"].value_reference]) == [10000]
+
+
+# --- the Python models check a saved state in the native FMUs' words --------------------
+
+@pytest.mark.parametrize("model, damage, words", [
+    (SLFM, lambda state, memory: state.__setitem__(2, math.nan), "field theta_dot = nan is invalid: must be a finite number"),
+    (AMM, lambda state, memory: state.__setitem__(3, math.inf), "field delta12 = inf is invalid: must be a finite number"),
+    (AMM, lambda state, memory: memory.__setitem__(0, 1e-300),
+     "field next_internal_step (the integrator's memory) = 1e-300 is invalid: must be 0 (no step taken yet) or a "
+     "finite step of at least 1e-12 s"),
+    (AMM, lambda state, memory: memory.__setitem__(0, -1.0), "next_internal_step (the integrator's memory) = -1 is invalid"),
+    (AMM, lambda state, memory: state.__setitem__(6, 1e200), "field energy = inf is invalid"),
+])
+def test_python_model_checks_a_saved_state_like_the_native_fmu(native, model, damage, words):
+    python = MODELS[model](MODELS[model].interface.defaults())
+    state, memory = list(python.initial_state()), [1e-3] if model == AMM else []
+    assert python.saved_state_problem(state, memory) is None
+    damage(state, memory)
+    assert words in python.saved_state_problem(state, memory)
+    fmu = native(model)
+    fmu.initialize()
+    fmu.step(1e-3, {})
+    blob = Blob.parse(bytes(fmu.slave.serializeFMUstate(fmu.slave.getFMUstate())))
+    blob.model = state + memory
+    with pytest.raises(FMICallException):
+        fmu.slave.deSerializeFMUstate(blob.bytes())
+    assert words in fmu.errors()[-1]

@@ -649,6 +649,16 @@ class TLFMAmm(Model):
     def get_memory(self):
         return [] if self._next_step is None else [self._next_step]
 
+    def state_names(self):
+        q = ["theta1", "theta2"] + self._modal_names("delta{i}{j}")
+        return q + [f"{name}_dot" for name in q]
+
+    def memory_problem(self, memory):
+        if len(memory) > 1 or (memory and not (memory[0] == 0.0 or (
+                math.isfinite(memory[0]) and memory[0] >= MIN_INTERNAL_STEP))):
+            return "must be 0 (no step taken yet) or a finite step of at least 1e-12 s"
+        return None
+
     def set_memory(self, memory):
         self._next_step = float(memory[0]) if memory else None
         self._fsal = None

@@ -5,9 +5,12 @@ import math
 
 import numpy as np
 
-from .errors import NOT_FINITE, SINGULAR_INERTIA, ParameterError, StepError, non_finite_initial
+from .errors import NOT_FINITE, SINGULAR_INERTIA, ParameterError, StepError, non_finite_initial, number_text
 from .interface import ModelInterface
 from .linear import LinearStepper
+
+
+MEMORY_FIELD = "next_internal_step (the integrator's memory)"
 
 
 class Model:
@@ -91,6 +94,35 @@ class Model:
 
     def set_memory(self, memory: list[float]) -> None:
         pass
+
+    # --- a saved state from outside: every field checked, in the native FMUs' words -----
+
+    def state_names(self) -> list[str]:
+        """The interface names of the entries of `initial_state()`."""
+        return list(self.interface.states)
+
+    def memory_problem(self, memory: list[float]) -> str | None:
+        return None if not memory else "must be empty: this model keeps no integrator memory"
+
+    def saved_state_problem(self, state, memory) -> str | None:
+        """Why a saved (state, memory) cannot be taken over by this model, or None; the
+        words of the native FMUs' state check (state.c)."""
+        names = self.state_names()
+        if len(state) != len(names):
+            return f"field model state count = {len(state)} is invalid: does not fit the saved parameters"
+        for name, value in zip(names, state):
+            if not math.isfinite(value):
+                return f"field {name} = {number_text(value)} is invalid: must be a finite number"
+        problem = self.memory_problem(memory)
+        if problem is not None:
+            return f"field {MEMORY_FIELD} = {number_text(memory[0])} is invalid: {problem}"
+        with np.errstate(all="ignore"):
+            observed = self.observed(np.asarray(state, dtype=float))
+        for name, value in zip(self.observed_names(), observed):
+            if not math.isfinite(value):
+                return (f"field {name} = {number_text(value)} is invalid: the saved model state "
+                        "gives a non-finite value")
+        return None
 
 
 class LinearModel(Model):
