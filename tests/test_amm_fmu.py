@@ -175,7 +175,7 @@ def test_too_many_substeps_is_a_discard_with_the_state_kept(session):
 
 def test_step_size_underflow_is_a_discard_with_the_state_kept(session):
     fmu = session()
-    fmu.initialize({"theta1_dot_start": 1e160})  # its kinetic energy overflows
+    fmu.initialize({"theta1_dot_start": 1e100})  # finite energy, but no step resolves it
     before = fmu.get(*OUTPUTS)
     assert fmu.step_status(1e-3) == "discard"
     assert any("fell below the minimum" in m for m in fmu.errors()), fmu.errors()
@@ -200,6 +200,7 @@ def test_non_finite_state_is_a_discard(session):
     ("link1_length", 0.0, "must be positive"), ("link2_density", -0.2, "must be positive"),
     ("link1_flexural_rigidity", 0.0, "must be positive"), ("payload_mass", -0.1, "negative"),
     ("hub2_inertia", -1.0, "negative"), ("link1_density", 1e-310, "frequency equation"),
+    ("link2_length", 1e200, "not finite"), ("hub2_mass", 1e30, "singular in double precision"),
 ])
 def test_invalid_parameter_or_root_failure_is_rejected(session, name, value, cause):
     fmu = session()
