@@ -173,27 +173,36 @@ def test_too_many_substeps_is_a_discard_with_the_state_kept(session):
     assert fmu.step_status(1e-3) == "ok"
 
 
+def test_start_whose_energy_overflows_is_refused_at_initialisation(session):
+    fmu = session()
+    fmu.initialize({"theta1_dot_start": 1e160})  # (1e160)**2 J overflows
+    assert any("ExitInitializationMode" in m and "non-finite" in m and "energy" in m
+               for m in fmu.errors()), fmu.errors()
+    assert fmu.step_status(1e-3) == "discard"
+
+
 def test_step_size_underflow_is_a_discard_with_the_state_kept(session):
     fmu = session()
-    fmu.initialize({"theta1_dot_start": 1e160})  # its kinetic energy overflows
+    fmu.initialize({"theta1_dot_start": 1e100})  # finite energy, but no step is small enough
     before = fmu.get(*OUTPUTS)
     assert fmu.step_status(1e-3) == "discard"
     assert any("fell below the minimum" in m for m in fmu.errors()), fmu.errors()
     np.testing.assert_array_equal(fmu.get(*OUTPUTS), before)
 
 
-def test_non_finite_state_is_a_discard(session):
+def test_non_finite_state_is_refused_and_the_state_kept(session):
     fmu = session()
     fmu.initialize()
     fmu.step(1e-3, {"tau1": 0.2, "tau2": 0.2})
+    before = fmu.get(*OUTPUTS)
     saved = json.loads(bytes(fmu.slave.serializeFMUstate(fmu.slave.getFMUstate())).decode())
     saved["state"][3] = float("nan")  # a corrupt state from a file
     fmu.slave.setFMUstate(fmu.slave.deSerializeFMUstate(json.dumps(saved).encode()))
-    before = fmu.get(*OUTPUTS)
-    assert fmu.step_status(1e-3) == "discard"
-    assert any("not finite" in m for m in fmu.errors()), fmu.errors()
     np.testing.assert_array_equal(fmu.get(*OUTPUTS), before)
-    assert fmu.step_status(1e-3) == "discard"  # the state stays the restored one
+    assert fmu.step_status(1e-3) == "discard"  # reports the refused restore
+    assert any("its state is not a list of finite numbers" in m for m in fmu.errors()), fmu.errors()
+    np.testing.assert_array_equal(fmu.get(*OUTPUTS), before)
+    assert fmu.step_status(1e-3) == "ok"  # from the kept state
 
 
 @pytest.mark.parametrize("name, value, cause", [

@@ -199,7 +199,7 @@ def test_unphysical_parameter_is_rejected_at_exit_initialization(session, model,
     # pythonfmu ignores exitInitializationMode's result, so the rejection is logged there
     # and every doStep is refused until a reset
     fmu.slave.exitInitializationMode()
-    assert any("exitInitializationMode" in m and name in m and repr(value) in m
+    assert any("fmi2ExitInitializationMode" in m and name in m and repr(value) in m
                for m in fmu.errors()), fmu.errors()
     assert fmu.step_status(1e-3) == "discard"
     assert fmu.step_status(1e-3) == "discard"
@@ -238,8 +238,8 @@ def test_foreign_or_corrupt_state_is_rejected_and_the_state_kept(session):
 @pytest.mark.parametrize("damage, cause", [
     (lambda saved: saved.pop("state"), "it lacks state"),
     (lambda saved: saved["values"].pop("link_stiffness"), "values are incomplete"),
-    (lambda saved: saved.update(state=[0.0, 1.0]), "not have the model's 4 entries"),
-    (lambda saved: saved.update(time="soon"), "not made of numbers"),
+    (lambda saved: saved.update(state=[0.0, 1.0]), "has 2 entries, not the model's 4"),
+    (lambda saved: saved.update(time="soon"), "time 'soon' is not a finite number"),
     (lambda saved: saved["values"].update(link_stiffness=-1.0), "link_stiffness = -1.0"),
 ])
 def test_malformed_saved_state_is_rejected_by_name_and_the_state_kept(session, damage, cause):

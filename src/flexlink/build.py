@@ -18,6 +18,7 @@ from pythonfmu import FmuBuilder
 from .catalog import MODELS
 from .model_description import deterministic_guid, model_description
 from .native import build_native_fmu
+from .runtime.slave import LOG_CATEGORIES
 
 REPO = Path(__file__).resolve().parents[2]
 RUNTIME = Path(__file__).resolve().parent / "runtime"
@@ -46,7 +47,7 @@ def _replace_model_description(fmu: Path, model_identifier: str, interface) -> N
     xml = model_description(interface, guid=deterministic_guid(*sources),
                             model_identifier=model_identifier,
                             generation_tool="flexlink-fmu (pythonfmu 0.7.0 backend)",
-                            needs_execution_tool=True)
+                            needs_execution_tool=True, log_categories=LOG_CATEGORIES)
     temporary = fmu.with_suffix(".tmp")
     with zipfile.ZipFile(temporary, "w", zipfile.ZIP_DEFLATED) as archive:
         archive.writestr("modelDescription.xml", xml)

@@ -11,6 +11,7 @@ from xml.etree.ElementTree import Element, SubElement, indent, tostring
 from .runtime.interface import DISPLAY_UNITS, UNITS, ModelInterface, Variable
 
 FMI_BOOLEAN = {True: "true", False: "false"}
+# The native variant's categories; the pythonfmu variant declares its own (runtime/slave.py).
 LOG_CATEGORIES = {
     "logStatusError": "Errors: rejected inputs, parameters, steps and calls.",
     "logAll": "All messages.",
@@ -77,7 +78,8 @@ def _scalar_variable(parent: Element, variable: Variable) -> None:
 
 def model_description(interface: ModelInterface, *, guid: str, model_identifier: str,
                       generation_tool: str, needs_execution_tool: bool,
-                      source_files: list[str] = ()) -> bytes:
+                      source_files: list[str] = (),
+                      log_categories: dict[str, str] = LOG_CATEGORIES) -> bytes:
     """The complete modelDescription.xml of one FMU variant."""
     root = Element("fmiModelDescription", {
         "fmiVersion": "2.0",
@@ -107,7 +109,7 @@ def model_description(interface: ModelInterface, *, guid: str, model_identifier:
             SubElement(files, "File", name=name)
     _unit_definitions(root, interface)
     categories = SubElement(root, "LogCategories")
-    for name, text in LOG_CATEGORIES.items():
+    for name, text in log_categories.items():
         SubElement(categories, "Category", name=name, description=text)
     experiment = {"startTime": "0.0", "stopTime": _number(interface.default_stop_time),
                   "stepSize": _number(interface.default_step_size)}

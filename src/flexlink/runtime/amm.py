@@ -631,6 +631,14 @@ class TLFMAmm(Model):
         self._next_step = float(memory[0]) if memory else None
         self._fsal = None
 
+    def memory_problem(self, memory):
+        if len(memory) > 1:
+            return f"its integrator memory has {len(memory)} entries, not at most 1"
+        if memory and not memory[0] >= MIN_INTERNAL_STEP:
+            return (f"its integrator memory (the next internal step) {memory[0]!r} s is below the "
+                    f"minimum internal step {MIN_INTERNAL_STEP!r} s")
+        return None
+
     # --- outputs ---------------------------------------------------------------------
 
     def _observed_plan(self) -> None:

@@ -5,6 +5,8 @@ x(t+h) = Phi(h) x(t) + Gamma(h) u, with [[Phi, Gamma], [0, I]] = expm([[A, B], [
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .errors import StepError
@@ -15,10 +17,19 @@ _SCALED_NORM = 0.5
 
 
 def expm(matrix: np.ndarray) -> np.ndarray:
-    """Matrix exponential by Pade(6,6) approximation with scaling and squaring."""
-    norm = np.linalg.norm(matrix, 1)
-    squarings = max(0, int(np.ceil(np.log2(norm / _SCALED_NORM)))) if norm > 0 else 0
-    scaled = matrix / 2.0**squarings
+    """Matrix exponential by Pade(6,6) approximation with scaling and squaring.
+
+    Any finite matrix is scaled without overflow (log2 of the norm, then ldexp; 2.0**s
+    overflows for ||M|| > 2**1023), so even a step of 1e305 s is computed; a result that
+    overflows comes out non-finite and the caller refuses it. A non-finite matrix (a step
+    size whose product with A overflows) raises StepError.
+    """
+    norm = float(np.linalg.norm(matrix, 1))
+    if not math.isfinite(norm):
+        raise StepError(f"the matrix exponent is not finite (norm {norm!r}): the step is too large")
+    # ||M|| / 2**squarings <= _SCALED_NORM, written so that no intermediate overflows
+    squarings = max(0, math.ceil(math.log2(norm) - math.log2(_SCALED_NORM))) if norm > 0 else 0
+    scaled = np.ldexp(matrix, -squarings)
     identity = np.eye(matrix.shape[0])
     power = identity
     numerator = _PADE6[0] * identity
@@ -28,8 +39,9 @@ def expm(matrix: np.ndarray) -> np.ndarray:
         numerator = numerator + coefficient * power
         denominator = denominator + (-1) ** k * coefficient * power
     result = np.linalg.solve(denominator, numerator)
-    for _ in range(squarings):
-        result = result @ result
+    with np.errstate(over="ignore", invalid="ignore"):  # an overflow is refused by the caller
+        for _ in range(squarings):
+            result = result @ result
     return result
 
 
@@ -39,7 +51,8 @@ def zero_order_hold(a: np.ndarray, b: np.ndarray, h: float) -> tuple[np.ndarray,
     augmented = np.zeros((n + m, n + m))
     augmented[:n, :n] = a
     augmented[:n, n:] = b
-    exp_augmented = expm(augmented * h)
+    with np.errstate(over="ignore"):  # an overflowing product is refused by expm
+        exp_augmented = expm(augmented * h)
     return exp_augmented[:n, :n], exp_augmented[:n, n:]
 
 

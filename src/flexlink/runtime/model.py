@@ -42,6 +42,10 @@ class Model:
     def set_memory(self, memory: list[float]) -> None:
         pass
 
+    def memory_problem(self, memory: list[float]) -> str | None:
+        """Why a restored integrator memory (finite numbers) does not fit this model, or None."""
+        return f"its integrator memory has {len(memory)} entries; this model keeps none" if memory else None
+
 
 class LinearModel(Model):
     """x' = A x + B u with the states as outputs; subclasses supply `state_space()`."""

@@ -1,17 +1,27 @@
 """The behaviour behind every flexlink pythonfmu FMU.
 
-Two pythonfmu 0.7.0 facts shape this module:
-- Any Python exception becomes fmi2Fatal, and the instance's later fmi2FreeInstance then
-  crashes the host (the wrapper releases its Python objects twice). So nothing here
-  raises: every error is logged and reported by the next fmi2DoStep as fmi2Discard, with
-  the state kept at its last good value. exitInitializationMode cannot return an error at
-  all (the wrapper ignores the result), so rejected parameters surface at the first doStep.
-- A slave class that inherits from, or borrows methods of, another module crashes the host
-  on a second fmi2Instantiate. So each FMU's script (generated from fmus/slave.py.in)
-  defines its own Fmi2Slave subclass that only delegates to a SlaveCore.
+Three pythonfmu 0.7.0 facts shape this module:
+- Any Python exception becomes fmi2Fatal, after which the host crashes (at the next
+  fmi2Instantiate when two instances existed). So every entry point is an `entry_point`:
+  it catches everything, logs the cause, keeps the state and returns a safe value. The
+  only error status a slave can return is doStep's fmi2Discard, so a refused call is
+  logged at once and the next doStep returns fmi2Discard (and does nothing).
+  exitInitializationMode cannot return an error at all (the wrapper ignores the result):
+  rejected parameters keep the FMU in initialization mode, and every doStep is refused
+  with the reason until the parameters are corrected or the FMU is reset.
+- The log text is handed to the FMI logger as its printf format. Every message leaves
+  through `SlaveCore._log`, which escapes `%`, whatever the message holds.
+- pythonfmu filters messages by category name: a message reaches the master only if its
+  category is in the master's fmi2SetDebugLogging list (or the list is empty). So every
+  message carries the one category this variant declares, `logAll`.
+
+A slave class that inherits from, or borrows methods of, another module crashes the host
+on a second fmi2Instantiate. So each FMU's script (generated from fmus/slave.py.in)
+defines its own Fmi2Slave subclass that only delegates to a SlaveCore.
 """
 from __future__ import annotations
 
+import functools
 import json
 import math
 
@@ -23,7 +33,89 @@ from .model import Model
 
 # A master's time may differ from ours by accumulated rounding; more than this is a mismatch.
 TIME_TOLERANCE = 1e-9
-SAVED_KEYS = ("model", "values", "state", "time", "initialized", "memory")
+SAVED_KEYS = ("model", "values", "state", "time", "phase", "memory")
+LOG_CATEGORY = "logAll"
+LOG_CATEGORIES = {LOG_CATEGORY: "All messages (pythonfmu delivers a message only under a "
+                                "category the master enabled, so every message has this one)."}
+INSTANTIATED, INITIALIZATION, STEPPING, TERMINATED = (
+    "instantiated", "initialization mode", "stepping", "terminated")
+PHASES = (INSTANTIATED, INITIALIZATION, STEPPING, TERMINATED)
+SETTABLE_PHASES = (INSTANTIATED, INITIALIZATION, STEPPING)
+INT32_RANGE = (-2**31, 2**31 - 1)
+# Untrusted text (a name from a state file, an exception's text) is shown clipped.
+SHOWN_LENGTH = 80
+MESSAGE_LENGTH = 1000
+
+
+def printf_safe(message: str) -> str:
+    """`message` as a printf format that prints it literally, clipped, and valid UTF-8."""
+    if len(message) > MESSAGE_LENGTH:
+        message = message[:MESSAGE_LENGTH] + "..."
+    return message.encode("utf-8", "backslashreplace").decode("utf-8").replace("%", "%%")
+
+
+def shown(value) -> str:
+    """repr of an untrusted value, short enough for a message; never raises."""
+    try:
+        text = repr(value)
+    except Exception:  # a repr can fail (an int beyond Python's digit limit)
+        text = f"<a {type(value).__name__}>"
+    return text if len(text) <= SHOWN_LENGTH else text[:SHOWN_LENGTH] + "..."
+
+
+def described(error: BaseException) -> str:
+    try:
+        text = str(error)
+    except Exception:
+        text = ""
+    text = text if len(text) <= 4 * SHOWN_LENGTH else text[:4 * SHOWN_LENGTH] + "..."
+    return f"{type(error).__name__}: {text}" if text else type(error).__name__
+
+
+def entry_point(function, fallback=lambda *args: None, report_at_next_step=True):
+    """Wraps a SlaveCore method that pythonfmu calls: an exception it raises is logged as an
+    internal error, the method returns `fallback(*args)`, and (unless this is doStep itself)
+    the next doStep returns fmi2Discard. `function` is the FMI name, or a callable giving it
+    from the arguments. Every method commits its changes last, so nothing is half done."""
+    def decorate(method):
+        @functools.wraps(method)
+        def guarded(self, *args):
+            try:
+                return method(self, *args)
+            except Exception as error:  # anything else would be fmi2Fatal
+                name = function(*args) if callable(function) else function
+                message = (f"{name}: internal error, nothing was changed: {described(error)}")
+                if report_at_next_step:
+                    self._fail(message)
+                else:
+                    self._log(message)
+                return fallback(*args)
+        return guarded
+    return decorate
+
+
+def _set_name(references, values, type_name):
+    return f"fmi2Set{type_name}"
+
+
+def _get_name(references, type_name):
+    return f"fmi2Get{type_name}"
+
+
+def _zeros(references, type_name):
+    # pythonfmu reads exactly one value per reference; an Integer must be a Python int
+    return [0 if type_name == "Integer" else 0.0 for _ in references]
+
+
+def finite_number(value) -> float | None:
+    """float(value) if it is a finite JSON number (not a bool), else None."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
+    try:
+        number = float(value)
+    except OverflowError:  # an int beyond the float range
+        return None
+    return number if math.isfinite(number) else None
 
 
 class SlaveCore:
@@ -34,113 +126,188 @@ class SlaveCore:
         self._by_reference = {v.value_reference: v for v in self.interface.variables}
         self._values = {v.name: float(v.start) for v in self.interface.variables
                         if v.start is not None}
+        self._set_by_master = [v for v in self.interface.variables
+                               if v.causality in ("parameter", "input")]
         self._observed = model_class.observed_names()
         self._input_names = [v.name for v in self.interface.inputs]
-        self._model: Model | None = None
+        self._phase = INSTANTIATED
+        self._model: Model | None = None  # built by a successful exitInitializationMode
         self._time = 0.0
         self._tolerance = None
-        self._error: str | None = None  # reported by the next doStep
-        default_model = self._build_model()
-        self._state = default_model.initial_state()
-        self._publish(default_model)
+        self._error: str | None = None  # a refused call, reported by the next doStep
+        self._init_failure: str | None = None  # why exitInitializationMode failed
+        # the start values are always valid; before initialisation its outputs are shown
+        self._default_model = self._build_model()
+        self._state = self._default_model.initial_state()
+        self._values.update(self._observed_values(self._default_model, self._state))
 
-    # --- errors ----------------------------------------------------------------------
+    # --- messages --------------------------------------------------------------------
+
+    def _log(self, message: str, status: Fmi2Status = Fmi2Status.error) -> None:
+        """The one way out for a message (pythonfmu uses it as a printf format)."""
+        self.slave.log(printf_safe(message), status, category=LOG_CATEGORY)
 
     def _fail(self, message: str) -> None:
         self._error = message
-        self.slave.log(message, Fmi2Status.error)
+        self._log(message)
 
     def _take_error(self) -> str | None:
         message, self._error = self._error, None
         return message
 
+    def _allowed(self, function: str, phases) -> bool:
+        if self._phase in phases:
+            return True
+        self._fail(f"{function} is not allowed in {self._phase}")
+        return False
+
     # --- get and set -----------------------------------------------------------------
 
-    def _variable(self, reference, type_name):
+    def _variable(self, function, reference, type_name):
         variable = self._by_reference.get(reference)
         if variable is None:
-            self._fail(f"unknown value reference {reference}")
+            self._fail(f"{function}: unknown value reference {shown(reference)}")
         elif variable.type != type_name:
-            self._fail(f"{variable.name} (value reference {reference}) is a {variable.type}, "
-                       f"not a {type_name}")
+            self._fail(f"{function}: {variable.name} (value reference {reference}) is a "
+                       f"{variable.type}, not a {type_name}")
             variable = None
         return variable
 
+    @entry_point(_get_name, fallback=_zeros)
     def get(self, references, type_name):
-        values = []
-        for reference in references:
-            variable = self._variable(reference, type_name)
-            value = self._values[variable.name] if variable else 0.0
-            values.append(int(value) if type_name == "Integer" else float(value))
+        function = _get_name(references, type_name)
+        self._allowed(function, PHASES)
+        values = _zeros(references, type_name)
+        for k, reference in enumerate(references):
+            variable = self._variable(function, reference, type_name)
+            if variable is not None:
+                value = self._values[variable.name]
+                values[k] = int(value) if type_name == "Integer" else float(value)
         return values
 
+    @entry_point(_set_name)
     def set(self, references, values, type_name):
+        """All values are checked before any is stored: a refused call changes nothing."""
+        function = _set_name(references, values, type_name)
+        if not self._allowed(function, SETTABLE_PHASES):
+            return
+        accepted = {}
         for reference, value in zip(references, values):
-            variable = self._variable(reference, type_name)
-            if variable is not None:
-                self._set(variable, float(value))
+            variable = self._variable(function, reference, type_name)
+            if variable is None or not self._settable(function, variable, value):
+                return
+            accepted[variable.name] = float(value)
+        self._values.update(accepted)
 
-    def _set(self, variable, value: float):
-        current = self._values.get(variable.name)
+    def _settable(self, function, variable, value) -> bool:
         if variable.causality in ("output", "local"):
-            self._fail(f"{variable.name} is an {variable.causality} and cannot be set")
-        elif variable.causality == "parameter" and self._model is not None:
-            self._fail(f"parameter {variable.name} is fixed after initialisation; the value "
-                       f"{value!r} was ignored")
-        elif not math.isfinite(value):
-            self._fail(f"{variable.causality} {variable.name} = {value!r} is not finite; it "
-                       f"keeps its last good value {current!r}")
+            self._fail(f"{function}: {variable.name} is an {variable.causality} and cannot be set")
+        elif variable.causality == "parameter" and self._phase == STEPPING:
+            self._fail(f"{function}: parameter {variable.name} is fixed after initialisation; "
+                       f"the value {shown(value)} was ignored")
+        elif finite_number(value) is None:
+            self._fail(f"{function}: {variable.causality} {variable.name} = {shown(value)} is "
+                       f"not finite; it keeps its last good value {self._values[variable.name]!r}")
         else:
-            self._values[variable.name] = value
+            return True
+        return False
 
     # --- model lifecycle -------------------------------------------------------------
 
-    def _build_model(self) -> Model:
-        parameters = {v.name: self._values[v.name] for v in self.interface.parameters}
+    def _build_model(self, values: dict | None = None) -> Model:
+        values = self._values if values is None else values
+        parameters = {v.name: values[v.name] for v in self.interface.parameters}
         return self.model_class(parameters, tolerance=self._tolerance)
 
-    def _publish(self, model: Model):
-        for name, value in zip(self._observed, model.observed(self._state)):
-            self._values[name] = value
+    def _observed_values(self, model: Model, state: np.ndarray) -> dict[str, float]:
+        return dict(zip(self._observed, model.observed(state)))
 
+    @staticmethod
+    def _non_finite(observed: dict[str, float]) -> list[str]:
+        return [name for name, value in observed.items() if not math.isfinite(value)]
+
+    @entry_point("fmi2SetupExperiment")
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
-        self._time = float(start_time)
-        self._tolerance = tolerance if tolerance and tolerance > 0 else None
+        if not self._allowed("fmi2SetupExperiment", (INSTANTIATED,)):
+            return
+        start = finite_number(start_time)
+        tolerance_defined = tolerance is not None and tolerance != 0  # 0: not defined
+        tolerance_bad = tolerance_defined and not (finite_number(tolerance) or 0.0) > 0.0
+        if start is None or tolerance_bad:
+            self._fail(f"fmi2SetupExperiment: start time {shown(start_time)} and tolerance "
+                       f"{shown(tolerance)} must be finite, the tolerance positive; the start "
+                       f"time stays {self._time!r}")
+            return
+        self._time = start
+        self._tolerance = float(tolerance) if tolerance_defined else None
 
+    @entry_point("fmi2EnterInitializationMode")
+    def enter_initialization_mode(self):
+        if self._allowed("fmi2EnterInitializationMode", (INSTANTIATED,)):
+            self._phase = INITIALIZATION
+
+    @entry_point("fmi2ExitInitializationMode")
     def exit_initialization_mode(self):
+        if not self._allowed("fmi2ExitInitializationMode", (INITIALIZATION,)):
+            return
+        problem, model, state, observed = self._initialized()
+        if problem is not None:
+            # the wrapper drops our result: doStep repeats the reason until this is fixed
+            self._init_failure = f"fmi2ExitInitializationMode: {problem}"
+            self._log(self._init_failure)
+            return
+        self._model, self._state, self._init_failure = model, state, None
+        self._values.update(observed)
+        self._phase = STEPPING
+
+    def _initialized(self):
+        """(problem, model, initial state, its outputs); problem None if all is well."""
         try:
             model = self._build_model()
         except ParameterError as error:
-            self._fail(f"exitInitializationMode rejected the parameters: {error}")
-            return
-        self._model = model
-        self._state = model.initial_state()
-        self._publish(model)
+            return f"the parameters were rejected: {error}", None, None, None
+        except Exception as error:  # e.g. OverflowError from a finite but absurd parameter
+            return (f"the model cannot be computed from these parameters ({described(error)}); "
+                    "they are outside the range the model is made for"), None, None, None
+        state = model.initial_state()
+        observed = self._observed_values(model, state)
+        bad = self._non_finite(observed)
+        if bad or not np.isfinite(state).all():
+            return (f"the parameters give a non-finite initial state or outputs "
+                    f"({', '.join(bad) or 'state'})"), None, None, None
+        return None, model, state, observed
 
+    @entry_point("fmi2Terminate")
+    def terminate(self):
+        if self._allowed("fmi2Terminate", (STEPPING,)):
+            self._phase = TERMINATED
+
+    @entry_point("fmi2DoStep", fallback=lambda *args: False, report_at_next_step=False)
     def do_step(self, current_time, step_size) -> bool:
-        problem = self._take_error() or self._check_step(current_time, step_size)
+        problem = self._take_error() or self._step_problem(current_time, step_size)
         if problem:
-            self.slave.log(f"doStep at t = {current_time!r} refused: {problem}", Fmi2Status.error)
+            self._log(f"fmi2DoStep at t = {current_time!r} refused: {problem}")
             return False
         inputs = np.array([self._values[name] for name in self._input_names])
         try:
             state = self._model.step(self._state, inputs, step_size)
         except StepError as error:
-            self.slave.log(f"step at t = {current_time!r} with h = {step_size!r} failed: "
-                           f"{error}", Fmi2Status.error)
+            self._log(f"fmi2DoStep at t = {current_time!r} with h = {step_size!r} failed: {error}")
             return False
-        if not math.isfinite(state.sum()):  # NaN and inf propagate into the sum
-            self.slave.log(f"step at t = {current_time!r} gave a non-finite state; kept the "
-                           "last good one", Fmi2Status.error)
+        observed = self._observed_values(self._model, state) if np.isfinite(state).all() else {}
+        bad = self._non_finite(observed) if observed else ["state"]
+        if bad:
+            self._log(f"fmi2DoStep at t = {current_time!r} with h = {step_size!r} gave non-finite "
+                      f"{', '.join(bad)}; the state is kept at its last good value")
             return False
-        self._state = state
-        self._time = current_time + step_size
-        self._publish(self._model)
+        self._state, self._time = state, current_time + step_size
+        self._values.update(observed)
         return True
 
-    def _check_step(self, current_time, step_size) -> str | None:
-        if self._model is None:
-            return "the FMU has not been initialised (no successful exitInitializationMode)"
+    def _step_problem(self, current_time, step_size) -> str | None:
+        if self._phase != STEPPING:
+            reason = f" ({self._init_failure})" if self._init_failure else ""
+            return f"fmi2DoStep is not allowed in {self._phase}{reason}"
         if not (math.isfinite(step_size) and step_size > 0):
             return f"communication step size {step_size!r} must be positive and finite"
         if not math.isfinite(current_time) or abs(current_time - self._time) > TIME_TOLERANCE * max(
@@ -149,80 +316,137 @@ class SlaveCore:
                     f"{self._time!r}")
         return None
 
-    # --- FMU state: everything, so a rollback replays bit-identically ------------------
+    # --- FMU state: the independent state only, every field checked on the way in ------
 
+    @entry_point("fmi2GetFMUstate", fallback=lambda *args: {"model": "<no state was taken>"})
     def get_fmu_state(self) -> dict:
         return {
             "model": self.interface.model_identifier,
-            "values": dict(self._values),
+            "values": {v.name: self._values[v.name] for v in self._set_by_master},
             "state": self._state.tolist(),
             "time": self._time,
-            "initialized": self._model is not None,
+            "phase": self._phase,
             "memory": self._model.get_memory() if self._model is not None else [],
         }
 
+    @entry_point("fmi2SetFMUstate")
     def set_fmu_state(self, saved) -> None:
-        problem = self._saved_state_problem(saved)
-        model = None
-        if problem is None and saved["initialized"]:
-            try:
-                model = self._model_for(saved["values"])
-            except ParameterError as error:
-                problem = f"its parameters are invalid: {error}"
-        if model is not None and len(saved["state"]) != len(model.initial_state()):
-            problem = f"its state does not have the model's {len(model.initial_state())} entries"
+        problem, restored = self._restored(saved)
         if problem is not None:
-            self._fail(f"cannot restore the FMU state into {self.interface.model_identifier}: "
-                       f"{problem}; the state is unchanged")
+            self._fail(f"fmi2SetFMUstate: cannot restore the FMU state into "
+                       f"{self.interface.model_identifier}: {problem}; the state is unchanged")
             return
-        self._values = dict(saved["values"])
-        self._time = float(saved["time"])
-        self._state = np.array(saved["state"], dtype=float)
-        self._model = model
+        values, state, time, phase, memory, model, observed = restored
         if model is not None:
-            model.set_memory(list(saved["memory"]))
+            model.set_memory(memory)
+        self._values.update(values)
+        self._values.update(observed)
+        self._state, self._time, self._phase, self._model = state, time, phase, model
+        self._init_failure = None
 
-    def _model_for(self, values: dict) -> Model:
+    def _restored(self, saved):
+        """(problem, None) or (None, the checked fields). A blob from a file may hold
+        anything: every field is checked, and outputs are recomputed, not read."""
+        problem = self._saved_form_problem(saved)
+        if problem is not None:
+            return problem, None
+        values, problem = self._saved_values(saved["values"])
+        if problem is not None:
+            return problem, None
+        time = finite_number(saved["time"])
+        if time is None:
+            return f"its time {shown(saved['time'])} is not a finite number", None
+        phase = saved["phase"]
+        model = None
+        if phase in (STEPPING, TERMINATED):
+            model, problem = self._saved_model(values)
+            if problem is not None:
+                return problem, None
+        state, memory, problem = self._saved_vectors(saved, model)
+        if problem is not None:
+            return problem, None
+        observed = self._observed_values(model or self._default_model, state)
+        bad = self._non_finite(observed)
+        if bad:
+            return f"its state gives non-finite {', '.join(bad)}", None
+        return None, (values, state, time, phase, memory, model, observed)
+
+    def _saved_form_problem(self, saved) -> str | None:
+        if not isinstance(saved, dict):
+            return f"it is a {type(saved).__name__}, not a saved state"
+        if saved.get("model") != self.interface.model_identifier:
+            return f"it is a state of {shown(saved.get('model'))}"
+        missing = [key for key in SAVED_KEYS if key not in saved]
+        if missing:
+            return f"it lacks {', '.join(missing)}"
+        if not isinstance(saved["phase"], str) or saved["phase"] not in PHASES:
+            return f"its phase {shown(saved['phase'])} is not one of {', '.join(PHASES)}"
+        if not isinstance(saved["values"], dict):
+            return "its variable values are not a table of names and numbers"
+        return None
+
+    def _saved_values(self, saved_values: dict):
+        values = {}
+        for variable in self._set_by_master:
+            raw = saved_values.get(variable.name)
+            value = finite_number(raw)
+            if value is None:
+                return None, (f"its variable values are incomplete or not numbers: "
+                              f"{variable.name} = {shown(raw)} is not a finite number")
+            if variable.type == "Integer" and not (
+                    value == int(value) and INT32_RANGE[0] <= value <= INT32_RANGE[1]):
+                return None, (f"its variable values are not valid: {variable.name} = {shown(raw)} "
+                              "is not a 32-bit integer")
+            values[variable.name] = value
+        return values, None
+
+    def _saved_model(self, values: dict):
         """The running model if it has these parameters, else one built from them (a state
         serialised by another instance may carry other parameter values)."""
         parameters = {v.name: values[v.name] for v in self.interface.parameters}
         if self._model is not None and self._model.parameters == parameters:
-            return self._model
-        return self.model_class(parameters, self._tolerance)
+            return self._model, None
+        try:
+            return self._build_model(values), None
+        except ParameterError as error:
+            return None, f"its parameters are invalid: {error}"
+        except Exception as error:
+            return None, f"its parameters give a model that cannot be computed ({described(error)})"
 
-    def _saved_state_problem(self, saved) -> str | None:
-        """Why `saved` is not a state of this model, or None. A blob from a file may hold
-        anything, and an exception here would be fmi2Fatal."""
-        if not isinstance(saved, dict):
-            return f"it is a {type(saved).__name__}, not a saved state"
-        if saved.get("model") != self.interface.model_identifier:
-            return f"it is a state of {saved.get('model')!r}"
-        missing = [key for key in SAVED_KEYS if key not in saved]
-        if missing:
-            return f"it lacks {', '.join(missing)}"
-        values = saved["values"]
-        if not (isinstance(values, dict) and all(_is_number(values.get(name))
-                                                 for name in self._values)):
-            return "its variable values are incomplete or not numbers"
-        if not (isinstance(saved["state"], list) and all(map(_is_number, saved["state"]))
-                and isinstance(saved["memory"], list) and all(map(_is_number, saved["memory"]))
-                and _is_number(saved["time"])):
-            return "its state, integrator memory or time is not made of numbers"
-        return None
-
-
-def _is_number(value) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
+    def _saved_vectors(self, saved, model):
+        """(state, memory, problem): the continuous state and the integrator memory."""
+        expected = len((model or self._default_model).initial_state())
+        vectors = {}
+        for key in ("state", "memory"):
+            raw = saved[key]
+            numbers = [finite_number(x) for x in raw] if isinstance(raw, list) else [None]
+            if None in numbers:
+                return None, None, f"its {key} is not a list of finite numbers"
+            vectors[key] = numbers
+        if len(vectors["state"]) != expected:
+            return None, None, (f"its state has {len(vectors['state'])} entries, not the model's "
+                                f"{expected}")
+        memory = vectors["memory"]
+        problem = (model.memory_problem(memory) if model is not None
+                   else None if not memory else "its integrator memory is set before initialisation")
+        if problem is not None:
+            return None, None, problem
+        return np.array(vectors["state"], dtype=float), memory, None
 
 
 def state_to_bytes(state: dict) -> bytes:
     # repr-exact floats: JSON round-trips doubles bit for bit
-    return json.dumps(state).encode("utf-8")
+    try:
+        return json.dumps(state, allow_nan=False).encode("utf-8")
+    except Exception as error:  # never raise into pythonfmu; set_fmu_state refuses the marker
+        return json.dumps({"model": f"<unserialisable state: {described(error)}>"}).encode("utf-8")
 
 
 def state_from_bytes(blob: bytes):
     """The saved state, or a marker that set_fmu_state rejects with a message."""
     try:
-        return json.loads(bytes(blob).decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as error:
-        return {"model": f"<unreadable serialized state: {error}>"}
+        # integers are read as floats: a 400-digit integer becomes inf (refused as not
+        # finite) instead of an int that no float conversion or repr can take
+        return json.loads(bytes(blob).decode("utf-8"), parse_int=float)
+    except Exception as error:  # bad UTF-8 or JSON, nesting too deep, ...
+        return {"model": f"<unreadable serialized state: {described(error)}>"}
