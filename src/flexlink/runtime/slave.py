@@ -222,9 +222,17 @@ class SlaveCore:
     def _observed_values(self, model: Model, state: np.ndarray) -> dict[str, float]:
         return dict(zip(self._observed, model.observed(state)))
 
-    @staticmethod
-    def _non_finite(observed: dict[str, float]) -> list[str]:
-        return [name for name, value in observed.items() if not math.isfinite(value)]
+    def _outputs(self, model: Model, state: np.ndarray):
+        """(outputs by name, None), or (None, why they cannot be shown): a state with huge
+        but finite values can give an overflowing energy or an OverflowError."""
+        if not np.isfinite(state).all():
+            return None, "non-finite state"
+        try:
+            observed = self._observed_values(model, state)
+        except ArithmeticError as error:
+            return None, f"outputs that cannot be computed ({described(error)})"
+        bad = [name for name, value in observed.items() if not math.isfinite(value)]
+        return (None, f"non-finite {', '.join(bad)}") if bad else (observed, None)
 
     @entry_point("fmi2SetupExperiment")
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
@@ -264,17 +272,15 @@ class SlaveCore:
         """(problem, model, initial state, its outputs); problem None if all is well."""
         try:
             model = self._build_model()
+            state = model.initial_state()
         except ParameterError as error:
             return f"the parameters were rejected: {error}", None, None, None
         except Exception as error:  # e.g. OverflowError from a finite but absurd parameter
             return (f"the model cannot be computed from these parameters ({described(error)}); "
                     "they are outside the range the model is made for"), None, None, None
-        state = model.initial_state()
-        observed = self._observed_values(model, state)
-        bad = self._non_finite(observed)
-        if bad or not np.isfinite(state).all():
-            return (f"the parameters give a non-finite initial state or outputs "
-                    f"({', '.join(bad) or 'state'})"), None, None, None
+        observed, problem = self._outputs(model, state)
+        if problem is not None:
+            return f"the parameters give {problem} at the start", None, None, None
         return None, model, state, observed
 
     @entry_point("fmi2Terminate")
@@ -294,11 +300,10 @@ class SlaveCore:
         except StepError as error:
             self._log(f"fmi2DoStep at t = {current_time!r} with h = {step_size!r} failed: {error}")
             return False
-        observed = self._observed_values(self._model, state) if np.isfinite(state).all() else {}
-        bad = self._non_finite(observed) if observed else ["state"]
-        if bad:
-            self._log(f"fmi2DoStep at t = {current_time!r} with h = {step_size!r} gave non-finite "
-                      f"{', '.join(bad)}; the state is kept at its last good value")
+        observed, problem = self._outputs(self._model, state)
+        if problem is not None:
+            self._log(f"fmi2DoStep at t = {current_time!r} with h = {step_size!r} gave {problem}; "
+                      "the state is kept at its last good value")
             return False
         self._state, self._time = state, current_time + step_size
         self._values.update(observed)
@@ -365,10 +370,9 @@ class SlaveCore:
         state, memory, problem = self._saved_vectors(saved, model)
         if problem is not None:
             return problem, None
-        observed = self._observed_values(model or self._default_model, state)
-        bad = self._non_finite(observed)
-        if bad:
-            return f"its state gives non-finite {', '.join(bad)}", None
+        observed, problem = self._outputs(model or self._default_model, state)
+        if problem is not None:
+            return f"its state gives {problem}", None
         return None, (values, state, time, phase, memory, model, observed)
 
     def _saved_form_problem(self, saved) -> str | None:
@@ -438,8 +442,8 @@ def state_to_bytes(state: dict) -> bytes:
     # repr-exact floats: JSON round-trips doubles bit for bit
     try:
         return json.dumps(state, allow_nan=False).encode("utf-8")
-    except Exception as error:  # never raise into pythonfmu; set_fmu_state refuses the marker
-        return json.dumps({"model": f"<unserialisable state: {described(error)}>"}).encode("utf-8")
+    except Exception:  # never raise into pythonfmu; set_fmu_state refuses the marker
+        return b'{"model": "<unserialisable state>"}'
 
 
 def state_from_bytes(blob: bytes):
