@@ -224,6 +224,7 @@ CORRUPT_AMM_STATES = [
     (_set(["values", "modes_link1"], 2.5), "modes_link1 = 2.5 is not a 32-bit integer"),
     (_set(["values", "max_internal_steps"], 1e10), "max_internal_steps = 10000000000.0 is not"),
     (_set(["time"], float("inf")), "its time inf is not a finite number"),
+    (_set(["time"], "%s%n"), "its time '%s%n' is not a finite number"),
     (_set(["phase"], "%n%s"), "its phase '%n%s' is not one of"),
     (_set(["model"], "%s%s%s%n"), "it is a state of '%s%s%s%n'"),
     (lambda saved: saved.pop("memory"), "it lacks memory"),
@@ -267,6 +268,14 @@ def test_a_non_finite_start_time_is_refused(start):
     core.exit_initialization_mode()
     assert not core.do_step(0.0, 1e-3)  # reports the refused call
     assert core.do_step(0.0, 1e-3)  # the clock stayed at 0
+
+
+@pytest.mark.parametrize("tolerance", [float("nan"), -1e-6, float("inf")])
+def test_a_bad_tolerance_is_refused(tolerance):
+    core = SlaveCore(RecordingSlave(), TLFMAmm)
+    core.setup_experiment(0.0, None, tolerance)
+    assert f"tolerance {tolerance!r} must be finite" in core.slave.texts()[-1]
+    assert core._tolerance is None
 
 
 @pytest.mark.parametrize("call, phase", [
