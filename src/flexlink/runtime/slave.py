@@ -24,6 +24,7 @@ from __future__ import annotations
 import functools
 import json
 import math
+from typing import NamedTuple
 
 import numpy as np
 from pythonfmu.enums import Fmi2Status
@@ -105,6 +106,21 @@ def _get_name(references, type_name):
 def _zeros(references, type_name):
     # pythonfmu reads exactly one value per reference; an Integer must be a Python int
     return [0 if type_name == "Integer" else 0.0 for _ in references]
+
+
+class Refused(Exception):
+    """A call refused for the reason given (a SlaveCore-internal signal, always caught)."""
+
+
+class Restored(NamedTuple):
+    """The checked contents of a saved FMU state."""
+    values: dict
+    state: np.ndarray
+    time: float
+    phase: str
+    memory: list
+    model: Model | None
+    observed: dict
 
 
 def finite_number(value) -> float | None:
@@ -222,17 +238,19 @@ class SlaveCore:
     def _observed_values(self, model: Model, state: np.ndarray) -> dict[str, float]:
         return dict(zip(self._observed, model.observed(state)))
 
-    def _outputs(self, model: Model, state: np.ndarray):
-        """(outputs by name, None), or (None, why they cannot be shown): a state with huge
-        but finite values can give an overflowing energy or an OverflowError."""
+    def _outputs(self, model: Model, state: np.ndarray, what: str) -> dict[str, float]:
+        """The outputs of `state`, or Refused: a state with huge but finite values can give
+        an overflowing energy or an OverflowError."""
         if not np.isfinite(state).all():
-            return None, "non-finite state"
+            raise Refused(f"{what} non-finite state")
         try:
             observed = self._observed_values(model, state)
         except ArithmeticError as error:
-            return None, f"outputs that cannot be computed ({described(error)})"
+            raise Refused(f"{what} outputs that cannot be computed ({described(error)})") from None
         bad = [name for name, value in observed.items() if not math.isfinite(value)]
-        return (None, f"non-finite {', '.join(bad)}") if bad else (observed, None)
+        if bad:
+            raise Refused(f"{what} non-finite {', '.join(bad)}")
+        return observed
 
     @entry_point("fmi2SetupExperiment")
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
@@ -258,10 +276,11 @@ class SlaveCore:
     def exit_initialization_mode(self):
         if not self._allowed("fmi2ExitInitializationMode", (INITIALIZATION,)):
             return
-        problem, model, state, observed = self._initialized()
-        if problem is not None:
+        try:
+            model, state, observed = self._initialized()
+        except Refused as refusal:
             # the wrapper drops our result: doStep repeats the reason until this is fixed
-            self._init_failure = f"fmi2ExitInitializationMode: {problem}"
+            self._init_failure = f"fmi2ExitInitializationMode: {refusal}"
             self._log(self._init_failure)
             return
         self._model, self._state, self._init_failure = model, state, None
@@ -269,19 +288,17 @@ class SlaveCore:
         self._phase = STEPPING
 
     def _initialized(self):
-        """(problem, model, initial state, its outputs); problem None if all is well."""
+        """The model of the current parameters, its initial state and outputs, or Refused."""
         try:
             model = self._build_model()
             state = model.initial_state()
         except ParameterError as error:
-            return f"the parameters were rejected: {error}", None, None, None
+            raise Refused(f"the parameters were rejected: {error}") from None
         except Exception as error:  # e.g. OverflowError from a finite but absurd parameter
-            return (f"the model cannot be computed from these parameters ({described(error)}); "
-                    "they are outside the range the model is made for"), None, None, None
-        observed, problem = self._outputs(model, state)
-        if problem is not None:
-            return f"the parameters give {problem} at the start", None, None, None
-        return None, model, state, observed
+            raise Refused(f"the model cannot be computed from these parameters "
+                          f"({described(error)}); they are outside the range the model is "
+                          "made for") from None
+        return model, state, self._outputs(model, state, "the initial state gives")
 
     @entry_point("fmi2Terminate")
     def terminate(self):
@@ -300,9 +317,10 @@ class SlaveCore:
         except StepError as error:
             self._log(f"fmi2DoStep at t = {current_time!r} with h = {step_size!r} failed: {error}")
             return False
-        observed, problem = self._outputs(self._model, state)
-        if problem is not None:
-            self._log(f"fmi2DoStep at t = {current_time!r} with h = {step_size!r} gave {problem}; "
+        try:
+            observed = self._outputs(self._model, state, "gave")
+        except Refused as refusal:
+            self._log(f"fmi2DoStep at t = {current_time!r} with h = {step_size!r} {refusal}; "
                       "the state is kept at its last good value")
             return False
         self._state, self._time = state, current_time + step_size
@@ -336,106 +354,92 @@ class SlaveCore:
 
     @entry_point("fmi2SetFMUstate")
     def set_fmu_state(self, saved) -> None:
-        problem, restored = self._restored(saved)
-        if problem is not None:
+        try:
+            restored = self._restored(saved)
+        except Refused as refusal:
             self._fail(f"fmi2SetFMUstate: cannot restore the FMU state into "
-                       f"{self.interface.model_identifier}: {problem}; the state is unchanged")
+                       f"{self.interface.model_identifier}: {refusal}; the state is unchanged")
             return
-        values, state, time, phase, memory, model, observed = restored
-        if model is not None:
-            model.set_memory(memory)
-        self._values.update(values)
-        self._values.update(observed)
-        self._state, self._time, self._phase, self._model = state, time, phase, model
+        if restored.model is not None:
+            restored.model.set_memory(restored.memory)
+        self._values.update(restored.values)
+        self._values.update(restored.observed)
+        self._state, self._time = restored.state, restored.time
+        self._phase, self._model = restored.phase, restored.model
         self._init_failure = None
 
-    def _restored(self, saved):
-        """(problem, None) or (None, the checked fields). A blob from a file may hold
-        anything: every field is checked, and outputs are recomputed, not read."""
-        problem = self._saved_form_problem(saved)
-        if problem is not None:
-            return problem, None
-        values, problem = self._saved_values(saved["values"])
-        if problem is not None:
-            return problem, None
+    def _restored(self, saved) -> Restored:
+        """The checked fields of a saved state, or Refused naming the field. A blob from a
+        file may hold anything; the outputs are recomputed from the state, not read."""
+        self._check_form(saved)
+        values = self._saved_values(saved["values"])
         time = finite_number(saved["time"])
         if time is None:
-            return f"its time {shown(saved['time'])} is not a finite number", None
+            raise Refused(f"its time {shown(saved['time'])} is not a finite number")
         phase = saved["phase"]
-        model = None
-        if phase in (STEPPING, TERMINATED):
-            model, problem = self._saved_model(values)
-            if problem is not None:
-                return problem, None
-        state, memory, problem = self._saved_vectors(saved, model)
+        model = self._saved_model(values) if phase in (STEPPING, TERMINATED) else None
+        state = self._saved_numbers(saved, "state")
+        expected = len((model or self._default_model).initial_state())
+        if len(state) != expected:
+            raise Refused(f"its state has {len(state)} entries, not the model's {expected}")
+        memory = self._saved_numbers(saved, "memory")
+        problem = (model.memory_problem(memory) if model is not None else
+                   "its integrator memory is set before initialisation" if memory else None)
         if problem is not None:
-            return problem, None
-        observed, problem = self._outputs(model or self._default_model, state)
-        if problem is not None:
-            return f"its state gives {problem}", None
-        return None, (values, state, time, phase, memory, model, observed)
+            raise Refused(problem)
+        state = np.array(state, dtype=float)
+        observed = self._outputs(model or self._default_model, state, "its state gives")
+        return Restored(values, state, time, phase, memory, model, observed)
 
-    def _saved_form_problem(self, saved) -> str | None:
+    def _check_form(self, saved) -> None:
         if not isinstance(saved, dict):
-            return f"it is a {type(saved).__name__}, not a saved state"
+            raise Refused(f"it is a {type(saved).__name__}, not a saved state")
         if saved.get("model") != self.interface.model_identifier:
-            return f"it is a state of {shown(saved.get('model'))}"
+            raise Refused(f"it is a state of {shown(saved.get('model'))}")
         missing = [key for key in SAVED_KEYS if key not in saved]
         if missing:
-            return f"it lacks {', '.join(missing)}"
+            raise Refused(f"it lacks {', '.join(missing)}")
         if not isinstance(saved["phase"], str) or saved["phase"] not in PHASES:
-            return f"its phase {shown(saved['phase'])} is not one of {', '.join(PHASES)}"
+            raise Refused(f"its phase {shown(saved['phase'])} is not one of {', '.join(PHASES)}")
         if not isinstance(saved["values"], dict):
-            return "its variable values are not a table of names and numbers"
-        return None
+            raise Refused("its variable values are not a table of names and numbers")
 
-    def _saved_values(self, saved_values: dict):
+    def _saved_values(self, saved_values: dict) -> dict[str, float]:
         values = {}
         for variable in self._set_by_master:
             raw = saved_values.get(variable.name)
             value = finite_number(raw)
             if value is None:
-                return None, (f"its variable values are incomplete or not numbers: "
+                raise Refused(f"its variable values are incomplete or not numbers: "
                               f"{variable.name} = {shown(raw)} is not a finite number")
             if variable.type == "Integer" and not (
                     value == int(value) and INT32_RANGE[0] <= value <= INT32_RANGE[1]):
-                return None, (f"its variable values are not valid: {variable.name} = {shown(raw)} "
+                raise Refused(f"its variable values are not valid: {variable.name} = {shown(raw)} "
                               "is not a 32-bit integer")
             values[variable.name] = value
-        return values, None
+        return values
 
-    def _saved_model(self, values: dict):
+    def _saved_model(self, values: dict) -> Model:
         """The running model if it has these parameters, else one built from them (a state
         serialised by another instance may carry other parameter values)."""
         parameters = {v.name: values[v.name] for v in self.interface.parameters}
         if self._model is not None and self._model.parameters == parameters:
-            return self._model, None
+            return self._model
         try:
-            return self._build_model(values), None
+            return self._build_model(values)
         except ParameterError as error:
-            return None, f"its parameters are invalid: {error}"
+            raise Refused(f"its parameters are invalid: {error}") from None
         except Exception as error:
-            return None, f"its parameters give a model that cannot be computed ({described(error)})"
+            raise Refused(f"its parameters give a model that cannot be computed "
+                          f"({described(error)})") from None
 
-    def _saved_vectors(self, saved, model):
-        """(state, memory, problem): the continuous state and the integrator memory."""
-        expected = len((model or self._default_model).initial_state())
-        vectors = {}
-        for key in ("state", "memory"):
-            raw = saved[key]
-            numbers = [finite_number(x) for x in raw] if isinstance(raw, list) else [None]
-            if None in numbers:
-                return None, None, f"its {key} is not a list of finite numbers"
-            vectors[key] = numbers
-        if len(vectors["state"]) != expected:
-            return None, None, (f"its state has {len(vectors['state'])} entries, not the model's "
-                                f"{expected}")
-        memory = vectors["memory"]
-        problem = (model.memory_problem(memory) if model is not None
-                   else None if not memory else "its integrator memory is set before initialisation")
-        if problem is not None:
-            return None, None, problem
-        return np.array(vectors["state"], dtype=float), memory, None
+    @staticmethod
+    def _saved_numbers(saved, key: str) -> list[float]:
+        raw = saved[key]
+        numbers = [finite_number(x) for x in raw] if isinstance(raw, list) else [None]
+        if None in numbers:
+            raise Refused(f"its {key} is not a list of finite numbers")
+        return numbers
 
 
 def state_to_bytes(state: dict) -> bytes:
