@@ -155,7 +155,7 @@ class SlaveCore:
         # the start values are always valid; before initialisation its outputs are shown
         self._default_model = self._build_model()
         self._state = self._default_model.initial_state()
-        self._values.update(self._observed_values(self._default_model, self._state))
+        self._values.update(zip(self._observed, self._default_model.observed(self._state)))
 
     # --- messages --------------------------------------------------------------------
 
@@ -235,22 +235,22 @@ class SlaveCore:
         parameters = {v.name: values[v.name] for v in self.interface.parameters}
         return self.model_class(parameters, tolerance=self._tolerance)
 
-    def _observed_values(self, model: Model, state: np.ndarray) -> dict[str, float]:
-        return dict(zip(self._observed, model.observed(state)))
-
     def _outputs(self, model: Model, state: np.ndarray, what: str) -> dict[str, float]:
         """The outputs of `state`, or Refused: a state with huge but finite values can give
-        an overflowing energy or an OverflowError."""
-        if not np.isfinite(state).all():
+        an overflowing energy or an OverflowError. On the hot path: a NaN or inf makes a
+        sum non-finite, and only then is each value looked at (a sum can also overflow)."""
+        numbers = state.tolist()
+        if not math.isfinite(sum(numbers)) and not all(map(math.isfinite, numbers)):
             raise Refused(f"{what} non-finite state")
         try:
-            observed = self._observed_values(model, state)
+            values = model.observed(state)
         except ArithmeticError as error:
             raise Refused(f"{what} outputs that cannot be computed ({described(error)})") from None
-        bad = [name for name, value in observed.items() if not math.isfinite(value)]
-        if bad:
-            raise Refused(f"{what} non-finite {', '.join(bad)}")
-        return observed
+        if not math.isfinite(sum(values)):
+            bad = [name for name, value in zip(self._observed, values) if not math.isfinite(value)]
+            if bad:
+                raise Refused(f"{what} non-finite {', '.join(bad)}")
+        return dict(zip(self._observed, values))
 
     @entry_point("fmi2SetupExperiment")
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
