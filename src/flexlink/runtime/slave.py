@@ -1,19 +1,30 @@
 """The behaviour behind every flexlink pythonfmu FMU.
 
-Two pythonfmu 0.7.0 facts shape this module:
-- Any Python exception becomes fmi2Fatal, and the instance's later fmi2FreeInstance then
-  crashes the host (the wrapper releases its Python objects twice). So nothing here
-  raises: every error is logged and reported by the next fmi2DoStep as fmi2Discard, with
-  the state kept at its last good value. exitInitializationMode cannot return an error at
-  all (the wrapper ignores the result), so rejected parameters surface at the first doStep.
-- A slave class that inherits from, or borrows methods of, another module crashes the host
-  on a second fmi2Instantiate. So each FMU's script (generated from fmus/slave.py.in)
-  defines its own Fmi2Slave subclass that only delegates to a SlaveCore.
+Three pythonfmu 0.7.0 facts shape this module:
+- Any Python exception becomes fmi2Fatal, after which the host crashes (at the next
+  fmi2Instantiate when two instances existed). So every entry point is an `entry_point`:
+  it catches everything, logs the cause, keeps the state and returns a safe value. The
+  only error status a slave can return is doStep's fmi2Discard, so a refused call is
+  logged at once and the next doStep returns fmi2Discard (and does nothing).
+  exitInitializationMode cannot return an error at all (the wrapper ignores the result):
+  rejected parameters keep the FMU in initialization mode, and every doStep is refused
+  with the reason until the parameters are corrected or the FMU is reset.
+- The log text is handed to the FMI logger as its printf format. Every message leaves
+  through `SlaveCore._log`, which escapes `%`, whatever the message holds.
+- pythonfmu filters messages by category name: a message reaches the master only if its
+  category is in the master's fmi2SetDebugLogging list (or the list is empty). So every
+  message carries the one category this variant declares, `logAll`.
+
+A slave class that inherits from, or borrows methods of, another module crashes the host
+on a second fmi2Instantiate. So each FMU's script (generated from fmus/slave.py.in)
+defines its own Fmi2Slave subclass that only delegates to a SlaveCore.
 """
 from __future__ import annotations
 
+import functools
 import json
 import math
+from typing import NamedTuple
 
 import numpy as np
 from pythonfmu.enums import Fmi2Status
@@ -23,7 +34,104 @@ from .model import Model
 
 # A master's time may differ from ours by accumulated rounding; more than this is a mismatch.
 TIME_TOLERANCE = 1e-9
-SAVED_KEYS = ("model", "values", "state", "time", "initialized", "memory")
+SAVED_KEYS = ("model", "values", "state", "time", "phase", "memory")
+LOG_CATEGORY = "logAll"
+LOG_CATEGORIES = {LOG_CATEGORY: "All messages (pythonfmu delivers a message only under a "
+                                "category the master enabled, so every message has this one)."}
+INSTANTIATED, INITIALIZATION, STEPPING, TERMINATED = (
+    "instantiated", "initialization mode", "stepping", "terminated")
+PHASES = (INSTANTIATED, INITIALIZATION, STEPPING, TERMINATED)
+SETTABLE_PHASES = (INSTANTIATED, INITIALIZATION, STEPPING)
+INT32_RANGE = (-2**31, 2**31 - 1)
+# Untrusted text (a name from a state file, an exception's text) is shown clipped.
+SHOWN_LENGTH = 80
+MESSAGE_LENGTH = 1000
+
+
+def printf_safe(message: str) -> str:
+    """`message` as a printf format that prints it literally, clipped, and valid UTF-8."""
+    if len(message) > MESSAGE_LENGTH:
+        message = message[:MESSAGE_LENGTH] + "..."
+    return message.encode("utf-8", "backslashreplace").decode("utf-8").replace("%", "%%")
+
+
+def shown(value) -> str:
+    """repr of an untrusted value, short enough for a message; never raises."""
+    try:
+        text = repr(value)
+    except Exception:  # a repr can fail (an int beyond Python's digit limit)
+        text = f"<a {type(value).__name__}>"
+    return text if len(text) <= SHOWN_LENGTH else text[:SHOWN_LENGTH] + "..."
+
+
+def described(error: BaseException) -> str:
+    try:
+        text = str(error)
+    except Exception:
+        text = ""
+    text = text if len(text) <= 4 * SHOWN_LENGTH else text[:4 * SHOWN_LENGTH] + "..."
+    return f"{type(error).__name__}: {text}" if text else type(error).__name__
+
+
+def entry_point(function, fallback=lambda *args: None, report_at_next_step=True):
+    """Wraps a SlaveCore method that pythonfmu calls: an exception it raises is logged as an
+    internal error, the method returns `fallback(*args)`, and (unless this is doStep itself)
+    the next doStep returns fmi2Discard. `function` is the FMI name, or a callable giving it
+    from the arguments. Every method commits its changes last, so nothing is half done."""
+    def decorate(method):
+        @functools.wraps(method)
+        def guarded(self, *args):
+            try:
+                return method(self, *args)
+            except Exception as error:  # anything else would be fmi2Fatal
+                name = function(*args) if callable(function) else function
+                message = (f"{name}: internal error, nothing was changed: {described(error)}")
+                if report_at_next_step:
+                    self._fail(message)
+                else:
+                    self._log(message)
+                return fallback(*args)
+        return guarded
+    return decorate
+
+
+def _set_name(references, values, type_name):
+    return f"fmi2Set{type_name}"
+
+
+def _get_name(references, type_name):
+    return f"fmi2Get{type_name}"
+
+
+def _zeros(references, type_name):
+    # pythonfmu reads exactly one value per reference; an Integer must be a Python int
+    return [0 if type_name == "Integer" else 0.0 for _ in references]
+
+
+class Refused(Exception):
+    """A call refused for the reason given (a SlaveCore-internal signal, always caught)."""
+
+
+class Restored(NamedTuple):
+    """The checked contents of a saved FMU state."""
+    values: dict
+    state: np.ndarray
+    time: float
+    phase: str
+    memory: list
+    model: Model | None
+    observed: dict
+
+
+def finite_number(value) -> float | None:
+    """float(value) if it is a finite JSON number (not a bool), else None."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
+    try:
+        number = float(value)
+    except OverflowError:  # an int beyond the float range
+        return None
+    return number if math.isfinite(number) else None
 
 
 class SlaveCore:
@@ -34,113 +142,195 @@ class SlaveCore:
         self._by_reference = {v.value_reference: v for v in self.interface.variables}
         self._values = {v.name: float(v.start) for v in self.interface.variables
                         if v.start is not None}
+        self._set_by_master = [v for v in self.interface.variables
+                               if v.causality in ("parameter", "input")]
         self._observed = model_class.observed_names()
         self._input_names = [v.name for v in self.interface.inputs]
-        self._model: Model | None = None
+        self._phase = INSTANTIATED
+        self._model: Model | None = None  # built by a successful exitInitializationMode
         self._time = 0.0
         self._tolerance = None
-        self._error: str | None = None  # reported by the next doStep
-        default_model = self._build_model()
-        self._state = default_model.initial_state()
-        self._publish(default_model)
+        self._error: str | None = None  # a refused call, reported by the next doStep
+        self._init_failure: str | None = None  # why exitInitializationMode failed
+        # the start values are always valid; before initialisation its outputs are shown
+        self._default_model = self._build_model()
+        self._state = self._default_model.initial_state()
+        self._values.update(zip(self._observed, self._default_model.observed(self._state)))
 
-    # --- errors ----------------------------------------------------------------------
+    # --- messages --------------------------------------------------------------------
+
+    def _log(self, message: str, status: Fmi2Status = Fmi2Status.error) -> None:
+        """The one way out for a message (pythonfmu uses it as a printf format)."""
+        self.slave.log(printf_safe(message), status, category=LOG_CATEGORY)
 
     def _fail(self, message: str) -> None:
         self._error = message
-        self.slave.log(message, Fmi2Status.error)
+        self._log(message)
 
     def _take_error(self) -> str | None:
         message, self._error = self._error, None
         return message
 
+    def _allowed(self, function: str, phases) -> bool:
+        if self._phase in phases:
+            return True
+        self._fail(f"{function} is not allowed in {self._phase}")
+        return False
+
     # --- get and set -----------------------------------------------------------------
 
-    def _variable(self, reference, type_name):
+    def _variable(self, function, reference, type_name):
         variable = self._by_reference.get(reference)
         if variable is None:
-            self._fail(f"unknown value reference {reference}")
+            self._fail(f"{function}: unknown value reference {shown(reference)}")
         elif variable.type != type_name:
-            self._fail(f"{variable.name} (value reference {reference}) is a {variable.type}, "
-                       f"not a {type_name}")
+            self._fail(f"{function}: {variable.name} (value reference {reference}) is a "
+                       f"{variable.type}, not a {type_name}")
             variable = None
         return variable
 
+    @entry_point(_get_name, fallback=_zeros)
     def get(self, references, type_name):
-        values = []
-        for reference in references:
-            variable = self._variable(reference, type_name)
-            value = self._values[variable.name] if variable else 0.0
-            values.append(int(value) if type_name == "Integer" else float(value))
+        function = _get_name(references, type_name)
+        self._allowed(function, PHASES)
+        values = _zeros(references, type_name)
+        for k, reference in enumerate(references):
+            variable = self._variable(function, reference, type_name)
+            if variable is not None:
+                value = self._values[variable.name]
+                values[k] = int(value) if type_name == "Integer" else float(value)
         return values
 
+    @entry_point(_set_name)
     def set(self, references, values, type_name):
+        """All values are checked before any is stored: a refused call changes nothing."""
+        function = _set_name(references, values, type_name)
+        if not self._allowed(function, SETTABLE_PHASES):
+            return
+        accepted = {}
         for reference, value in zip(references, values):
-            variable = self._variable(reference, type_name)
-            if variable is not None:
-                self._set(variable, float(value))
+            variable = self._variable(function, reference, type_name)
+            if variable is None or not self._settable(function, variable, value):
+                return
+            accepted[variable.name] = float(value)
+        self._values.update(accepted)
 
-    def _set(self, variable, value: float):
-        current = self._values.get(variable.name)
+    def _settable(self, function, variable, value) -> bool:
         if variable.causality in ("output", "local"):
-            self._fail(f"{variable.name} is an {variable.causality} and cannot be set")
-        elif variable.causality == "parameter" and self._model is not None:
-            self._fail(f"parameter {variable.name} is fixed after initialisation; the value "
-                       f"{value!r} was ignored")
-        elif not math.isfinite(value):
-            self._fail(f"{variable.causality} {variable.name} = {value!r} is not finite; it "
-                       f"keeps its last good value {current!r}")
+            self._fail(f"{function}: {variable.name} is an {variable.causality} and cannot be set")
+        elif variable.causality == "parameter" and self._phase == STEPPING:
+            self._fail(f"{function}: parameter {variable.name} is fixed after initialisation; "
+                       f"the value {shown(value)} was ignored")
+        elif finite_number(value) is None:
+            self._fail(f"{function}: {variable.causality} {variable.name} = {shown(value)} is "
+                       f"not finite; it keeps its last good value {self._values[variable.name]!r}")
         else:
-            self._values[variable.name] = value
+            return True
+        return False
 
     # --- model lifecycle -------------------------------------------------------------
 
-    def _build_model(self) -> Model:
-        parameters = {v.name: self._values[v.name] for v in self.interface.parameters}
+    def _build_model(self, values: dict | None = None) -> Model:
+        values = self._values if values is None else values
+        parameters = {v.name: values[v.name] for v in self.interface.parameters}
         return self.model_class(parameters, tolerance=self._tolerance)
 
-    def _publish(self, model: Model):
-        for name, value in zip(self._observed, model.observed(self._state)):
-            self._values[name] = value
+    def _outputs(self, model: Model, state: np.ndarray, what: str) -> dict[str, float]:
+        """The outputs of `state`, or Refused: a state with huge but finite values can give
+        an overflowing energy or an OverflowError. On the hot path: a NaN or inf makes a
+        sum non-finite, and only then is each value looked at (a sum can also overflow)."""
+        numbers = state.tolist()
+        if not math.isfinite(sum(numbers)) and not all(map(math.isfinite, numbers)):
+            raise Refused(f"{what} non-finite state")
+        try:
+            values = model.observed(state)
+        except ArithmeticError as error:
+            raise Refused(f"{what} outputs that cannot be computed ({described(error)})") from None
+        if not math.isfinite(sum(values)):
+            bad = [name for name, value in zip(self._observed, values) if not math.isfinite(value)]
+            if bad:
+                raise Refused(f"{what} non-finite {', '.join(bad)}")
+        return dict(zip(self._observed, values))
 
+    @entry_point("fmi2SetupExperiment")
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
-        self._time = float(start_time)
-        self._tolerance = tolerance if tolerance and tolerance > 0 else None
+        if not self._allowed("fmi2SetupExperiment", (INSTANTIATED,)):
+            return
+        start = finite_number(start_time)
+        tolerance_defined = tolerance is not None and tolerance != 0  # 0: not defined
+        tolerance_bad = tolerance_defined and not (finite_number(tolerance) or 0.0) > 0.0
+        if start is None or tolerance_bad:
+            self._fail(f"fmi2SetupExperiment: start time {shown(start_time)} and tolerance "
+                       f"{shown(tolerance)} must be finite, the tolerance positive; the start "
+                       f"time stays {self._time!r}")
+            return
+        self._time = start
+        self._tolerance = float(tolerance) if tolerance_defined else None
 
+    @entry_point("fmi2EnterInitializationMode")
+    def enter_initialization_mode(self):
+        if self._allowed("fmi2EnterInitializationMode", (INSTANTIATED,)):
+            self._phase = INITIALIZATION
+
+    @entry_point("fmi2ExitInitializationMode")
     def exit_initialization_mode(self):
+        if not self._allowed("fmi2ExitInitializationMode", (INITIALIZATION,)):
+            return
+        try:
+            model, state, observed = self._initialized()
+        except Refused as refusal:
+            # the wrapper drops our result: doStep repeats the reason until this is fixed
+            self._init_failure = f"fmi2ExitInitializationMode: {refusal}"
+            self._log(self._init_failure)
+            return
+        self._model, self._state, self._init_failure = model, state, None
+        self._values.update(observed)
+        self._phase = STEPPING
+
+    def _initialized(self):
+        """The model of the current parameters, its initial state and outputs, or Refused."""
         try:
             model = self._build_model()
+            state = model.initial_state()
         except ParameterError as error:
-            self._fail(f"exitInitializationMode rejected the parameters: {error}")
-            return
-        self._model = model
-        self._state = model.initial_state()
-        self._publish(model)
+            raise Refused(f"the parameters were rejected: {error}") from None
+        except Exception as error:  # e.g. OverflowError from a finite but absurd parameter
+            raise Refused(f"the model cannot be computed from these parameters "
+                          f"({described(error)}); they are outside the range the model is "
+                          "made for") from None
+        return model, state, self._outputs(model, state, "the initial state gives")
 
+    @entry_point("fmi2Terminate")
+    def terminate(self):
+        if self._allowed("fmi2Terminate", (STEPPING,)):
+            self._phase = TERMINATED
+
+    @entry_point("fmi2DoStep", fallback=lambda *args: False, report_at_next_step=False)
     def do_step(self, current_time, step_size) -> bool:
-        problem = self._take_error() or self._check_step(current_time, step_size)
+        problem = self._take_error() or self._step_problem(current_time, step_size)
         if problem:
-            self.slave.log(f"doStep at t = {current_time!r} refused: {problem}", Fmi2Status.error)
+            self._log(f"fmi2DoStep at t = {current_time!r} refused: {problem}")
             return False
         inputs = np.array([self._values[name] for name in self._input_names])
         try:
             state = self._model.step(self._state, inputs, step_size)
         except StepError as error:
-            self.slave.log(f"step at t = {current_time!r} with h = {step_size!r} failed: "
-                           f"{error}", Fmi2Status.error)
+            self._log(f"fmi2DoStep at t = {current_time!r} with h = {step_size!r} failed: {error}")
             return False
-        if not math.isfinite(state.sum()):  # NaN and inf propagate into the sum
-            self.slave.log(f"step at t = {current_time!r} gave a non-finite state; kept the "
-                           "last good one", Fmi2Status.error)
+        try:
+            observed = self._outputs(self._model, state, "gave")
+        except Refused as refusal:
+            self._log(f"fmi2DoStep at t = {current_time!r} with h = {step_size!r} {refusal}; "
+                      "the state is kept at its last good value")
             return False
-        self._state = state
-        self._time = current_time + step_size
-        self._publish(self._model)
+        self._state, self._time = state, current_time + step_size
+        self._values.update(observed)
         return True
 
-    def _check_step(self, current_time, step_size) -> str | None:
-        if self._model is None:
-            return "the FMU has not been initialised (no successful exitInitializationMode)"
+    def _step_problem(self, current_time, step_size) -> str | None:
+        if self._phase != STEPPING:
+            reason = f" ({self._init_failure})" if self._init_failure else ""
+            return f"fmi2DoStep is not allowed in {self._phase}{reason}"
         if not (math.isfinite(step_size) and step_size > 0):
             return f"communication step size {step_size!r} must be positive and finite"
         if not math.isfinite(current_time) or abs(current_time - self._time) > TIME_TOLERANCE * max(
@@ -149,80 +339,121 @@ class SlaveCore:
                     f"{self._time!r}")
         return None
 
-    # --- FMU state: everything, so a rollback replays bit-identically ------------------
+    # --- FMU state: the independent state only, every field checked on the way in ------
 
+    @entry_point("fmi2GetFMUstate", fallback=lambda *args: {"model": "<no state was taken>"})
     def get_fmu_state(self) -> dict:
         return {
             "model": self.interface.model_identifier,
-            "values": dict(self._values),
+            "values": {v.name: self._values[v.name] for v in self._set_by_master},
             "state": self._state.tolist(),
             "time": self._time,
-            "initialized": self._model is not None,
+            "phase": self._phase,
             "memory": self._model.get_memory() if self._model is not None else [],
         }
 
+    @entry_point("fmi2SetFMUstate")
     def set_fmu_state(self, saved) -> None:
-        problem = self._saved_state_problem(saved)
-        model = None
-        if problem is None and saved["initialized"]:
-            try:
-                model = self._model_for(saved["values"])
-            except ParameterError as error:
-                problem = f"its parameters are invalid: {error}"
-        if model is not None and len(saved["state"]) != len(model.initial_state()):
-            problem = f"its state does not have the model's {len(model.initial_state())} entries"
-        if problem is not None:
-            self._fail(f"cannot restore the FMU state into {self.interface.model_identifier}: "
-                       f"{problem}; the state is unchanged")
+        try:
+            restored = self._restored(saved)
+        except Refused as refusal:
+            self._fail(f"fmi2SetFMUstate: cannot restore the FMU state into "
+                       f"{self.interface.model_identifier}: {refusal}; the state is unchanged")
             return
-        self._values = dict(saved["values"])
-        self._time = float(saved["time"])
-        self._state = np.array(saved["state"], dtype=float)
-        self._model = model
-        if model is not None:
-            model.set_memory(list(saved["memory"]))
+        if restored.model is not None:
+            restored.model.set_memory(restored.memory)
+        self._values.update(restored.values)
+        self._values.update(restored.observed)
+        self._state, self._time = restored.state, restored.time
+        self._phase, self._model = restored.phase, restored.model
+        self._init_failure = None
 
-    def _model_for(self, values: dict) -> Model:
+    def _restored(self, saved) -> Restored:
+        """The checked fields of a saved state, or Refused naming the field. A blob from a
+        file may hold anything; the outputs are recomputed from the state, not read."""
+        self._check_form(saved)
+        values = self._saved_values(saved["values"])
+        time = finite_number(saved["time"])
+        if time is None:
+            raise Refused(f"its time {shown(saved['time'])} is not a finite number")
+        phase = saved["phase"]
+        model = self._saved_model(values) if phase in (STEPPING, TERMINATED) else None
+        state = self._saved_numbers(saved, "state")
+        memory = self._saved_numbers(saved, "memory")
+        if model is None and memory:
+            raise Refused("its integrator memory is set before initialisation")
+        checker = model or self._default_model
+        problem = checker.saved_state_problem(state, memory)  # the native FMUs' words
+        if problem is not None:
+            raise Refused(problem)
+        state = np.array(state, dtype=float)
+        observed = self._outputs(checker, state, "its state gives")
+        return Restored(values, state, time, phase, memory, model, observed)
+
+    def _check_form(self, saved) -> None:
+        if not isinstance(saved, dict):
+            raise Refused(f"it is a {type(saved).__name__}, not a saved state")
+        if saved.get("model") != self.interface.model_identifier:
+            raise Refused(f"it is a state of {shown(saved.get('model'))}")
+        missing = [key for key in SAVED_KEYS if key not in saved]
+        if missing:
+            raise Refused(f"it lacks {', '.join(missing)}")
+        if not isinstance(saved["phase"], str) or saved["phase"] not in PHASES:
+            raise Refused(f"its phase {shown(saved['phase'])} is not one of {', '.join(PHASES)}")
+        if not isinstance(saved["values"], dict):
+            raise Refused("its variable values are not a table of names and numbers")
+
+    def _saved_values(self, saved_values: dict) -> dict[str, float]:
+        values = {}
+        for variable in self._set_by_master:
+            raw = saved_values.get(variable.name)
+            value = finite_number(raw)
+            if value is None:
+                raise Refused(f"its variable values are incomplete or not numbers: "
+                              f"{variable.name} = {shown(raw)} is not a finite number")
+            if variable.type == "Integer" and not (
+                    value == int(value) and INT32_RANGE[0] <= value <= INT32_RANGE[1]):
+                raise Refused(f"its variable values are not valid: {variable.name} = {shown(raw)} "
+                              "is not a 32-bit integer")
+            values[variable.name] = value
+        return values
+
+    def _saved_model(self, values: dict) -> Model:
         """The running model if it has these parameters, else one built from them (a state
         serialised by another instance may carry other parameter values)."""
         parameters = {v.name: values[v.name] for v in self.interface.parameters}
         if self._model is not None and self._model.parameters == parameters:
             return self._model
-        return self.model_class(parameters, self._tolerance)
+        try:
+            return self._build_model(values)
+        except ParameterError as error:
+            raise Refused(f"its parameters are invalid: {error}") from None
+        except Exception as error:
+            raise Refused(f"its parameters give a model that cannot be computed "
+                          f"({described(error)})") from None
 
-    def _saved_state_problem(self, saved) -> str | None:
-        """Why `saved` is not a state of this model, or None. A blob from a file may hold
-        anything, and an exception here would be fmi2Fatal."""
-        if not isinstance(saved, dict):
-            return f"it is a {type(saved).__name__}, not a saved state"
-        if saved.get("model") != self.interface.model_identifier:
-            return f"it is a state of {saved.get('model')!r}"
-        missing = [key for key in SAVED_KEYS if key not in saved]
-        if missing:
-            return f"it lacks {', '.join(missing)}"
-        values = saved["values"]
-        if not (isinstance(values, dict) and all(_is_number(values.get(name))
-                                                 for name in self._values)):
-            return "its variable values are incomplete or not numbers"
-        if not (isinstance(saved["state"], list) and all(map(_is_number, saved["state"]))
-                and isinstance(saved["memory"], list) and all(map(_is_number, saved["memory"]))
-                and _is_number(saved["time"])):
-            return "its state, integrator memory or time is not made of numbers"
-        return None
-
-
-def _is_number(value) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
+    @staticmethod
+    def _saved_numbers(saved, key: str) -> list[float]:
+        raw = saved[key]
+        numbers = [finite_number(x) for x in raw] if isinstance(raw, list) else [None]
+        if None in numbers:
+            raise Refused(f"its {key} is not a list of finite numbers")
+        return numbers
 
 
 def state_to_bytes(state: dict) -> bytes:
     # repr-exact floats: JSON round-trips doubles bit for bit
-    return json.dumps(state).encode("utf-8")
+    try:
+        return json.dumps(state, allow_nan=False).encode("utf-8")
+    except Exception:  # never raise into pythonfmu; set_fmu_state refuses the marker
+        return b'{"model": "<unserialisable state>"}'
 
 
 def state_from_bytes(blob: bytes):
     """The saved state, or a marker that set_fmu_state rejects with a message."""
     try:
-        return json.loads(bytes(blob).decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as error:
-        return {"model": f"<unreadable serialized state: {error}>"}
+        # integers are read as floats: a 400-digit integer becomes inf (refused as not
+        # finite) instead of an int that no float conversion or repr can take
+        return json.loads(bytes(blob).decode("utf-8"), parse_int=float)
+    except Exception as error:  # bad UTF-8 or JSON, nesting too deep, ...
+        return {"model": f"<unreadable serialized state: {described(error)}>"}
