@@ -8,9 +8,8 @@ import numpy as np
 from flexlink.catalog import MODELS
 from flexlink.harness.refdata import load_reference
 from flexlink.harness.scenario import load_scenario
-from flexlink.native import REPO, HostScenario
-
-HARNESS = REPO / "harness"
+from flexlink.native import HostScenario
+from flexlink.paths import HARNESS
 
 
 def pulse_case(model: str):

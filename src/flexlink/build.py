@@ -18,10 +18,9 @@ from pythonfmu import FmuBuilder
 from .catalog import MODELS
 from .model_description import deterministic_guid, model_description
 from .native import build_native_fmu
+from .paths import SLAVE_TEMPLATE
 
-REPO = Path(__file__).resolve().parents[2]
 RUNTIME = Path(__file__).resolve().parent / "runtime"
-SLAVE_TEMPLATE = REPO / "fmus" / "slave.py.in"
 REQUIREMENTS = "numpy\n"
 
 

@@ -15,8 +15,7 @@ from .refdata import load_reference, write_reference
 from .report import failure_details, side_by_side, summary_table, write_index
 from .runner import run_cases
 from .scenario import Scenario, find_scenarios, load_scenario
-
-HARNESS = Path(__file__).resolve().parents[3] / "harness"
+from ..paths import HARNESS
 EXIT_PASS, EXIT_FAIL = 0, 1  # unusable input raises HarnessInputError: exit 2 in the CLI
 
 
