@@ -17,9 +17,14 @@ $(STAMP): pyproject.toml
 # Debian packages the tests need on a fresh machine: python3-venv (.venv), gcc and libc6-dev
 # (the native FMUs and the C test host), cmake (fmpy compile from an FMU's sources; the cmake
 # wheel fmpy pulls in is not on PATH), valgrind (memcheck of the C host) and libtbb12 (the
-# ecos engine). Only the missing ones are installed (needs root); dpkg-query's status, not
-# `dpkg -s`, because a removed package whose config files remain still passes `dpkg -s`.
-DEBIAN_PACKAGES := python3-venv gcc libc6-dev cmake valgrind libtbb12
+# ecos engine); for the platform tests (docs/native.md): wine and wine64 (the win64 host and
+# DLLs), qemu-user and libc6-arm64-cross (aarch64 binaries and their glibc), llvm (llvm-nm and
+# llvm-objdump read the Windows and Mach-O binaries) and file. The cross compiler itself is
+# the ziglang wheel from pyproject.toml. Only the missing ones are installed (needs root);
+# dpkg-query's status, not `dpkg -s`, because a removed package whose config files remain
+# still passes `dpkg -s`.
+DEBIAN_PACKAGES := python3-venv gcc libc6-dev cmake valgrind libtbb12 \
+	wine wine64 qemu-user libc6-arm64-cross llvm file
 system-packages:
 	@missing=$$(for package in $(DEBIAN_PACKAGES); do \
 		dpkg-query -W -f='$${db:Status-Status}' $$package 2>/dev/null | grep -qx installed || echo $$package; \

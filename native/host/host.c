@@ -20,7 +20,11 @@
  */
 #define _POSIX_C_SOURCE 200809L
 
+#ifdef _WIN32
+#include <windows.h>
+#else
 #include <dlfcn.h>
+#endif
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -96,6 +100,32 @@ static void fail(const char *format, ...) {
 }
 
 /* --- loading -------------------------------------------------------------------------- */
+
+#ifdef _WIN32
+/* The same four calls on Windows (the tests run this build under Wine). */
+static void *dlopen(const char *path, int flags) {
+    (void)flags;
+    return (void *)LoadLibraryA(path);
+}
+
+static void *dlsym(void *library, const char *name) {
+    FARPROC address = GetProcAddress((HMODULE)library, name);
+    void *pointer;
+    memcpy(&pointer, &address, sizeof pointer); /* a function pointer, stored as dlsym's */
+    return pointer;
+}
+
+static const char *dlerror(void) {
+    static char text[32];
+    snprintf(text, sizeof text, "error %lu", (unsigned long)GetLastError());
+    return text;
+}
+
+static void dlclose(void *library) { FreeLibrary((HMODULE)library); }
+
+#define RTLD_NOW 0
+#define RTLD_LOCAL 0
+#endif
 
 static void *symbol(void *library, const char *name) {
     void *address = dlsym(library, name);
@@ -422,9 +452,16 @@ static int misuse(const Api *api, const Scenario *s) {
 /* --- benchmark ------------------------------------------------------------------------ */
 
 static double now_ns(void) {
+#ifdef _WIN32
+    LARGE_INTEGER count, frequency;
+    QueryPerformanceCounter(&count);
+    QueryPerformanceFrequency(&frequency);
+    return count.QuadPart * (1e9 / frequency.QuadPart);
+#else
     struct timespec t;
     clock_gettime(CLOCK_MONOTONIC, &t);
     return t.tv_sec * 1e9 + t.tv_nsec;
+#endif
 }
 
 static int compare_doubles(const void *a, const void *b) {
@@ -480,7 +517,7 @@ static int bench(const Api *api, const Scenario *s) {
 int main(int argc, char **argv) {
     Scenario scenario;
     Api api;
-    int status;
+    int status = 1; /* every branch sets it or exits; clang cannot see that fail() exits */
     if (argc != 3) fail("usage: host SCENARIO run|misuse|bench");
     read_scenario(&scenario, argv[1]);
     load(&api, scenario.library);

@@ -447,8 +447,8 @@ void model_publish(const void *data, double *values) {
 
 static const char *const FAILURES[] = {"", "the internal step size fell below the minimum",
                                        "more internal steps were needed than max_internal_steps allows",
-                                       "the inertia matrix B(q) is not positive definite (deflections too large "
-                                       "for the first-order model)"};
+                                       ("the inertia matrix B(q) is not positive definite (deflections too large "
+                                        "for the first-order model)")};
 
 fmi2Status model_step(ModelInstance *comp, double h) {
     Data *m = comp->data;

@@ -9,14 +9,15 @@ pythonfmu variants have the same names and value references: a user swaps one fo
 other without rewiring. Only the model identifier differs (`<id>_native`), because two FMUs
 with one identifier could not be told apart in one process or one folder.
 
-The zip holds the linux64 binary, all sources under sources/ and a modelDescription with
-<SourceFiles>, so `fmpy compile` rebuilds it on another platform.
+The zip holds binaries for linux64, win64 and darwin64 (universal: x86_64 and arm64), all
+sources under sources/ and a modelDescription with <SourceFiles>, so `fmpy compile` rebuilds
+it on any other platform. The compilers are in flexlink.toolchain.
 """
 from __future__ import annotations
 
 import shutil
-import subprocess
 import tempfile
+from concurrent.futures import ThreadPoolExecutor
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,16 +26,17 @@ import fmpy
 
 from .catalog import MODELS
 from .model_description import deterministic_guid, model_description
+from .paths import NATIVE
+from .toolchain import TARGETS, compile_native, compile_universal_darwin
 from .runtime.interface import ModelInterface, Variable
 
-REPO = Path(__file__).resolve().parents[2]
-NATIVE = REPO / "native"
 FRAMEWORK = NATIVE / "framework"
 MODELS_DIR = NATIVE / "models"
 FMI_HEADERS = Path(fmpy.__file__).parent / "c-code"
 GENERATION_TOOL = "flexlink-fmu (native C99 backend)"
-CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-fPIC", "-shared",
-          "-fvisibility=hidden"]
+# FMI 2.0 platform folder -> the targets of its binary (two: a universal macOS binary)
+FMI2_PLATFORMS = {"linux64": ("x86_64-linux",), "win64": ("x86_64-windows",),
+                  "darwin64": ("x86_64-darwin", "aarch64-darwin")}
 PLACEHOLDER_GUID = "{00000000-0000-0000-0000-000000000000}"
 
 _C_ENUMS = {
@@ -120,13 +122,17 @@ def stage_sources(model_identifier: str, sources: Path) -> tuple[str, list[str]]
     return guid, c_files
 
 
-def compile_binary(sources: Path, c_files: list[str], binary: Path) -> Path:
-    """gcc with every warning an error; the binary needs only libc and libm."""
-    binary.parent.mkdir(parents=True, exist_ok=True)
-    command = (["gcc", *CFLAGS, f"-I{sources}", f"-I{FMI_HEADERS}", "-o", str(binary)]
-               + [str(sources / name) for name in c_files] + ["-lm"])
-    subprocess.run(command, check=True, capture_output=True, text=True)
-    return binary
+def platform_binary(platform: str, identifier: str) -> str:
+    """The zip entry of one FMI 2.0 platform's binary."""
+    return f"binaries/{platform}/{identifier}{TARGETS[FMI2_PLATFORMS[platform][0]].library_suffix}"
+
+
+def compile_binary(sources: Path, c_files: list[str], binary: Path, platform: str = "linux64") -> Path:
+    """One FMI 2.0 platform's binary, every warning an error; it needs only the C library."""
+    files, include = [sources / name for name in c_files], (sources, FMI_HEADERS)
+    if platform == "darwin64":
+        return compile_universal_darwin(files, binary, include)
+    return compile_native(FMI2_PLATFORMS[platform][0], files, binary, include)
 
 
 def build_native_fmu(model_identifier: str, out_dir: Path) -> Path:
@@ -139,12 +145,15 @@ def build_native_fmu(model_identifier: str, out_dir: Path) -> Path:
     with tempfile.TemporaryDirectory(prefix="flexlink_native_") as tmp:
         sources = Path(tmp) / "sources"
         guid, c_files = stage_sources(model_identifier, sources)
-        binary = compile_binary(sources, c_files, Path(tmp) / "binaries" / "linux64" / f"{identifier}.so")
         xml = model_description(interface, guid=guid, model_identifier=identifier,
                                 generation_tool=GENERATION_TOOL, needs_execution_tool=False,
                                 source_files=c_files)
-        entries = {"modelDescription.xml": xml,
-                   f"binaries/linux64/{identifier}.so": binary.read_bytes()}
+        entries = {"modelDescription.xml": xml}
+        binaries = {platform: Path(tmp) / platform_binary(platform, identifier)
+                    for platform in FMI2_PLATFORMS}
+        with ThreadPoolExecutor() as pool:  # the compilers run as processes, side by side
+            list(pool.map(lambda p: compile_binary(sources, c_files, binaries[p], p), binaries))
+        entries.update({platform_binary(p, identifier): binaries[p].read_bytes() for p in binaries})
         entries.update({f"sources/{p.name}": p.read_bytes() for p in sorted(sources.iterdir())})
     _write_zip(fmu, entries)
     return fmu
@@ -165,22 +174,19 @@ def _write_zip(path: Path, entries: dict[str, bytes]) -> None:
 HOST_SOURCE = NATIVE / "host" / "host.c"
 
 
-def compile_host(binary: Path) -> Path:
-    """The C host, with the same warnings-as-errors flags as the FMUs."""
-    binary.parent.mkdir(parents=True, exist_ok=True)
-    command = ["gcc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
-               f"-I{FMI_HEADERS}", "-o", str(binary), str(HOST_SOURCE), "-ldl", "-lm"]
-    subprocess.run(command, check=True, capture_output=True, text=True)
-    return binary
+def compile_host(binary: Path, target: str = "x86_64-linux") -> Path:
+    """The C host for `target`, with the same warnings-as-errors flags as the FMUs."""
+    return compile_native(target, [HOST_SOURCE], binary, [FMI_HEADERS], shared=False,
+                          libraries=("dl", "m"))
 
 
-def unpack(fmu: Path, folder: Path) -> tuple[Path, str, str]:
-    """Extract an FMU; returns (linux64 binary, GUID, model identifier)."""
+def unpack(fmu: Path, folder: Path, platform: str = "linux64") -> tuple[Path, str, str]:
+    """Extract an FMU; returns (that platform's binary, GUID, model identifier)."""
     with zipfile.ZipFile(fmu) as archive:
         archive.extractall(folder)
     description = fmpy.read_model_description(str(folder))
     identifier = description.coSimulation.modelIdentifier
-    return folder / "binaries" / "linux64" / f"{identifier}.so", description.guid, identifier
+    return folder / platform_binary(platform, identifier), description.guid, identifier
 
 
 @dataclass
