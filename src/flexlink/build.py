@@ -18,11 +18,10 @@ from pythonfmu import FmuBuilder
 from .catalog import MODELS
 from .model_description import deterministic_guid, model_description
 from .native import build_native_fmu
+from .paths import SLAVE_TEMPLATE
 from .runtime.slave import LOG_CATEGORIES
 
-REPO = Path(__file__).resolve().parents[2]
 RUNTIME = Path(__file__).resolve().parent / "runtime"
-SLAVE_TEMPLATE = REPO / "fmus" / "slave.py.in"
 REQUIREMENTS = "numpy\n"
 
 
