@@ -15,11 +15,12 @@ int amm_derivative(const void *model_data, const double *x, const double *u, dou
 EXPORT void *probe_create(const double *values, int count) {
     ModelInstance comp;
     void *data;
+    const char *unusable = NULL;
     if (count != N_VARIABLES) return NULL;
     memset(&comp, 0, sizeof comp);
     memcpy(comp.s.values, values, sizeof comp.s.values);
     data = calloc(1, model_data_size);
-    if (data != NULL && model_initialize(&comp, data) != fmi2OK) {
+    if (data != NULL && model_initialize(&comp, data, &unusable) != fmi2OK) {
         free(data);
         return NULL;
     }

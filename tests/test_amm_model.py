@@ -313,9 +313,9 @@ def test_step_faults_keep_nothing():
         m.step(np.full_like(state, np.nan), np.zeros(2), 1e-3)
     with pytest.raises(StepError, match="internal steps"):
         model(max_internal_steps=3).step(state, np.array([0.2, 0.2]), 0.5)
-    # (a rate this large with theta2 = 0 is an exact uniform rotation, which steps fine: h
+    # vanishes there; bent at the elbow, no internal step resolves it)
     # vanishes there; bent at the elbow, the centrifugal terms overflow every trial)
-    spinning = dict(theta1_dot_start=1e160, theta2_start=0.5)
+    spinning = dict(theta1_dot_start=1e100, theta2_start=0.5)
     with pytest.raises(StepError, match="minimum"):
         model(**spinning).step(model(**spinning).initial_state(), np.zeros(2), 1e-3)
     assert np.all(state == 0.0)
