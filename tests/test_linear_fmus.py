@@ -189,7 +189,7 @@ def test_bad_step_size_or_time_is_rejected_and_the_state_kept(session, h, curren
 @pytest.mark.parametrize("model, name, value", [
     ("flexlink_slfm", "link_inertia", -1e-3), ("flexlink_slfm", "gear_efficiency", 1.5),
     ("flexlink_slfm", "armature_resistance", 0.0), ("flexlink_slfm", "gear_ratio", -70.0),
-    ("flexlink_slfm", "link_stiffness", 0.0),
+    ("flexlink_slfm", "link_stiffness", 0.0), ("flexlink_slfm", "gear_ratio", 1e200),
     ("flexlink_tlfm_decoupled", "elbow_hub_acc_per_deflection", -2271.7),
 ])
 def test_unphysical_parameter_is_rejected_at_exit_initialization(session, model, name, value):
@@ -238,9 +238,9 @@ def test_foreign_or_corrupt_state_is_rejected_and_the_state_kept(session):
 
 @pytest.mark.parametrize("damage, cause", [
     (lambda saved: saved.pop("state"), "it lacks state"),
-    (lambda saved: saved["values"].pop("link_stiffness"), "values are incomplete"),
-    (lambda saved: saved.update(state=[0.0, 1.0]), "has 2 entries, not the model's 4"),
-    (lambda saved: saved.update(time="soon"), "time 'soon' is not a finite number"),
+    (lambda saved: saved["values"].pop("link_stiffness"), "field link_stiffness is missing"),
+    (lambda saved: saved.update(state=[0.0, 1.0]), "field model state count = 2 is invalid"),
+    (lambda saved: saved.update(time="soon"), "field time = 'soon' is invalid"),
     (lambda saved: saved["values"].update(link_stiffness=-1.0), "link_stiffness = -1 is invalid"),
 ])
 def test_malformed_saved_state_is_rejected_by_name_and_the_state_kept(session, damage, cause):

@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from .errors import StepError
+from .errors import StepError, number_text
 
 # Pade(6,6) with scaling so that ||M||_1 <= 0.5: truncation error below 1e-16.
 _PADE6 = (1.0, 1 / 2, 5 / 44, 1 / 66, 1 / 792, 1 / 15840, 1 / 665280)
@@ -17,17 +17,12 @@ _SCALED_NORM = 0.5
 
 
 def expm(matrix: np.ndarray) -> np.ndarray:
-    """Matrix exponential by Pade(6,6) approximation with scaling and squaring.
-
-    Any finite matrix is scaled without overflow (log2 of the norm, then ldexp; 2.0**s
-    overflows for ||M|| > 2**1023), so even a step of 1e305 s is computed; a result that
-    overflows comes out non-finite and the caller refuses it. A non-finite matrix (a step
-    size whose product with A overflows) raises StepError.
-    """
+    """Matrix exponential by Pade(6,6) approximation with scaling and squaring."""
     norm = float(np.linalg.norm(matrix, 1))
-    if not math.isfinite(norm):
-        raise StepError(f"the matrix exponent is not finite (norm {norm!r}): the step is too large")
-    # ||M|| / 2**squarings <= _SCALED_NORM, written so that no intermediate overflows
+    if not math.isfinite(norm):  # the caller finds the result not finite and refuses
+        return np.full(matrix.shape, math.nan)
+    # log2(norm) - log2(0.5), not log2(norm / 0.5): the quotient overflows for norms past
+    # 2^1023, and ldexp scales without forming 2^squarings, which overflows past 2^1023
     squarings = max(0, math.ceil(math.log2(norm) - math.log2(_SCALED_NORM))) if norm > 0 else 0
     scaled = np.ldexp(matrix, -squarings)
     identity = np.eye(matrix.shape[0])
@@ -39,9 +34,8 @@ def expm(matrix: np.ndarray) -> np.ndarray:
         numerator = numerator + coefficient * power
         denominator = denominator + (-1) ** k * coefficient * power
     result = np.linalg.solve(denominator, numerator)
-    with np.errstate(over="ignore", invalid="ignore"):  # an overflow is refused by the caller
-        for _ in range(squarings):
-            result = result @ result
+    for _ in range(squarings):
+        result = result @ result
     return result
 
 
@@ -51,7 +45,7 @@ def zero_order_hold(a: np.ndarray, b: np.ndarray, h: float) -> tuple[np.ndarray,
     augmented = np.zeros((n + m, n + m))
     augmented[:n, :n] = a
     augmented[:n, n:] = b
-    with np.errstate(over="ignore"):  # an overflowing product is refused by expm
+    with np.errstate(over="ignore"):  # a product past the double range: expm gives NaN
         exp_augmented = expm(augmented * h)
     return exp_augmented[:n, :n], exp_augmented[:n, n:]
 
@@ -81,7 +75,7 @@ class LinearStepper:
                 self._cache.pop(next(iter(self._cache)))
             phi, gamma = zero_order_hold(self.a, self.b, h)
             if not (np.all(np.isfinite(phi)) and np.all(np.isfinite(gamma))):
-                raise StepError(f"the transition matrix for step size {h!r} is not finite")
+                raise StepError(f"the transition matrix for step size {number_text(h)} is not finite")
             transition = self._cache[h] = np.hstack((phi, gamma))
         self._last_h, self._last_transition = h, transition
         return transition
