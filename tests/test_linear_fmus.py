@@ -233,7 +233,7 @@ def test_foreign_or_corrupt_state_is_rejected_and_the_state_kept(session):
     slfm_fmu.slave.setFMUstate(slfm_fmu.slave.deSerializeFMUstate(good[: len(good) // 2]))
     np.testing.assert_array_equal(slfm_fmu.get("theta_dot"), before)
     assert any("flexlink_tlfm_decoupled" in m for m in slfm_fmu.errors())
-    assert any("unreadable serialized state" in m for m in slfm_fmu.errors())
+    assert any("the serialized state is unreadable" in m for m in slfm_fmu.errors())
 
 
 @pytest.mark.parametrize("damage, cause", [

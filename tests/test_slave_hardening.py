@@ -144,7 +144,15 @@ def test_serialisation_never_raises(monkeypatch):
         blob = state_to_bytes({"model": "flexlink_slfm"})
     assert b"unserialisable state" in blob
     deep = b"[" * 100_000 + b"]" * 100_000  # the JSON decoder recurses past Python's limit
-    assert "unreadable serialized state: RecursionError" in state_from_bytes(deep)["model"]
+    core = stepping_core()
+    before = snapshot(core)
+    for blob in (deep, b"\xff\xfe", b'{"model": "flexlink_slfm", "values": {'):
+        core.set_fmu_state(state_from_bytes(blob))
+        assert core.slave.texts()[-1].startswith("fmi2SetFMUstate: cannot restore the FMU state "
+                                                 "into flexlink_slfm: the serialized state is "
+                                                 "unreadable (")
+    assert "(RecursionError" in core.slave.texts()[-3]
+    assert snapshot(core) == before
 
 
 # --- the triggers the fuzzer found, on the models themselves --------------------------

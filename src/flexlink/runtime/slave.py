@@ -114,6 +114,11 @@ class Refused(Exception):
     """A call refused for the reason given (a SlaveCore-internal signal, always caught)."""
 
 
+class Unreadable(NamedTuple):
+    """What fmi2DeSerializeFMUstate gives for bytes that are no saved state at all."""
+    reason: str
+
+
 class Restored(NamedTuple):
     """The checked contents of a saved FMU state."""
     values: dict
@@ -260,14 +265,15 @@ class SlaveCore:
             return
         start = finite_number(start_time)
         tolerance_defined = tolerance is not None and tolerance != 0  # 0: not defined
-        tolerance_bad = tolerance_defined and not (finite_number(tolerance) or 0.0) > 0.0
-        if start is None or tolerance_bad:
-            self._fail(f"fmi2SetupExperiment: start time {shown(start_time)} and tolerance "
-                       f"{shown(tolerance)} must be finite, the tolerance positive; the start "
-                       f"time stays {self._time!r}")
-            return
-        self._time = start
-        self._tolerance = float(tolerance) if tolerance_defined else None
+        if start is None:
+            self._fail(f"fmi2SetupExperiment: start time {shown(start_time)} is not finite; the "
+                       f"start time stays {shown(self._time)}")
+        elif tolerance_defined and not (finite_number(tolerance) or 0.0) > 0.0:
+            self._fail(f"fmi2SetupExperiment: tolerance {shown(tolerance)} must be finite and "
+                       "positive; the experiment was not set up")
+        else:
+            self._time = start
+            self._tolerance = float(tolerance) if tolerance_defined else None
 
     @entry_point("fmi2EnterInitializationMode")
     def enter_initialization_mode(self):
@@ -397,6 +403,8 @@ class SlaveCore:
         return Restored(values, state, time, phase, memory, model, observed)
 
     def _check_form(self, saved) -> None:
+        if isinstance(saved, Unreadable):
+            raise Refused(f"the serialized state is unreadable ({saved.reason})")
         if not isinstance(saved, dict):
             raise Refused(f"it is a {type(saved).__name__}, not a saved state")
         if saved.get("model") != self.interface.model_identifier:
@@ -473,4 +481,4 @@ def state_from_bytes(blob: bytes):
         # finite) instead of an int that no float conversion or repr can take
         return json.loads(bytes(blob).decode("utf-8"), parse_int=float)
     except Exception as error:  # bad UTF-8 or JSON, nesting too deep, ...
-        return {"model": f"<unreadable serialized state: {described(error)}>"}
+        return Unreadable(described(error))
