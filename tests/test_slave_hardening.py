@@ -360,3 +360,17 @@ def test_hostile_calls_through_fmpy_neither_crash_the_host_nor_give_fatal(python
         assert any(text in m for m in messages["percent"]), (text, messages["percent"])
     assert statuses["percent"] == ["discard", "ok"]
     assert statuses["fresh instances"] == ["ok", "ok"]
+
+
+def test_phases_through_fmpy(open_fmu):
+    """pythonfmu forwards setupExperiment, enter/exitInitializationMode and terminate to
+    the slave, so the phases hold in a real host too."""
+    fmu = open_fmu("flexlink_slfm")
+    fmu.initialize()
+    fmu.slave.setupExperiment(startTime=5.0)  # after initialisation: would move the clock
+    assert fmu.step_status(1e-3, 5.0) == "discard"
+    assert fmu.errors()[-2] == "fmi2SetupExperiment is not allowed in stepping"
+    assert fmu.step_status(1e-3, 0.0) == "ok"
+    fmu.slave.terminate()
+    assert fmu.step_status(1e-3) == "discard"
+    assert fmu.errors()[-1].endswith("fmi2DoStep is not allowed in terminated")
