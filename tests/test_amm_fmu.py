@@ -201,7 +201,7 @@ def test_non_finite_state_is_refused_and_the_state_kept(session):
     fmu.slave.setFMUstate(fmu.slave.deSerializeFMUstate(json.dumps(saved).encode()))
     np.testing.assert_array_equal(fmu.get(*OUTPUTS), before)
     assert fmu.step_status(1e-3) == "discard"  # reports the refused restore
-    assert any("its state is not a list of finite numbers" in m for m in fmu.errors()), fmu.errors()
+    assert any("field delta12 = nan is invalid: must be a finite number" in m for m in fmu.errors()), fmu.errors()
     np.testing.assert_array_equal(fmu.get(*OUTPUTS), before)
     assert fmu.step_status(1e-3) == "ok"  # from the kept state
 

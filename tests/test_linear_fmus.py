@@ -233,14 +233,14 @@ def test_foreign_or_corrupt_state_is_rejected_and_the_state_kept(session):
     slfm_fmu.slave.setFMUstate(slfm_fmu.slave.deSerializeFMUstate(good[: len(good) // 2]))
     np.testing.assert_array_equal(slfm_fmu.get("theta_dot"), before)
     assert any("flexlink_tlfm_decoupled" in m for m in slfm_fmu.errors())
-    assert any("unreadable serialized state" in m for m in slfm_fmu.errors())
+    assert any("the serialized state is unreadable" in m for m in slfm_fmu.errors())
 
 
 @pytest.mark.parametrize("damage, cause", [
     (lambda saved: saved.pop("state"), "it lacks state"),
-    (lambda saved: saved["values"].pop("link_stiffness"), "values are incomplete"),
+    (lambda saved: saved["values"].pop("link_stiffness"), "field link_stiffness is missing"),
     (lambda saved: saved.update(state=[0.0, 1.0]), "field model state count = 2 is invalid"),
-    (lambda saved: saved.update(time="soon"), "time 'soon' is not a finite number"),
+    (lambda saved: saved.update(time="soon"), "field time = 'soon' is invalid"),
     (lambda saved: saved["values"].update(link_stiffness=-1.0), "link_stiffness = -1 is invalid"),
 ])
 def test_malformed_saved_state_is_rejected_by_name_and_the_state_kept(session, damage, cause):

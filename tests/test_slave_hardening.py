@@ -144,7 +144,15 @@ def test_serialisation_never_raises(monkeypatch):
         blob = state_to_bytes({"model": "flexlink_slfm"})
     assert b"unserialisable state" in blob
     deep = b"[" * 100_000 + b"]" * 100_000  # the JSON decoder recurses past Python's limit
-    assert "unreadable serialized state: RecursionError" in state_from_bytes(deep)["model"]
+    core = stepping_core()
+    before = snapshot(core)
+    for blob in (deep, b"\xff\xfe", b'{"model": "flexlink_slfm", "values": {'):
+        core.set_fmu_state(state_from_bytes(blob))
+        assert core.slave.texts()[-1].startswith("fmi2SetFMUstate: cannot restore the FMU state "
+                                                 "into flexlink_slfm: the serialized state is "
+                                                 "unreadable (")
+    assert "(RecursionError" in core.slave.texts()[-3]
+    assert snapshot(core) == before
 
 
 # --- the triggers the fuzzer found, on the models themselves --------------------------
@@ -191,7 +199,7 @@ def test_a_huge_linear_step_is_exact_or_refused():
     assert core._state[2] == pytest.approx(omega, rel=1e-9)
     before = snapshot(core)
     assert core.do_step(core._time, 1e307) is False
-    assert "is not finite" in core.slave.texts()[-1]
+    assert "transition matrix for step size 1e+307 is not finite" in core.slave.texts()[-1]
     assert snapshot(core) == before
 
 
@@ -206,27 +214,31 @@ def _set(path, value):
     return damage
 
 
+MEMORY = "field next_internal_step (the integrator's memory) = "
 CORRUPT_AMM_STATES = [
-    (_set(["memory"], [float("nan")]), "its memory is not a list of finite numbers"),
-    (_set(["memory"], [-1.0]), "next_internal_step (the integrator's memory) = -1 is invalid"),
-    (_set(["memory"], [1e-300]), "next_internal_step (the integrator's memory) = 1e-300 is invalid"),
-    (_set(["memory"], [1e-3, 1e-3]), "must be 0 (no step taken yet) or a finite step of at least 1e-12 s"),
-    (_set(["memory"], "%n"), "its memory is not a list of finite numbers"),
-    (_set(["state", 0], float("nan")), "its state is not a list of finite numbers"),
-    (_set(["state", 0], 10**400), "its state is not a list of finite numbers"),
-    (_set(["state", 0], "%s%n"), "its state is not a list of finite numbers"),
-    (_set(["state", 0], True), "its state is not a list of finite numbers"),
+    (_set(["memory"], [float("nan")]), MEMORY + "nan is invalid: must be 0 (no step taken yet) or"),
+    (_set(["memory"], [-1.0]), MEMORY + "-1 is invalid"),
+    (_set(["memory"], [1e-300]), MEMORY + "1e-300 is invalid: must be 0 (no step taken yet) or a "
+                                          "finite step of at least 1e-12 s"),
+    (_set(["memory"], [1e-3, 1e-3]), MEMORY + "0.001 is invalid"),
+    (_set(["memory"], "%n"), "field memory = '%n' is invalid: must be a list of numbers"),
+    (_set(["state", 0], float("nan")), "field theta1 = nan is invalid: must be a finite number"),
+    (_set(["state", 0], 10**400), "field theta1 = inf is invalid: must be a finite number"),
+    (_set(["state", 0], "%s%n"), "field state[0] = '%s%n' is invalid: must be a number"),
+    (_set(["state", 1], True), "field state[1] = True is invalid: must be a number"),
     (_set(["state"], [0.0] * 5), "field model state count = 5 is invalid"),
-    (_set(["state", 6], 1e200), "the saved model state gives a non-finite value"),  # theta1_dot
-    (_set(["values", "tau1"], 10**400), "tau1 = inf is not a finite number"),
-    (_set(["values", "link1_length"], "%s%s%n"), "link1_length = '%s%s%n' is not a finite"),
+    (_set(["state", 6], 1e200), "field energy = nan is invalid: the saved model state gives a "
+                                "non-finite value"),  # from theta1_dot
+    (_set(["values", "tau1"], 10**400), "field tau1 = inf is invalid: must be a finite number"),
+    (_set(["values", "link1_length"], "%s%s%n"), "field link1_length = '%s%s%n' is invalid"),
     (_set(["values", "link1_length"], -0.5), "parameter link1_length = -0.5 is invalid"),
-    (_set(["values", "modes_link1"], 2.5), "modes_link1 = 2.5 is not a 32-bit integer"),
-    (_set(["values", "max_internal_steps"], 1e10), "max_internal_steps = 10000000000.0 is not"),
-    (_set(["time"], float("inf")), "its time inf is not a finite number"),
-    (_set(["time"], "%s%n"), "its time '%s%n' is not a finite number"),
-    (_set(["phase"], "%n%s"), "its phase '%n%s' is not one of"),
+    (_set(["values", "modes_link1"], 2.5), "field modes_link1 = 2.5 is invalid: must be a 32-bit"),
+    (_set(["values", "max_internal_steps"], 1e10), "field max_internal_steps = 10000000000 is"),
+    (_set(["time"], float("inf")), "field time = inf is invalid: must be a finite number"),
+    (_set(["time"], "%s%n"), "field time = '%s%n' is invalid"),
+    (_set(["phase"], "%n%s"), "field phase = '%n%s' is invalid: must be one of"),
     (_set(["model"], "%s%s%s%n"), "it is a state of '%s%s%s%n'"),
+    (lambda saved: saved["values"].pop("tau2"), "field tau2 is missing"),
     (lambda saved: saved.pop("memory"), "it lacks memory"),
 ]
 
@@ -341,10 +353,24 @@ def test_hostile_calls_through_fmpy_neither_crash_the_host_nor_give_fatal(python
         assert statuses[trigger] == ["discard", "discard"], (trigger, statuses)
         assert any(m.startswith("fmi2ExitInitializationMode: ") for m in messages[trigger])
     assert statuses["400-digit state"] == ["discard", "ok"]
-    assert any("its state is not a list of finite numbers" in m for m in messages["400-digit state"])
+    assert any("field theta = inf is invalid" in m for m in messages["400-digit state"])
     assert statuses["huge step"] == ["ok", "discard", "ok"]
     assert math.isfinite(report["theta_after_huge_step"]) and report["theta_after_huge_step"] > 1e304
-    for text in ("'%s%s%s%n'", "'%n%s'", "link_stiffness = '%s%n'"):
+    for text in ("'%s%s%s%n'", "'%n%s'", "field link_stiffness = '%s%n'"):
         assert any(text in m for m in messages["percent"]), (text, messages["percent"])
     assert statuses["percent"] == ["discard", "ok"]
     assert statuses["fresh instances"] == ["ok", "ok"]
+
+
+def test_phases_through_fmpy(open_fmu):
+    """pythonfmu forwards setupExperiment, enter/exitInitializationMode and terminate to
+    the slave, so the phases hold in a real host too."""
+    fmu = open_fmu("flexlink_slfm")
+    fmu.initialize()
+    fmu.slave.setupExperiment(startTime=5.0)  # after initialisation: would move the clock
+    assert fmu.step_status(1e-3, 5.0) == "discard"
+    assert fmu.errors()[-2] == "fmi2SetupExperiment is not allowed in stepping"
+    assert fmu.step_status(1e-3, 0.0) == "ok"
+    fmu.slave.terminate()
+    assert fmu.step_status(1e-3) == "discard"
+    assert fmu.errors()[-1].endswith("fmi2DoStep is not allowed in terminated")

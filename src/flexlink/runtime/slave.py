@@ -29,8 +29,8 @@ from typing import NamedTuple
 import numpy as np
 from pythonfmu.enums import Fmi2Status
 
-from .errors import ParameterError, StepError
-from .model import Model
+from .errors import ParameterError, StepError, number_text
+from .model import MEMORY_FIELD, Model
 
 # A master's time may differ from ours by accumulated rounding; more than this is a mismatch.
 TIME_TOLERANCE = 1e-9
@@ -56,10 +56,12 @@ def printf_safe(message: str) -> str:
 
 
 def shown(value) -> str:
-    """repr of an untrusted value, short enough for a message; never raises."""
+    """An untrusted value for a message, short: a number as the native FMUs print it, anything
+    else by repr; never raises."""
     try:
-        text = repr(value)
-    except Exception:  # a repr can fail (an int beyond Python's digit limit)
+        number = isinstance(value, (int, float)) and not isinstance(value, bool)
+        text = number_text(value) if number else repr(value)
+    except Exception:  # an int past Python's digit limit has no text
         text = f"<a {type(value).__name__}>"
     return text if len(text) <= SHOWN_LENGTH else text[:SHOWN_LENGTH] + "..."
 
@@ -110,6 +112,11 @@ def _zeros(references, type_name):
 
 class Refused(Exception):
     """A call refused for the reason given (a SlaveCore-internal signal, always caught)."""
+
+
+class Unreadable(NamedTuple):
+    """What fmi2DeSerializeFMUstate gives for bytes that are no saved state at all."""
+    reason: str
 
 
 class Restored(NamedTuple):
@@ -258,14 +265,15 @@ class SlaveCore:
             return
         start = finite_number(start_time)
         tolerance_defined = tolerance is not None and tolerance != 0  # 0: not defined
-        tolerance_bad = tolerance_defined and not (finite_number(tolerance) or 0.0) > 0.0
-        if start is None or tolerance_bad:
-            self._fail(f"fmi2SetupExperiment: start time {shown(start_time)} and tolerance "
-                       f"{shown(tolerance)} must be finite, the tolerance positive; the start "
-                       f"time stays {self._time!r}")
-            return
-        self._time = start
-        self._tolerance = float(tolerance) if tolerance_defined else None
+        if start is None:
+            self._fail(f"fmi2SetupExperiment: start time {shown(start_time)} is not finite; the "
+                       f"start time stays {shown(self._time)}")
+        elif tolerance_defined and not (finite_number(tolerance) or 0.0) > 0.0:
+            self._fail(f"fmi2SetupExperiment: tolerance {shown(tolerance)} must be finite and "
+                       "positive; the experiment was not set up")
+        else:
+            self._time = start
+            self._tolerance = float(tolerance) if tolerance_defined else None
 
     @entry_point("fmi2EnterInitializationMode")
     def enter_initialization_mode(self):
@@ -369,28 +377,34 @@ class SlaveCore:
         self._init_failure = None
 
     def _restored(self, saved) -> Restored:
-        """The checked fields of a saved state, or Refused naming the field. A blob from a
-        file may hold anything; the outputs are recomputed from the state, not read."""
+        """The checked fields of a saved state, or Refused naming the field (in the native
+        FMUs' words where they check the same). A blob from a file may hold anything; the
+        outputs are recomputed from the state, not read."""
         self._check_form(saved)
         values = self._saved_values(saved["values"])
         time = finite_number(saved["time"])
         if time is None:
-            raise Refused(f"its time {shown(saved['time'])} is not a finite number")
+            raise Refused(f"field time = {shown(saved['time'])} is invalid: must be a finite number")
         phase = saved["phase"]
         model = self._saved_model(values) if phase in (STEPPING, TERMINATED) else None
-        state = self._saved_numbers(saved, "state")
-        memory = self._saved_numbers(saved, "memory")
+        state, memory = self._saved_numbers(saved, "state"), self._saved_numbers(saved, "memory")
         if model is None and memory:
-            raise Refused("its integrator memory is set before initialisation")
-        checker = model or self._default_model
-        problem = checker.saved_state_problem(state, memory)  # the native FMUs' words
+            raise Refused(f"field {MEMORY_FIELD} = {shown(memory[0])} is invalid: must be empty "
+                          "before initialisation")
+        judge = model or self._default_model
+        try:
+            problem = judge.saved_state_problem(state, memory)
+        except ArithmeticError as error:  # outputs that overflow a Python float
+            problem = f"the saved model state gives outputs that cannot be computed ({described(error)})"
         if problem is not None:
             raise Refused(problem)
         state = np.array(state, dtype=float)
-        observed = self._outputs(checker, state, "its state gives")
+        observed = self._outputs(judge, state, "its state gives")
         return Restored(values, state, time, phase, memory, model, observed)
 
     def _check_form(self, saved) -> None:
+        if isinstance(saved, Unreadable):
+            raise Refused(f"the serialized state is unreadable ({saved.reason})")
         if not isinstance(saved, dict):
             raise Refused(f"it is a {type(saved).__name__}, not a saved state")
         if saved.get("model") != self.interface.model_identifier:
@@ -399,22 +413,24 @@ class SlaveCore:
         if missing:
             raise Refused(f"it lacks {', '.join(missing)}")
         if not isinstance(saved["phase"], str) or saved["phase"] not in PHASES:
-            raise Refused(f"its phase {shown(saved['phase'])} is not one of {', '.join(PHASES)}")
+            raise Refused(f"field phase = {shown(saved['phase'])} is invalid: must be one of "
+                          f"{', '.join(PHASES)}")
         if not isinstance(saved["values"], dict):
-            raise Refused("its variable values are not a table of names and numbers")
+            raise Refused("field values is invalid: must be a table of names and numbers")
 
     def _saved_values(self, saved_values: dict) -> dict[str, float]:
         values = {}
         for variable in self._set_by_master:
-            raw = saved_values.get(variable.name)
+            if variable.name not in saved_values:
+                raise Refused(f"field {variable.name} is missing")
+            raw = saved_values[variable.name]
             value = finite_number(raw)
             if value is None:
-                raise Refused(f"its variable values are incomplete or not numbers: "
-                              f"{variable.name} = {shown(raw)} is not a finite number")
+                raise Refused(f"field {variable.name} = {shown(raw)} is invalid: must be a finite number")
             if variable.type == "Integer" and not (
                     value == int(value) and INT32_RANGE[0] <= value <= INT32_RANGE[1]):
-                raise Refused(f"its variable values are not valid: {variable.name} = {shown(raw)} "
-                              "is not a 32-bit integer")
+                raise Refused(f"field {variable.name} = {shown(raw)} is invalid: must be a 32-bit "
+                              "whole number")
             values[variable.name] = value
         return values
 
@@ -434,10 +450,19 @@ class SlaveCore:
 
     @staticmethod
     def _saved_numbers(saved, key: str) -> list[float]:
+        """The list `saved[key]` as floats (an int past the float range becomes inf, which
+        the model's check names); Refused for anything that is not a list of numbers."""
         raw = saved[key]
-        numbers = [finite_number(x) for x in raw] if isinstance(raw, list) else [None]
-        if None in numbers:
-            raise Refused(f"its {key} is not a list of finite numbers")
+        if not isinstance(raw, list):
+            raise Refused(f"field {key} = {shown(raw)} is invalid: must be a list of numbers")
+        numbers = []
+        for k, x in enumerate(raw):
+            if isinstance(x, bool) or not isinstance(x, (int, float)):
+                raise Refused(f"field {key}[{k}] = {shown(x)} is invalid: must be a number")
+            try:
+                numbers.append(float(x))
+            except OverflowError:
+                numbers.append(math.copysign(math.inf, x))
         return numbers
 
 
@@ -456,4 +481,4 @@ def state_from_bytes(blob: bytes):
         # finite) instead of an int that no float conversion or repr can take
         return json.loads(bytes(blob).decode("utf-8"), parse_int=float)
     except Exception as error:  # bad UTF-8 or JSON, nesting too deep, ...
-        return {"model": f"<unreadable serialized state: {described(error)}>"}
+        return Unreadable(described(error))
