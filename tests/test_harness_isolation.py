@@ -1,5 +1,6 @@
 """Each case runs in its own worker: an FMU that aborts the process or hangs fails only its
-own case; a missing or unloadable FMU fails its case with fmpy's message and the FMU's log."""
+own case; an FMU whose binary will not load fails its case with fmpy's message and the FMU's
+log; a missing file or one that is not a zip is refused (exit 2) before anything runs."""
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
@@ -44,21 +45,19 @@ def test_aborting_and_hanging_fmus_fail_only_their_own_cases(python_fmus, misbeh
     assert "about to abort" in (tmp_path / "report" / "slfm_pulse__aborting_fmu" / "fmu.log").read_text()
 
 
-def test_missing_fmu_fails_its_case_with_fmpys_message(python_fmus, tmp_path, capsys):
+def test_missing_fmu_is_named_and_refused(python_fmus, tmp_path, capsys):
     missing = tmp_path / "flexlink_slfm_nowhere.fmu"
-    code, out, _ = run_cli(capsys, "validate", "--fmu", missing, "--fmu", python_fmus["flexlink_slfm"],
-                           "--scenario", PULSE, "--report", tmp_path / "report")
-    assert code == 1
-    assert "slfm_pulse[flexlink_slfm_nowhere]" in out and "fmpy:" in out and "No such file" in out
-    assert "PASS" in next(line for line in out.splitlines() if line.startswith("slfm_pulse[flexlink_slfm] "))
+    code, out, err = run_cli(capsys, "validate", "--fmu", missing, "--fmu", python_fmus["flexlink_slfm"],
+                             "--scenario", PULSE, "--report", tmp_path / "report")
+    assert code == 2 and err == f"error: --fmu {missing}: no such file\n"
+    assert not (tmp_path / "report").exists()
 
 
-def test_fmu_that_will_not_load_fails_its_case(tmp_path, capsys):
+def test_fmu_that_is_not_a_zip_is_named_and_refused(tmp_path, capsys):
     broken = tmp_path / "flexlink_slfm_broken.fmu"
     broken.write_bytes(b"this is not a zip file")
-    code, out, _ = run_cli(capsys, "validate", "--fmu", broken, "--scenario", PULSE, "--report", tmp_path / "report")
-    assert code == 1
-    assert "ERROR" in out and "fmpy: BadZipFile" in out
+    code, out, err = run_cli(capsys, "validate", "--fmu", broken, "--scenario", PULSE, "--report", tmp_path / "report")
+    assert code == 2 and err == f"error: --fmu {broken}: not an FMU (an FMU is a zip file)\n"
 
 
 def test_fmu_whose_binary_fails_to_load_reports_the_log(python_fmus, tmp_path, capsys):

@@ -11,13 +11,15 @@ import shutil
 import sys
 import tempfile
 import zipfile
+from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 
 from pythonfmu import FmuBuilder
 
 from .catalog import MODELS
 from .model_description import deterministic_guid, model_description
-from .native import build_native_fmu
+from .native import build_native_fmu, native_identifier
 from .paths import SLAVE_TEMPLATE
 
 RUNTIME = Path(__file__).resolve().parent / "runtime"
@@ -92,8 +94,23 @@ def build_python_fmu(model_identifier: str, out_dir: Path, model=None,
     return Path(fmu)
 
 
-def build_all(out_dir: Path, models: list[str] | None = None) -> list[Path]:
-    """Both variants of every model: dist/python/<id>.fmu and dist/native/<id>_native.fmu."""
-    models = models or list(MODELS)
-    return ([build_python_fmu(m, Path(out_dir) / "python") for m in models]
-            + [build_native_fmu(m, Path(out_dir) / "native") for m in models])
+def fmu_builders(out_dir: Path) -> dict[str, Callable[[], Path]]:
+    """FMU model identifier -> a function that builds that FMU into out_dir: the pythonfmu
+    variant of every model into out_dir/python/, the native one into out_dir/native/."""
+    out_dir = Path(out_dir)
+    builders = {m: partial(build_python_fmu, m, out_dir / "python") for m in MODELS}
+    builders |= {native_identifier(m): partial(build_native_fmu, m, out_dir / "native") for m in MODELS}
+    return builders
+
+
+def build_all(out_dir: Path, identifiers: list[str] | None = None) -> list[Path]:
+    """The named FMUs (all six by default); an unknown name raises UnknownModel first."""
+    builders = fmu_builders(out_dir)
+    unknown = [name for name in identifiers or [] if name not in builders]
+    if unknown:
+        raise UnknownModel(f"unknown model {unknown[0]!r}; valid: {', '.join(builders)}")
+    return [builders[name]() for name in identifiers or builders]
+
+
+class UnknownModel(ValueError):
+    """A model identifier that is not one of the FMUs this project builds."""

@@ -1,28 +1,55 @@
-"""The `flexlink` command: a thin layer over the library."""
+"""The `flexlink` command: a thin layer over the library.
+
+Input a user can get wrong (an unknown model, a bad scenario, a missing FMU, a compiler that
+fails) is one `error:` message on stderr and exit status 2, never a traceback.
+"""
 from __future__ import annotations
 
 import argparse
 import sys
+import zipfile
 from pathlib import Path
+
+from . import __version__
+
+EXIT_UNUSABLE_INPUT = 2
+
+
+class UsageError(Exception):
+    """Input the CLI refuses before running anything."""
 
 
 def _build(args) -> int:
     from .build import build_all
-    for fmu in build_all(Path(args.out), args.model or None):
+    for fmu in build_all(Path(args.out), args.model):
         print(f"built {fmu}")
     return 0
 
 
+def _check_fmu_paths(paths) -> None:
+    for path in paths or []:
+        if not Path(path).is_file():
+            raise UsageError(f"--fmu {path}: no such file")
+        if not zipfile.is_zipfile(path):
+            raise UsageError(f"--fmu {path}: not an FMU (an FMU is a zip file)")
+
+
 def _validate(args) -> int:
     from .harness.validate import validate
+    _check_fmu_paths(args.fmu)
     return validate(scenario_paths=args.scenario, fmu_paths=args.fmu, dist=args.dist,
                     reference=args.reference, report=args.report, junit=args.junit,
-                    jobs=args.jobs, timeout=args.timeout)
+                    jobs=args.jobs, timeout=args.timeout, harness=args.harness)
 
 
 def _reference(args) -> int:
     from .harness.validate import regenerate
-    return regenerate(scenario_paths=args.scenario, update=args.update_reference, out_dir=args.out)
+    from .paths import is_installed_data
+    if args.update_reference and is_installed_data(args.harness):
+        raise UsageError(f"--update-reference would rewrite the scenarios installed with the "
+                         f"package ({args.harness}); copy them and pass --harness COPY")
+    return regenerate(scenario_paths=args.scenario, update=args.update_reference,
+                      out_dir=args.out, harness=args.harness)
 
 
 def _docs(args) -> int:
@@ -32,55 +59,73 @@ def _docs(args) -> int:
     return 0
 
 
-def _harness_errors(run):
-    """Unusable input (a bad scenario, CSV or option) is one clear message and exit 2."""
+def _user_errors(run):
+    """Unusable input is one clear message and exit 2."""
     def guarded(args) -> int:
+        from .build import UnknownModel
         from .harness.errors import HarnessInputError
+        from .toolchain import CompileError
         try:
             return run(args)
-        except HarnessInputError as error:
+        except (UsageError, UnknownModel, HarnessInputError, CompileError) as error:
             print(f"error: {error}", file=sys.stderr)
-            return 2
+            return EXIT_UNUSABLE_INPUT
     return guarded
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="flexlink", description=__doc__)
-    commands = parser.add_subparsers(dest="command", required=True)
+def _harness_option(parser) -> None:
+    from .paths import HARNESS
+    parser.add_argument("--harness", default=str(HARNESS), type=Path,
+                        help="folder of case folders (<case>/scenario.toml) to run instead of the "
+                             "bundled scenarios")
+
+
+def parser() -> argparse.ArgumentParser:
+    main_parser = argparse.ArgumentParser(prog="flexlink", description=__doc__.split("\n")[0])
+    main_parser.add_argument("--version", action="version", version=f"flexlink-fmu {__version__}")
+    commands = main_parser.add_subparsers(dest="command", required=True)
 
     build = commands.add_parser(
         "build", help="build every FMU: pythonfmu into OUT/python/, native C into OUT/native/")
     build.add_argument("--out", default="dist", help="output folder (default: dist)")
-    build.add_argument("--model", action="append", help="build only this model identifier")
-    build.set_defaults(run=_build)
+    build.add_argument("--model", action="append",
+                       help="build only the FMU of this model identifier (repeatable): "
+                            "flexlink_slfm is the pythonfmu FMU, flexlink_slfm_native the C one")
+    build.set_defaults(run=_user_errors(_build))
 
     validate = commands.add_parser("validate", help="run every FMU on every validation scenario "
                                    "and compare with the reference data (exit 0 pass, 1 fail, 2 unusable input)")
     validate.add_argument("--fmu", action="append", help="validate this FMU (repeatable) instead of dist/")
-    validate.add_argument("--scenario", action="append", help="scenario file or case folder (repeatable; default: all of harness/)")
-    validate.add_argument("--reference", help="folder of reference sets, one subfolder per case (default: harness/)")
+    validate.add_argument("--scenario", action="append", help="scenario file or case folder (repeatable; default: every case of --harness)")
+    _harness_option(validate)
+    validate.add_argument("--reference", help="folder of reference sets, one subfolder per case (default: the case folders)")
     validate.add_argument("--report", default="report", help="report folder (default: report)")
     validate.add_argument("--junit", help="write JUnit XML here")
     validate.add_argument("--dist", default="dist", help="folder of built FMUs (default: dist)")
     validate.add_argument("--jobs", type=int, default=2, help="cases run in parallel (default: 2)")
     validate.add_argument("--timeout", type=float, help="seconds per case (default: the scenario's, 120)")
-    validate.set_defaults(run=_harness_errors(_validate))
+    validate.set_defaults(run=_user_errors(_validate))
 
     reference = commands.add_parser("reference", help="regenerate the reference data with the "
                                     "independent solver")
     reference.add_argument("--update-reference", action="store_true",
-                           help="overwrite the committed reference data under harness/")
+                           help="overwrite the reference data in the case folders of --harness")
     reference.add_argument("--scenario", action="append", help="scenario file or case folder (repeatable)")
+    _harness_option(reference)
     reference.add_argument("--out", default="build/reference",
-                           help="where to write without --update-reference (default: build/reference)")
-    reference.set_defaults(run=_harness_errors(_reference))
+                           help="where to write without --update-reference, relative to the "
+                                "current folder (default: build/reference)")
+    reference.set_defaults(run=_user_errors(_reference))
 
     docs = commands.add_parser("docs", help="regenerate the interface tables of docs/models.md")
     docs.add_argument("--page", default="docs/models.md",
                       help="the page holding the generated block (default: docs/models.md)")
     docs.set_defaults(run=_docs)
+    return main_parser
 
-    args = parser.parse_args(argv)
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
     return args.run(args)
 
 
