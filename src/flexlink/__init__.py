@@ -1,3 +1,5 @@
 """flexlink-fmu: flexible-link manipulator models as FMI 2.0 co-simulation FMUs."""
 
-__version__ = "0.1.0"
+__version__ = "0.1.0"  # the one place the version is kept (pyproject.toml reads it)
+# what every modelDescription shows its users (author and licence are pyproject.toml's)
+COPYRIGHT = "Copyright (c) 2026, the flexlink-fmu maintainers"

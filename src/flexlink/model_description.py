@@ -75,6 +75,15 @@ def _scalar_variable(parent: Element, variable: Variable) -> None:
     SubElement(scalar, variable.type, typed)
 
 
+def package_attributes() -> dict[str, str]:
+    """author, version, copyright and license: what FMI tools show about an FMU's origin."""
+    from importlib.metadata import metadata
+    from . import COPYRIGHT, __version__
+    package = metadata("flexlink-fmu")
+    return {"author": package["Author"], "version": __version__, "copyright": COPYRIGHT,
+            "license": f"{package['License-Expression']} (the LICENSE file of flexlink-fmu)"}
+
+
 def model_description(interface: ModelInterface, *, guid: str, model_identifier: str,
                       generation_tool: str, needs_execution_tool: bool,
                       source_files: list[str] = ()) -> bytes:
@@ -84,6 +93,7 @@ def model_description(interface: ModelInterface, *, guid: str, model_identifier:
         "modelName": interface.model_name,
         "guid": guid,
         "description": interface.description,
+        **package_attributes(),
         "generationTool": generation_tool,
         "variableNamingConvention": "flat",
         "numberOfEventIndicators": "0",
