@@ -25,6 +25,29 @@ def _reference(args) -> int:
     return regenerate(scenario_paths=args.scenario, update=args.update_reference, out_dir=args.out)
 
 
+def _sweep(args) -> int:
+    from .sweep import execute
+    from .sweep.output import check_out_folder, summary_text, write_results
+    from .sweep.spec import load_spec
+    from .harness.errors import HarnessInputError
+    for option, value in (("--workers", args.workers), ("--batch-size", args.batch_size)):
+        if value is not None and value < 1:
+            raise HarnessInputError(option, f"{value!r} must be at least 1")
+    spec = load_spec(Path(args.spec))
+    try:
+        check_out_folder(Path(args.out), spec)
+        from .sweep.execute import Progress
+        from .sweep import _grid_points
+        progress = Progress(spec.count * _grid_points(spec) + 1)
+        result = execute(spec, scheduler=args.scheduler, workers=args.workers,
+                         batch_size=args.batch_size, progress=progress)
+        write_results(result, Path(args.out))
+        print(summary_text(result, Path(args.out)))
+    finally:
+        spec.cleanup()
+    return 0
+
+
 def _docs(args) -> int:
     from .docs import update_readme
     changed = update_readme(Path(args.readme))
@@ -74,6 +97,16 @@ def main(argv: list[str] | None = None) -> int:
     reference.add_argument("--out", default="build/reference",
                            help="where to write without --update-reference (default: build/reference)")
     reference.set_defaults(run=_harness_errors(_reference))
+
+    sweep = commands.add_parser("sweep", help="run an FMU over varied parameters on Dask and write "
+                                "a table, plots and index.html (exit 2 on a bad spec)")
+    sweep.add_argument("spec", help="sweep spec (TOML)")
+    sweep.add_argument("--out", required=True, help="results folder")
+    sweep.add_argument("--scheduler", help="address of a running Dask scheduler (default: a local "
+                       "cluster started for this sweep)")
+    sweep.add_argument("--workers", type=int, help="worker processes of the local cluster (default: one per core)")
+    sweep.add_argument("--batch-size", type=int, help="runs per Dask task (default: about four tasks per worker)")
+    sweep.set_defaults(run=_harness_errors(_sweep))
 
     docs = commands.add_parser("docs", help="regenerate the README's interface tables")
     docs.add_argument("--readme", default="README.md")

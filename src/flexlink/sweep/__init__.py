@@ -1,0 +1,110 @@
+"""Parameter sweeps: many runs of one FMU with varied parameters, on Dask distributed.
+
+    from flexlink import sweep
+    table = sweep.run("examples/sweeps/amm_payload.toml")          # a pandas DataFrame
+    table = sweep.run(spec, out="build/sweep", scheduler="tcp://host:8786")
+
+`flexlink sweep SPEC.toml --out DIR` is the same from the command line.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .batch import RunPlan, RunResult, metric_columns
+from .execute import Cluster, Progress, default_batch_size, run_in_process, run_on_dask
+from .sampling import sample_table
+from .spec import SweepSpec, load_spec
+
+NOMINAL = -1  # run number of the run with every parameter at its nominal value
+
+
+@dataclass
+class SweepResult:
+    spec: SweepSpec
+    table: "pandas.DataFrame"     # one row per run: parameters, status, error, metrics
+    nominal: RunResult
+    times: np.ndarray             # decimated communication points of the trajectories
+    trajectories: np.ndarray      # runs x points x outputs (NaN for failed runs)
+    wall_time: float
+    workers: int                  # 0: run in this process without Dask
+
+
+def plan_of(spec: SweepSpec) -> RunPlan:
+    variables, grid = spec.fmu.variables, spec.grid
+    steps = grid.count
+    changes = sorted({0, *(k for s in spec.inputs for k in s.edges if k < steps)})
+    every = max(1, math.ceil(steps / (spec.trajectory_points - 1)))
+    return RunPlan(
+        fmu_bytes=spec.fmu.path.read_bytes(), identifier=spec.fmu.identifier, guid=spec.fmu.guid,
+        tolerance=spec.fmu.tolerance, start=grid.start, step=grid.step, steps=steps,
+        input_refs=tuple(variables[s.name].value_reference for s in spec.inputs),
+        input_changes=tuple((k, tuple(s.value_at_index(k) for s in spec.inputs)) for k in changes),
+        fixed=tuple((variables[n].value_reference, v) for n, v in spec.start_values.items()),
+        parameter_refs=tuple(variables[p.name].value_reference for p in spec.parameters),
+        output_names=tuple(o.name for o in spec.outputs),
+        output_refs=tuple(variables[o.name].value_reference for o in spec.outputs),
+        settling_bands=tuple(o.settling_band for o in spec.outputs),
+        reference=spec.reference, trajectory_every=every)
+
+
+def nominal_values(spec: SweepSpec) -> tuple[float, ...]:
+    return tuple(spec.start_values.get(p.name, spec.fmu.variables[p.name].start) for p in spec.parameters)
+
+
+def execute(spec: SweepSpec, scheduler: str | None = None, workers: int | None = None,
+            batch_size: int | None = None, in_process: bool = False, progress=None) -> SweepResult:
+    """Run every sample and the nominal run. `in_process`: no Dask (the reference the Dask
+    runs are checked against, and the benchmark's bare loop)."""
+    import pandas
+    plan = plan_of(spec)
+    values = sample_table(spec.parameters, spec.method, spec.count, spec.seed)
+    samples = [(run, tuple(row)) for run, row in enumerate(values.tolist())]
+    samples.append((NOMINAL, nominal_values(spec)))
+    started = time.perf_counter()
+    if in_process:
+        size = batch_size or default_batch_size(len(samples), 1)
+        results, used = run_in_process(plan, samples, size, progress), 0
+    else:
+        with Cluster(scheduler, workers) as cluster:
+            used = cluster.workers
+            size = batch_size or default_batch_size(len(samples), used)
+            results = run_on_dask(cluster.client, plan, samples, size, progress)
+    wall = time.perf_counter() - started
+    nominal = results.pop()
+    table = pandas.DataFrame(values, columns=[p.name for p in spec.parameters])
+    table.insert(0, "run", np.arange(len(results)))
+    table["status"] = [r.status for r in results]
+    table["error"] = [r.error for r in results]
+    table["stopped_at"] = [r.stopped_at for r in results]
+    for column in metric_columns(plan):
+        table[column] = [r.metrics[column] for r in results]
+    times = plan.times()[::plan.trajectory_every]
+    trajectories = np.stack([r.trajectory for r in results])
+    return SweepResult(spec, table, nominal, times, trajectories, wall, used)
+
+
+def run(spec, out: str | Path | None = None, scheduler: str | None = None, workers: int | None = None,
+        batch_size: int | None = None, progress: bool = False):
+    """Run a sweep (a SweepSpec or the path of its TOML file); returns the table of runs as a
+    pandas DataFrame and, with `out`, writes the full results folder there."""
+    owned = not isinstance(spec, SweepSpec)
+    spec = load_spec(Path(spec)) if owned else spec
+    try:
+        bar = Progress(spec.count * max(1, _grid_points(spec)) + 1) if progress else None
+        result = execute(spec, scheduler, workers, batch_size, progress=bar)
+        if out is not None:
+            from .output import write_results
+            write_results(result, Path(out))
+        return result.table
+    finally:
+        if owned:
+            spec.cleanup()
+
+
+def _grid_points(spec: SweepSpec) -> int:
+    return math.prod(len(p.values) for p in spec.parameters if not p.is_random)

@@ -1,0 +1,229 @@
+"""What a worker does: run a batch of samples on one FMU instance.
+
+The FMU is unpacked once per worker process (cached by the hash of its bytes) and one
+instance is reused across the runs of a batch through fmi2Reset, so loading and unzipping do
+not dominate. The master loop is fmpy's lower-level FMU2Slave API: set the inputs where they
+change, fmi2DoStep, read the outputs at every communication point. A run that fails (an error
+status, a non-finite output) becomes a row with its error; the instance is then replaced, so
+a failed run cannot leak into the next one.
+"""
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import math
+import tempfile
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .metrics import output_metrics
+
+STATUS_NAMES = {1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
+LOG_KEEP = 20  # FMU messages kept per failed run
+
+
+@dataclass(frozen=True)
+class RunPlan:
+    """Everything a worker needs for any run of a sweep: small, picklable, and the same for
+    every batch."""
+
+    fmu_bytes: bytes
+    identifier: str
+    guid: str
+    tolerance: float | None
+    start: float
+    step: float
+    steps: int
+    input_refs: tuple[int, ...]
+    input_changes: tuple[tuple[int, tuple[float, ...]], ...]  # (step index, every input's value)
+    fixed: tuple[tuple[int, float], ...]                       # (value reference, value)
+    parameter_refs: tuple[int, ...]                            # columns of a sample, in order
+    output_names: tuple[str, ...]
+    output_refs: tuple[int, ...]
+    settling_bands: tuple[float, ...]
+    reference: dict | None                                     # output -> (time, values)
+    trajectory_every: int
+
+    @property
+    def digest(self) -> str:
+        return hashlib.sha256(self.fmu_bytes).hexdigest()
+
+    def times(self) -> np.ndarray:
+        # the same expression as the harness's Grid.time: start + k * step
+        return self.start + np.arange(self.steps + 1) * self.step
+
+
+@dataclass
+class RunResult:
+    run: int
+    status: str                 # "ok" or "failed"
+    error: str
+    stopped_at: float           # time reached (s): the stop time when the run completed
+    metrics: dict[str, float]   # "<output>.<metric>" -> value (NaN for a failed run)
+    trajectory: np.ndarray      # decimated outputs, shape (points, outputs); NaN where not reached
+
+
+class RunFailed(Exception):
+    def __init__(self, message: str, time: float):
+        super().__init__(message)
+        self.time = time
+
+
+_UNPACKED: dict[str, Path] = {}  # per worker process: FMU digest -> unzip folder
+
+
+def unpacked(plan: RunPlan) -> Path:
+    digest = plan.digest
+    if digest not in _UNPACKED:
+        folder = Path(tempfile.mkdtemp(prefix=f"flexlink_sweep_{digest[:12]}_"))
+        archive = folder / "model.fmu"
+        archive.write_bytes(plan.fmu_bytes)
+        with zipfile.ZipFile(archive) as fmu:
+            fmu.extractall(folder / "unzipped")
+        _UNPACKED[digest] = folder / "unzipped"
+    return _UNPACKED[digest]
+
+
+class Instance:
+    """One FMU instance with its log; `reset` makes it ready for the next run."""
+
+    def __init__(self, plan: RunPlan):
+        from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+        from fmpy.fmi1 import calloc, free
+        from fmpy.logging import addLoggerProxy
+        self.plan = plan
+        self.messages: list[str] = []
+        self.slave = FMU2Slave(guid=plan.guid, unzipDirectory=str(unpacked(plan)),
+                               modelIdentifier=plan.identifier, instanceName="sweep")
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        addLoggerProxy(ctypes.byref(callbacks))  # formats the FMU's printf-style message
+        self.callbacks = callbacks  # kept alive as long as the instance
+        self.slave.instantiate(callbacks=callbacks, loggingOn=False)
+        self.fresh = True
+        n_in, n_out = len(plan.input_refs), len(plan.output_refs)
+        self._in_refs = (ctypes.c_uint * n_in)(*plan.input_refs)
+        self._in_values = (ctypes.c_double * n_in)()
+        self._out_refs = (ctypes.c_uint * n_out)(*plan.output_refs)
+        self._out_values = (ctypes.c_double * n_out)()
+        self._out_view = np.ctypeslib.as_array(self._out_values)
+
+    def _log(self, environment, instance, status, category, message):
+        text = message.decode(errors="replace") if isinstance(message, bytes) else str(message)
+        self.messages.append(text)
+        del self.messages[:-LOG_KEEP]
+
+    def close(self) -> None:
+        # the library stays loaded for the next instance: unloading a pythonfmu binary from
+        # a process that keeps running Python is not safe
+        self.slave.fmi2FreeInstance(self.slave.component)
+
+    def simulate(self, values: np.ndarray) -> np.ndarray:
+        """Outputs at every communication point, shape (steps + 1, outputs); RunFailed on an
+        error status."""
+        from fmpy.fmi1 import FMICallException
+        self.messages.clear()
+        self.k = -1  # the step being taken; -1 during set-up
+        try:
+            return self._simulate(values)
+        except FMICallException as error:
+            status = STATUS_NAMES.get(error.status, str(error.status))
+            time = self.plan.start + max(self.k, 0) * self.plan.step
+            raise RunFailed(f"{error.function} returned {status} at t = {time:.6g} s"
+                            f"{self._last_message()}", time) from None
+
+    def _simulate(self, values: np.ndarray) -> np.ndarray:
+        plan, slave = self.plan, self.slave
+        if not self.fresh:
+            slave.reset()
+        self.fresh = False
+        slave.setupExperiment(tolerance=plan.tolerance, startTime=plan.start)
+        refs = [r for r, _ in plan.fixed] + list(plan.parameter_refs)
+        slave.setReal(refs, [v for _, v in plan.fixed] + [float(v) for v in values])
+        slave.enterInitializationMode()
+        slave.exitInitializationMode()
+        y = np.empty((plan.steps + 1, len(plan.output_refs)))
+        changes = dict(plan.input_changes)
+        component, h = slave.component, plan.step
+        self._read(y, 0)
+        for k in range(plan.steps):
+            self.k = k
+            if k in changes:
+                self._in_values[:] = changes[k]
+                slave.fmi2SetReal(component, self._in_refs, len(self._in_refs), self._in_values)
+            slave.fmi2DoStep(component, plan.start + k * h, h, 1)
+            self._read(y, k + 1)
+        return y
+
+    def _read(self, y, k) -> None:
+        self.slave.fmi2GetReal(self.slave.component, self._out_refs, len(self._out_refs), self._out_values)
+        y[k] = self._out_view
+
+    def _last_message(self) -> str:
+        return f": {self.messages[-1].strip()}" if self.messages else ""
+
+
+def run_batch(plan: RunPlan, samples: list[tuple[int, tuple[float, ...]]]) -> list[RunResult]:
+    """One row per sample, in the order given. Never raises for a run's own failure."""
+    results = []
+    instance = None
+    for run, values in samples:
+        try:
+            instance = instance or Instance(plan)
+            results.append(_run_one(plan, instance, run, np.asarray(values, dtype=float)))
+        except Exception as error:
+            results.append(_failed(plan, run, f"{type(error).__name__}: {error}", plan.start))
+        if results[-1].status != "ok" and instance is not None:
+            _discard(instance)
+            instance = None
+    if instance is not None:
+        instance.close()
+    return results
+
+
+def _discard(instance: Instance) -> None:
+    try:
+        instance.close()
+    except Exception:  # an instance in the error state may refuse to be freed; drop it
+        pass
+
+
+def _run_one(plan: RunPlan, instance: Instance, run: int, values: np.ndarray) -> RunResult:
+    times = plan.times()
+    try:
+        y = instance.simulate(values)
+    except RunFailed as failure:
+        return _failed(plan, run, str(failure), failure.time)
+    bad = ~np.isfinite(y)
+    if bad.any():
+        k, j = np.argwhere(bad)[0]
+        return _failed(plan, run, f"non-finite {plan.output_names[j]} = {y[k, j]} at t = {times[k]:.6g} s",
+                       float(times[k]))
+    metrics = {}
+    for j, name in enumerate(plan.output_names):
+        reference = plan.reference.get(name) if plan.reference else None
+        for metric, value in output_metrics(times, y[:, j], plan.settling_bands[j], reference).items():
+            metrics[f"{name}.{metric}"] = value
+    return RunResult(run, "ok", "", float(times[-1]), metrics, y[::plan.trajectory_every].copy())
+
+
+def metric_columns(plan: RunPlan) -> list[str]:
+    from .metrics import L1, NAMES
+    columns = []
+    for name in plan.output_names:
+        has_reference = plan.reference is not None and name in plan.reference
+        columns += [f"{name}.{m}" for m in NAMES + ((L1,) if has_reference else ())]
+    return columns
+
+
+def _failed(plan: RunPlan, run: int, message: str, time: float) -> RunResult:
+    points = len(range(0, plan.steps + 1, plan.trajectory_every))
+    nan = math.nan
+    return RunResult(run, "failed", message, float(time), {c: nan for c in metric_columns(plan)},
+                     np.full((points, len(plan.output_names)), nan))

@@ -1,0 +1,29 @@
+"""The built-in metrics of one output's trajectory y(t) on the communication grid."""
+from __future__ import annotations
+
+import numpy as np
+
+NAMES = ("max", "min", "final", "rms", "peak_time", "settling_time")
+L1 = "l1_error"
+
+
+def settling_time(t: np.ndarray, y: np.ndarray, band_fraction: float) -> float:
+    """The first time from which y stays within band_fraction * (max y - min y) of its final
+    value until the end."""
+    band = band_fraction * (np.max(y) - np.min(y))
+    outside = np.flatnonzero(np.abs(y - y[-1]) > band)
+    return float(t[0]) if len(outside) == 0 else float(t[outside[-1] + 1])
+
+
+def output_metrics(t: np.ndarray, y: np.ndarray, band_fraction: float,
+                   reference: tuple[np.ndarray, np.ndarray] | None = None) -> dict[str, float]:
+    """max, min, final value, RMS (sqrt of the mean of y^2 over the samples), peak time (where
+    |y| is largest, the first such sample), settling time, and with a reference the L1 norm of
+    the error, sum_k |y_k - y_ref(t_k)| (the thesis's Table 2.3 norm)."""
+    values = {"max": float(np.max(y)), "min": float(np.min(y)), "final": float(y[-1]),
+              "rms": float(np.sqrt(np.mean(y * y))), "peak_time": float(t[int(np.argmax(np.abs(y)))]),
+              "settling_time": settling_time(t, y, band_fraction)}
+    if reference is not None:
+        from ..harness.metrics import reference_at
+        values[L1] = float(np.sum(np.abs(y - reference_at(t, *reference))))
+    return values

@@ -1,0 +1,104 @@
+"""A sweep's results folder: the table (parquet and CSV), summary statistics, decimated
+trajectories, plots and index.html; and the one-screen summary for the terminal."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..harness.errors import HarnessInputError
+
+TABLE = "samples.parquet"
+TABLE_CSV = "samples.csv"
+SUMMARY = "summary.csv"
+TRAJECTORIES = "trajectories.npz"
+PERCENTILES = (5, 25, 50, 75, 95)
+
+
+def check_out_folder(out: Path, spec) -> None:
+    """Before anything runs: the folder must be creatable and must not hold the spec or FMU."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise HarnessInputError("--out", f"{out} exists and is not a folder")
+    for path in (spec.path, spec.fmu.path):
+        if Path(path).resolve().parent == out.resolve():
+            raise HarnessInputError("--out", f"{out} holds {path}; choose a folder of its own for the results")
+
+
+def metric_columns(table) -> list[str]:
+    return [c for c in table.columns if "." in c]
+
+
+def summary(table):
+    """Per metric: count of finished runs, mean, standard deviation, min, percentiles, max."""
+    import pandas
+    ok = table[table["status"] == "ok"]
+    rows = []
+    for column in metric_columns(table):
+        values = ok[column].to_numpy(dtype=float)
+        stats = {"metric": column, "runs": len(values)}
+        if len(values):
+            stats.update(mean=np.mean(values), std=np.std(values), min=np.min(values),
+                         **{f"p{q}": np.percentile(values, q) for q in PERCENTILES}, max=np.max(values))
+        rows.append(stats)
+    return pandas.DataFrame(rows)
+
+
+def spearman(table, parameters: list[str]):
+    """Rank correlation of every metric with every parameter over the finished runs (NaN for
+    a constant column)."""
+    import pandas
+    from scipy.stats import spearmanr
+    ok = table[table["status"] == "ok"]
+    result = pandas.DataFrame(index=metric_columns(table), columns=parameters, dtype=float)
+    for metric in result.index:
+        for parameter in parameters:
+            x, y = ok[parameter].to_numpy(float), ok[metric].to_numpy(float)
+            if len(x) > 2 and np.ptp(x) > 0 and np.ptp(y) > 0:
+                result.loc[metric, parameter] = spearmanr(x, y).statistic
+    return result
+
+
+def write_results(result, out: Path) -> Path:
+    from ..harness.report import write_sweep_report
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    table = result.table
+    table.to_parquet(out / TABLE, index=False)
+    table.to_csv(out / TABLE_CSV, index=False, float_format="%.17g")
+    stats = summary(table)
+    stats.to_csv(out / SUMMARY, index=False, float_format="%.17g")
+    names = [o.name for o in result.spec.outputs]
+    np.savez_compressed(out / TRAJECTORIES, time=result.times, runs=table["run"].to_numpy(),
+                        nominal=result.nominal.trajectory,
+                        **{name: result.trajectories[:, :, j] for j, name in enumerate(names)})
+    correlations = spearman(table, [p.name for p in result.spec.parameters])
+    return write_sweep_report(result, stats, correlations, out)
+
+
+def summary_text(result, out: Path | None = None) -> str:
+    """The closing screen: runs, failures, time, and the spread of the main metrics."""
+    table = result.table
+    failed = table[table["status"] != "ok"]
+    where = "in this process" if result.workers == 0 else f"on {result.workers} Dask worker(s)"
+    lines = [f"{len(table)} runs ({len(table) - len(failed)} ok, {len(failed)} failed) "
+             f"in {result.wall_time:.1f} s {where}: {len(table) / result.wall_time:.1f} runs/s"]
+    stats = summary(table).set_index("metric")
+    rows = [("metric", "p5", "p50", "p95", "nominal")]
+    for output in result.spec.outputs:
+        for metric in ("max", "min", "final", "settling_time"):
+            column = f"{output.name}.{metric}"
+            if column in stats.index and stats.loc[column, "runs"]:
+                s = stats.loc[column]
+                unit = "s" if metric.endswith("time") else output.unit
+                rows.append((f"{column} [{unit}]", f"{s['p5']:.4g}", f"{s['p50']:.4g}", f"{s['p95']:.4g}",
+                             f"{result.nominal.metrics.get(column, float('nan')):.4g}"))
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip() for r in rows]
+    for _, row in failed.head(5).iterrows():
+        lines.append(f"run {row['run']} failed: {row['error']}")
+    if len(failed) > 5:
+        lines.append(f"... {len(failed) - 5} more failed runs in the table")
+    if out is not None:
+        lines.append(f"results: {Path(out) / 'index.html'}")
+    return "\n".join(lines)

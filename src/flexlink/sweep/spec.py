@@ -1,0 +1,355 @@
+"""Sweep spec files (TOML): which FMU, which inputs and time grid, which parameters vary and
+how, which outputs are measured.
+
+Loading checks everything before anything runs, like scenario files: TOML syntax, known keys,
+the FMU's variables, and that every value a parameter can take lies in its valid range.
+Every problem raises HarnessInputError with the file, line and key (exit 2 in the CLI).
+"""
+from __future__ import annotations
+
+import math
+import shutil
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..harness.errors import HarnessInputError, at_key
+from ..harness.scenario import _grid, _number, _positive, _read_toml, _table, load_scenario
+from ..harness.signals import Grid, Signal, parse_signal
+from .sampling import Parameter, parse_parameter
+
+TOP_KEYS = {"description", "fmu", "scenario", "start", "stop", "step", "inputs", "start_values",
+            "parameters", "sampling", "outputs", "reference", "trajectory_points"}
+FMU_KEYS = {"path", "model", "variant"}
+VARIANTS = ("native", "python")
+SAMPLING_KEYS = {"method", "count", "seed"}
+METHODS = ("lhs", "montecarlo")
+OUTPUT_KEYS = {"settling_band"}
+DEFAULT_SETTLING_BAND = 0.02      # fraction of the run's own range (max - min)
+DEFAULT_TRAJECTORY_POINTS = 500   # samples kept per trajectory for the envelopes
+
+
+@dataclass(frozen=True)
+class FmuVariable:
+    """What the sweep needs of one FMU variable, read from its modelDescription."""
+
+    name: str
+    value_reference: int
+    causality: str
+    type: str
+    unit: str
+    min: float | None
+    max: float | None
+    start: float | None
+
+
+@dataclass(frozen=True)
+class FmuSource:
+    path: Path                       # the FMU file (inside a temporary folder when built)
+    identifier: str                  # co-simulation model identifier
+    guid: str
+    variables: dict[str, FmuVariable]
+    tolerance: float | None          # DefaultExperiment tolerance, handed to setupExperiment
+    model: str | None = None         # our model identifier when the FMU is one of ours
+
+    def of(self, causality: str) -> list[FmuVariable]:
+        return [v for v in self.variables.values() if v.causality == causality]
+
+
+@dataclass(frozen=True)
+class OutputSpec:
+    name: str
+    unit: str
+    settling_band: float = DEFAULT_SETTLING_BAND
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    path: Path
+    description: str
+    fmu: FmuSource
+    grid: Grid
+    inputs: list[Signal]                   # in the FMU's input order
+    start_values: dict[str, float]         # fixed for every run (the scenario's, then the spec's)
+    parameters: list[Parameter]
+    method: str
+    count: int                             # random draws (per grid point)
+    seed: int | None
+    outputs: list[OutputSpec]
+    reference: dict | None = None          # output name -> (time, values), for the L1 metric
+    trajectory_points: int = DEFAULT_TRAJECTORY_POINTS
+    scenario_name: str | None = None
+    scratch: Path | None = field(default=None, compare=False)  # temporary build folder
+
+    def cleanup(self) -> None:
+        if self.scratch is not None:
+            shutil.rmtree(self.scratch, ignore_errors=True)
+
+
+def load_spec(path: Path, harness: Path | None = None) -> SweepSpec:
+    """Read and check a spec. An FMU named by model and variant is built into a temporary
+    folder (`SweepSpec.cleanup` removes it)."""
+    path = Path(path)
+    data = _read_toml(path)
+    for key in data:
+        if key not in TOP_KEYS:
+            raise HarnessInputError(at_key(path, "", key), f"unknown key (known: {', '.join(sorted(TOP_KEYS))})")
+    scenario = _scenario(path, data, harness)
+    fmu, scratch = _fmu(path, data)
+    try:
+        return _checked_spec(path, data, scenario, fmu, scratch)
+    except BaseException:
+        if scratch is not None:
+            shutil.rmtree(scratch, ignore_errors=True)
+        raise
+
+
+def _checked_spec(path, data, scenario, fmu: FmuSource, scratch) -> SweepSpec:
+    if scenario is not None:
+        for key in ("start", "stop", "step", "inputs"):
+            if key in data:
+                raise HarnessInputError(at_key(path, "", key), "give either a scenario or inline "
+                                        "start/stop/step/inputs, not both")
+        grid = scenario.grid
+        signals = {s.name: s for s in scenario.inputs.values()}
+        start_values = dict(scenario.start_values)
+    else:
+        grid = _grid(path, data)
+        signals = {name: parse_signal(name, spec, grid, path) for name, spec in _input_tables(path, data)}
+        start_values = {}
+    inputs = _inputs(path, fmu, signals, scenario)
+    start_values.update(_start_values(path, data, fmu))
+    parameters = _parameters(path, data, fmu)
+    method, count, seed = _sampling(path, data, parameters)
+    outputs = _outputs(path, data, fmu)
+    return SweepSpec(path=path, description=str(data.get("description", "")), fmu=fmu, grid=grid,
+                     inputs=inputs, start_values=start_values, parameters=parameters, method=method,
+                     count=count, seed=seed, outputs=outputs,
+                     reference=_reference(path, data, scenario, fmu, outputs),
+                     trajectory_points=_trajectory_points(path, data),
+                     scenario_name=scenario.name if scenario else None, scratch=scratch)
+
+
+def _scenario(path, data, harness):
+    name = data.get("scenario")
+    if name is None:
+        return None
+    if not isinstance(name, str) or not name:
+        raise HarnessInputError(at_key(path, "", "scenario"), f"{name!r} must be a case name or a scenario file")
+    if harness is None:
+        from ..harness.validate import HARNESS as harness
+    candidates = [path.parent / name, Path(harness) / name]
+    for candidate in candidates:
+        file = candidate / "scenario.toml" if candidate.is_dir() else candidate
+        if file.is_file():
+            return load_scenario(file)
+    raise HarnessInputError(at_key(path, "", "scenario"), f"{name!r} is neither a case under "
+                            f"{harness} nor a scenario file beside the spec")
+
+
+def _fmu(path, data) -> tuple[FmuSource, Path | None]:
+    table = data.get("fmu")
+    if not isinstance(table, dict):
+        raise HarnessInputError(at_key(path, "", "fmu"), "missing [fmu] table (path, or model and variant)")
+    for key in table:
+        if key not in FMU_KEYS:
+            raise HarnessInputError(at_key(path, "fmu", key), f"unknown key (known: {', '.join(sorted(FMU_KEYS))})")
+    if ("path" in table) == ("model" in table):
+        raise HarnessInputError(at_key(path, "fmu"), "give exactly one of 'path' and 'model'")
+    if "path" in table:
+        if "variant" in table:
+            raise HarnessInputError(at_key(path, "fmu", "variant"), "a variant goes with 'model', not 'path'")
+        fmu_path = path.parent / str(table["path"])
+        if not fmu_path.is_file():
+            raise HarnessInputError(at_key(path, "fmu", "path"), f"{str(fmu_path)!r} is not a file")
+        return read_fmu(fmu_path, where=at_key(path, "fmu", "path")), None
+    return _built_fmu(path, table)
+
+
+def _built_fmu(path, table) -> tuple[FmuSource, Path]:
+    from ..catalog import MODELS
+    model, variant = table["model"], table.get("variant", "native")
+    if model not in MODELS:
+        raise HarnessInputError(at_key(path, "fmu", "model"), f"unknown model {model!r} (known: {', '.join(MODELS)})")
+    if variant not in VARIANTS:
+        raise HarnessInputError(at_key(path, "fmu", "variant"), f"{variant!r} must be one of {', '.join(VARIANTS)}")
+    scratch = Path(tempfile.mkdtemp(prefix="flexlink_sweep_"))
+    try:
+        if variant == "native":
+            from ..native import build_native_fmu
+            fmu = build_native_fmu(model, scratch)
+        else:
+            from ..build import build_python_fmu
+            fmu = build_python_fmu(model, scratch)
+        source = read_fmu(fmu, where=at_key(path, "fmu", "model"))
+    except BaseException:
+        shutil.rmtree(scratch, ignore_errors=True)
+        raise
+    return FmuSource(source.path, source.identifier, source.guid, source.variables, source.tolerance,
+                     model=model), scratch
+
+
+def _float_or_none(text) -> float | None:
+    return None if text is None else float(text)
+
+
+def read_fmu(fmu: Path, where) -> FmuSource:
+    try:
+        from fmpy import read_model_description
+        description = read_model_description(str(fmu))
+    except Exception as error:  # fmpy raises many kinds; the message says what is wrong
+        raise HarnessInputError(where, f"cannot read the FMU's modelDescription: {type(error).__name__}: {error}") from None
+    if description.fmiVersion != "2.0" or description.coSimulation is None:
+        raise HarnessInputError(where, f"{fmu} is not an FMI 2.0 co-simulation FMU")
+    variables = {v.name: FmuVariable(v.name, v.valueReference, v.causality, v.type, v.unit or "",
+                                     _float_or_none(v.min), _float_or_none(v.max),
+                                     float(v.start) if v.start is not None and v.type in ("Real", "Integer") else None)
+                 for v in description.modelVariables}
+    experiment = description.defaultExperiment
+    return FmuSource(Path(fmu), description.coSimulation.modelIdentifier, description.guid, variables,
+                     experiment.tolerance if experiment else None)
+
+
+def _input_tables(path, data):
+    for name, spec in _table(path, data, "inputs").items():
+        if not isinstance(spec, dict):
+            raise HarnessInputError(at_key(path, "inputs", name), "must be a table with a 'shape'")
+        yield name, spec
+
+
+def _inputs(path, fmu: FmuSource, signals: dict[str, Signal], scenario) -> list[Signal]:
+    where = scenario.path if scenario else path
+    for name in signals:
+        if name not in fmu.variables or fmu.variables[name].causality != "input":
+            raise HarnessInputError(at_key(where, f"inputs.{name}"), f"{name!r} is not an input of {fmu.identifier}")
+    for variable in fmu.of("input"):
+        if variable.name not in signals:
+            # an undriven input would silently keep its start value
+            raise HarnessInputError(at_key(where, "inputs"), f"input {variable.name!r} of {fmu.identifier} is not given")
+    return [signals[v.name] for v in fmu.of("input")]
+
+
+def _start_values(path, data, fmu: FmuSource) -> dict[str, float]:
+    values = {}
+    for name, value in _table(path, data, "start_values").items():
+        variable = _real_parameter(at_key(path, "start_values", name), fmu, name)
+        values[name] = _number(path, {name: value}, "start_values", name)
+        check_in_range(at_key(path, "start_values", name), variable, [values[name]])
+    return values
+
+
+def _real_parameter(where, fmu: FmuSource, name: str) -> FmuVariable:
+    variable = fmu.variables.get(name)
+    if variable is None or variable.causality != "parameter":
+        known = ", ".join(v.name for v in fmu.of("parameter"))
+        raise HarnessInputError(where, f"{name!r} is not a parameter of {fmu.identifier} (parameters: {known})")
+    if variable.type != "Real":
+        raise HarnessInputError(where, f"{name!r} is an {variable.type} parameter; only Real parameters can be set here")
+    return variable
+
+
+def check_in_range(where, variable: FmuVariable, values) -> None:
+    """Refuse a value outside the FMU's declared [min, max] before anything runs."""
+    low = -math.inf if variable.min is None else variable.min
+    high = math.inf if variable.max is None else variable.max
+    for value in values:
+        if not low <= value <= high:
+            raise HarnessInputError(where, f"{value!r} lies outside the valid range of {variable.name} "
+                                    f"[{low:g}, {high:g}] {variable.unit}".rstrip())
+
+
+def _parameters(path, data, fmu: FmuSource) -> list[Parameter]:
+    tables = _table(path, data, "parameters")
+    if not tables:
+        raise HarnessInputError(at_key(path, "", "parameters"), "no [parameters.<name>] table: nothing varies")
+    parameters = []
+    for name, spec in tables.items():
+        table = f"parameters.{name}"
+        if not isinstance(spec, dict):
+            raise HarnessInputError(at_key(path, "parameters", name), "must be a table")
+        variable = _real_parameter(at_key(path, table), fmu, name)
+        parameter = parse_parameter(path, table, name, spec, variable.min, variable.max)
+        check_in_range(at_key(path, table), variable, parameter.extremes())
+        parameters.append(parameter)
+    return parameters
+
+
+def _sampling(path, data, parameters) -> tuple[str, int, int | None]:
+    table = _table(path, data, "sampling")
+    for key in table:
+        if key not in SAMPLING_KEYS:
+            raise HarnessInputError(at_key(path, "sampling", key), f"unknown key (known: {', '.join(sorted(SAMPLING_KEYS))})")
+    random = [p.name for p in parameters if p.is_random]
+    if not random:
+        if table:
+            raise HarnessInputError(at_key(path, "sampling"), "no parameter has a distribution: "
+                                    "a [sampling] table has nothing to sample")
+        return "grid", 1, None
+    method = table.get("method", "lhs")
+    if method not in METHODS:
+        raise HarnessInputError(at_key(path, "sampling", "method"), f"{method!r} must be one of {', '.join(METHODS)}")
+    for key in ("count", "seed"):
+        if key not in table:
+            raise HarnessInputError(at_key(path, "sampling"), f"missing key {key!r} (needed by "
+                                    f"{', '.join(random)}, which have distributions)")
+        value = table[key]
+        if isinstance(value, bool) or not isinstance(value, int) or value < (1 if key == "count" else 0):
+            raise HarnessInputError(at_key(path, "sampling", key), f"{value!r} must be a "
+                                    f"{'positive' if key == 'count' else 'non-negative'} integer")
+    return method, table["count"], table["seed"]
+
+
+def _outputs(path, data, fmu: FmuSource) -> list[OutputSpec]:
+    tables = _table(path, data, "outputs")
+    if not tables:
+        return [OutputSpec(v.name, v.unit) for v in fmu.of("output")]
+    outputs = []
+    for name, spec in tables.items():
+        table = f"outputs.{name}"
+        if name not in fmu.variables or fmu.variables[name].causality != "output":
+            known = ", ".join(v.name for v in fmu.of("output"))
+            raise HarnessInputError(at_key(path, table), f"{name!r} is not an output of {fmu.identifier} (outputs: {known})")
+        if not isinstance(spec, dict):
+            raise HarnessInputError(at_key(path, "outputs", name), "must be a table (it may be empty)")
+        for key in spec:
+            if key not in OUTPUT_KEYS:
+                raise HarnessInputError(at_key(path, table, key), f"unknown key (known: {', '.join(sorted(OUTPUT_KEYS))})")
+        band = _positive(path, spec, table, "settling_band", DEFAULT_SETTLING_BAND)
+        if band >= 1:
+            raise HarnessInputError(at_key(path, table, "settling_band"), f"{band!r} must be a fraction of the range below 1")
+        outputs.append(OutputSpec(name, fmu.variables[name].unit, band))
+    return outputs
+
+
+def _reference(path, data, scenario, fmu: FmuSource, outputs) -> dict | None:
+    """`reference = "scenario"`: the scenario's reference data; else a CSV file (time first)."""
+    value = data.get("reference")
+    if value is None:
+        return None
+    where = at_key(path, "", "reference")
+    if not isinstance(value, str) or not value:
+        raise HarnessInputError(where, f"{value!r} must be \"scenario\" or a CSV file")
+    if value == "scenario":
+        if scenario is None or fmu.model is None and not _single_model(scenario):
+            raise HarnessInputError(where, "\"scenario\" needs a scenario and an FMU of one of its models")
+        from ..harness.refdata import load_reference
+        model = fmu.model if fmu.model in scenario.models else scenario.models[0]
+        data_ = load_reference(scenario, model).data
+    else:
+        from ..harness.csvio import read_csv
+        data_ = read_csv(path.parent / value)
+    names = [o.name for o in outputs if o.name in data_.dtype.names]
+    if not names:
+        raise HarnessInputError(where, "the reference has none of the measured outputs")
+    return {n: (data_["time"].astype(float), data_[n].astype(float)) for n in names}
+
+
+def _single_model(scenario) -> bool:
+    return len(scenario.models) == 1
+
+
+def _trajectory_points(path, data) -> int:
+    value = data.get("trajectory_points", DEFAULT_TRAJECTORY_POINTS)
+    if isinstance(value, bool) or not isinstance(value, int) or value < 2:
+        raise HarnessInputError(at_key(path, "", "trajectory_points"), f"{value!r} must be an integer of at least 2")
+    return value
