@@ -207,7 +207,7 @@ def read_fmu(fmu: Path, where) -> FmuSource:
                  for v in description.modelVariables}
     experiment = description.defaultExperiment
     return FmuSource(Path(fmu), description.coSimulation.modelIdentifier, description.guid, variables,
-                     experiment.tolerance if experiment else None)
+                     _float_or_none(experiment.tolerance) if experiment else None)
 
 
 def _input_tables(path, data):

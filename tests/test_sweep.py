@@ -1,0 +1,306 @@
+"""flexlink sweep: sampling, metrics, failed runs, and Dask execution on real clusters (a
+LocalCluster, and a `dask scheduler` with two `dask worker` processes started here), checked
+row by row against the same sweep run in this process without Dask."""
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas
+import pytest
+from scipy import stats
+
+from flexlink.harness.scenario import load_scenario
+from flexlink.sweep import NOMINAL, execute
+from flexlink.sweep.metrics import output_metrics
+from flexlink.sweep.sampling import sample_table
+from flexlink.sweep.spec import load_spec
+from harness_support import HARNESS, run_cli
+
+DASK = Path(sys.executable).with_name("dask")
+
+
+def write_spec(folder: Path, body: str, name: str = "spec.toml") -> Path:
+    path = folder / name
+    path.write_text(textwrap.dedent(body))
+    return path
+
+
+def amm_spec(folder: Path, fmu: Path, parameters: str, extra: str = "") -> Path:
+    """The harness's AMM pulse with the given [parameters] tables, two outputs."""
+    return write_spec(folder, f"""
+        scenario = "tlfm_amm_pulse"
+        {extra}
+        [fmu]
+        path = "{fmu}"
+        {textwrap.dedent(parameters)}
+        [outputs.theta1]
+        [outputs.alpha2]
+        """)
+
+
+PAYLOAD_LHS = """
+    [sampling]
+    method = "lhs"
+    count = 24
+    seed = 7
+    [parameters.payload_mass]
+    distribution = "normal"
+    mean = 0.1
+    std = 0.03
+    min = 0.05
+    max = 0.2
+    [parameters.link2_flexural_rigidity]
+    distribution = "uniform"
+    low = 0.8
+    high = 1.2
+    """
+
+
+def same_rows(a: pandas.DataFrame, b: pandas.DataFrame) -> None:
+    """Bit-identical tables: same columns, same strings, same floats (NaN where NaN)."""
+    assert list(a.columns) == list(b.columns)
+    assert len(a) == len(b)
+    for column in a.columns:
+        if a[column].dtype == object:
+            assert a[column].tolist() == b[column].tolist(), column
+        else:
+            np.testing.assert_array_equal(a[column].to_numpy(), b[column].to_numpy(), err_msg=column)
+
+
+# ---- metrics and sampling, against independent computations ---------------------------------
+
+def test_metrics_of_known_signals():
+    t = np.linspace(0.0, 2.0, 2001)
+    tau = 0.2
+    y = 1.0 - np.exp(-t / tau)
+    m = output_metrics(t, y, band_fraction=0.02)
+    assert m["max"] == y[-1] and m["min"] == 0.0 and m["final"] == y[-1]
+    # analytic: |y - y(T)| = exp(-t/tau) - exp(-T/tau) = 0.02 (max - min) at the settling time
+    band = 0.02 * (y[-1] - y[0])
+    t_settle = -tau * np.log(band + np.exp(-2.0 / tau))
+    assert t_settle <= m["settling_time"] <= t_settle + 1e-3
+    s = np.sin(2 * np.pi * t)  # two whole periods
+    m = output_metrics(t, s, 0.02, reference=(t, s - 0.5))
+    assert m["rms"] == pytest.approx(np.sqrt(0.5 * 2000 / 2001), rel=1e-9)  # 2000 samples of a period pair + one 0
+    assert m["peak_time"] == pytest.approx(0.25)
+    assert m["l1_error"] == pytest.approx(0.5 * len(t))
+
+
+def test_latin_hypercube_strata_and_truncated_normal(tmp_path, native_fmus):
+    spec = load_spec(amm_spec(tmp_path, native_fmus["flexlink_tlfm_amm"], PAYLOAD_LHS))
+    values = sample_table(spec.parameters, "lhs", 24, 7)
+    # uniform: each of the 24 strata of [0.8, 1.2] holds exactly one sample
+    strata = np.floor((values[:, 1] - 0.8) / 0.4 * 24).astype(int)
+    assert sorted(strata) == list(range(24))
+    # normal truncated to [0.05, 0.2]: the same strata of scipy's own truncnorm
+    truncated = stats.truncnorm((0.05 - 0.1) / 0.03, (0.2 - 0.1) / 0.03, loc=0.1, scale=0.03)
+    assert sorted(np.floor(truncated.cdf(values[:, 0]) * 24).astype(int)) == list(range(24))
+    many = sample_table(spec.parameters, "montecarlo", 20000, 3)
+    assert many[:, 0].min() >= 0.05 and many[:, 0].max() <= 0.2
+    assert np.mean(many[:, 0]) == pytest.approx(truncated.mean(), abs=4 * truncated.std() / np.sqrt(20000))
+
+
+def test_grid_is_every_combination(tmp_path, native_fmus):
+    spec = load_spec(write_spec(tmp_path, f"""
+        scenario = "slfm_pulse"
+        [fmu]
+        path = "{native_fmus['flexlink_slfm']}"
+        [parameters.link_stiffness]
+        linspace = [0.5, 1.0, 3]
+        [parameters.viscous_damping]
+        values = [0.002, 0.004]
+        """))
+    values = sample_table(spec.parameters, spec.method, spec.count, spec.seed)
+    assert values.tolist() == [[0.5, 0.002], [0.5, 0.004], [0.75, 0.002], [0.75, 0.004],
+                               [1.0, 0.002], [1.0, 0.004]]
+
+
+# ---- runs in this process -----------------------------------------------------------------------
+
+def test_nominal_run_matches_the_reference_and_a_stiffer_link_differs(tmp_path, native_fmus):
+    """The sweep's own master loop against the harness's independent reference solver."""
+    path = write_spec(tmp_path, f"""
+        scenario = "slfm_pulse"
+        reference = "scenario"
+        trajectory_points = 3001
+        [fmu]
+        path = "{native_fmus['flexlink_slfm']}"
+        [parameters.link_stiffness]
+        values = [0.7883, 1.2]
+        [outputs.theta]
+        [outputs.alpha]
+        """)
+    result = execute(load_spec(path), in_process=True)
+    scenario = load_scenario(HARNESS / "slfm_pulse" / "scenario.toml")
+    from flexlink.harness.refdata import load_reference
+    reference = load_reference(scenario, "flexlink_slfm").data
+    for j, name in enumerate(("theta", "alpha")):
+        np.testing.assert_allclose(result.nominal.trajectory[:, j], reference[name], rtol=0, atol=1e-8)
+    table = result.table
+    assert table["theta.l1_error"][0] < 3001 * 1e-8            # K_s at its nominal value
+    assert table["alpha.l1_error"][1] > 1e3 * table["alpha.l1_error"][0]
+    assert table["theta.max"][0] == pytest.approx(np.max(reference["theta"]), abs=1e-8)
+
+
+def test_batches_and_instance_reuse_give_identical_rows(tmp_path, native_fmus):
+    spec = load_spec(amm_spec(tmp_path, native_fmus["flexlink_tlfm_amm"], PAYLOAD_LHS.replace("24", "6")))
+    one = execute(spec, in_process=True, batch_size=1).table      # a fresh instance per run
+    reused = execute(spec, in_process=True, batch_size=7).table   # one instance, fmi2Reset between runs
+    same_rows(one, reused)
+    ok = one[one["status"] == "ok"]
+    assert len(ok) >= 3 and ok["theta1.max"].nunique() == len(ok)
+
+
+def test_failing_sample_is_a_row(tmp_path, native_fmus):
+    """A payload of 50 kg makes the AMM's step fail; the runs around it are untouched."""
+    path = amm_spec(tmp_path, native_fmus["flexlink_tlfm_amm"], """
+        [parameters.payload_mass]
+        values = [0.1, 50.0, 0.09]
+        """)
+    spec = load_spec(path)
+    table = execute(spec, in_process=True, batch_size=3).table
+    assert table["status"].tolist() == ["ok", "failed", "ok"]
+    assert "fmi2DoStep returned error at t = " in table["error"][1]
+    assert np.isnan(table["theta1.max"][1]) and table["stopped_at"][1] < 5.0
+    alone = execute(load_spec(amm_spec(tmp_path, native_fmus["flexlink_tlfm_amm"], """
+        [parameters.payload_mass]
+        values = [0.09]
+        """)), in_process=True).table
+    assert table["theta1.max"][2] == alone["theta1.max"][0]
+
+
+# ---- Dask -----------------------------------------------------------------------------------
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def dask_cluster():
+    """A `dask scheduler` and two `dask worker` processes (each with its nanny) on 127.0.0.1."""
+    from distributed import Client
+    address = f"tcp://127.0.0.1:{free_port()}"
+    common = ["--no-dashboard"]
+    processes = [subprocess.Popen([str(DASK), "scheduler", "--host", "127.0.0.1", "--port",
+                                   address.rsplit(":", 1)[1], *common],
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)]
+    try:
+        for _ in range(2):
+            processes.append(subprocess.Popen([str(DASK), "worker", address, "--nthreads", "1", "--host",
+                                               "127.0.0.1", *common],
+                                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                              start_new_session=True))
+        with Client(address, timeout="30s") as client:
+            client.wait_for_workers(2, timeout=60)
+        yield address
+    finally:
+        # each process leads its own session: its group holds the nanny's worker process too
+        for process in processes:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.wait()
+
+
+def test_cli_on_an_external_scheduler(tmp_path, capsys, native_fmus, dask_cluster):
+    path = amm_spec(tmp_path, native_fmus["flexlink_tlfm_amm"], PAYLOAD_LHS.replace("24", "10"))
+    code, out, err = run_cli(capsys, "sweep", path, "--out", tmp_path / "out", "--scheduler",
+                             dask_cluster, "--batch-size", "3")
+    assert code == 0, err
+    here = execute(load_spec(path), in_process=True).table
+    ok = int((here["status"] == "ok").sum())
+    # the nominal run is not a sample row
+    assert f"10 runs ({ok} ok, {10 - ok} failed)" in out and "on 2 Dask worker(s)" in out
+    on_dask = pandas.read_parquet(tmp_path / "out" / "samples.parquet")
+    same_rows(on_dask, here)
+    csv = pandas.read_csv(tmp_path / "out" / "samples.csv")
+    np.testing.assert_array_equal(csv["theta1.max"].to_numpy(float), on_dask["theta1.max"].to_numpy())
+    page = (tmp_path / "out" / "index.html").read_text()
+    for image in ("envelope_theta1.png", "tornado_alpha2.png", "scatter_theta1.png"):
+        assert f'src="{image}"' in page and (tmp_path / "out" / image).stat().st_size > 5000
+
+
+def test_worker_killed_mid_sweep_loses_and_duplicates_no_row(tmp_path, native_fmus, dask_cluster):
+    from distributed import Client
+    path = amm_spec(tmp_path, native_fmus["flexlink_tlfm_amm"], PAYLOAD_LHS.replace("24", "40"))
+    spec = load_spec(path)
+    with Client(dask_cluster) as client:
+        pids = list(client.run(os.getpid).values())
+    killed = []
+
+    def kill_after_first_batch(count):
+        if not killed:
+            os.kill(pids[0], signal.SIGKILL)
+            killed.append(pids[0])
+
+    result = execute(spec, scheduler=dask_cluster, batch_size=2, progress=kill_after_first_batch)
+    assert killed
+    with pytest.raises(ProcessLookupError):
+        os.kill(killed[0], 0)
+    assert result.table["run"].tolist() == list(range(40))
+    here = execute(spec, in_process=True)
+    same_rows(result.table, here.table)
+    np.testing.assert_array_equal(result.nominal.trajectory, here.nominal.trajectory)
+
+
+def test_local_cluster_with_one_worker_gives_the_same_rows(tmp_path, native_fmus):
+    path = amm_spec(tmp_path, native_fmus["flexlink_tlfm_amm"], PAYLOAD_LHS.replace("24", "8"))
+    spec = load_spec(path)
+    on_one = execute(spec, workers=1, batch_size=3)
+    assert on_one.workers == 1
+    same_rows(on_one.table, execute(spec, in_process=True, batch_size=8).table)
+
+
+# ---- bad specs ------------------------------------------------------------------------------
+
+BAD_SPECS = [
+    ("colour = 1\n", "spec.toml:{line}: colour: unknown key"),
+    ("[parameters.payload_mass]\nvalues = [-0.1, 0.2]\n",
+     "[parameters.payload_mass]: -0.1 lies outside the valid range of payload_mass [0, inf] kg"),
+    ("[parameters.payload_mass]\ndistribution = \"normal\"\nmean = 0.1\nstd = 0.02\nmin = -1.0\n",
+     "-1.0 lies outside the valid range of payload_mass"),
+    ("[parameters.payload_mass]\ndistribution = \"normal\"\nmean = 0.1\nstd = 0.0\n",
+     "[parameters.payload_mass] std: 0.0 must be positive"),
+    ("[parameters.hub_mass]\nvalues = [1.0]\n", "'hub_mass' is not a parameter of flexlink_tlfm_amm_native"),
+    ("[parameters.payload_mass]\ndistribution = \"uniform\"\nlow = 0.1\nhigh = 0.2\n",
+     "missing key 'count' (needed by payload_mass"),
+    ("[parameters.payload_mass]\nlinspace = [0.1, 0.2]\n", "[0.1, 0.2] must be [first, last, count]"),
+    ("[parameters.modes_link1]\nvalues = [1]\n", "'modes_link1' is an Integer parameter"),
+    ("[parameters.payload_mass]\nvalues = [0.1]\n[outputs.theta]\n", "'theta' is not an output"),
+    ("stop = 2.0\n[parameters.payload_mass]\nvalues = [0.1]\n", "give either a scenario or inline"),
+]
+
+
+@pytest.mark.parametrize("body, message", BAD_SPECS)
+def test_bad_spec_exits_2_naming_file_and_key(tmp_path, capsys, native_fmus, body, message):
+    fmu = native_fmus["flexlink_tlfm_amm"]
+    spec = tmp_path / "spec.toml"
+    spec.write_text(f'scenario = "tlfm_amm_pulse"\n{body}[fmu]\npath = "{fmu}"\n')
+    line = 1 + next((i for i, text in enumerate(spec.read_text().splitlines()) if text.startswith("colour")), 0)
+    code, out, err = run_cli(capsys, "sweep", spec, "--out", tmp_path / "out")
+    assert code == 2
+    assert message.format(line=line) in err and str(spec) in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_bad_options_and_fmu(tmp_path, capsys):
+    spec = write_spec(tmp_path, """
+        scenario = "slfm_pulse"
+        [fmu]
+        model = "flexlink_slfm"
+        variant = "java"
+        [parameters.link_stiffness]
+        values = [1.0]
+        """)
+    code, _, err = run_cli(capsys, "sweep", spec, "--out", tmp_path / "out")
+    assert code == 2 and "spec.toml:5: [fmu] variant: 'java' must be one of native, python" in err
+    code, _, err = run_cli(capsys, "sweep", spec, "--out", tmp_path / "out", "--workers", "0")
+    assert code == 2 and "--workers: 0 must be at least 1" in err
