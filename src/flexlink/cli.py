@@ -17,7 +17,7 @@ def _validate(args) -> int:
     from .harness.validate import validate
     return validate(scenario_paths=args.scenario, fmu_paths=args.fmu, dist=args.dist,
                     reference=args.reference, report=args.report, junit=args.junit,
-                    jobs=args.jobs, timeout=args.timeout)
+                    jobs=args.jobs, timeout=args.timeout, profile=args.profile)
 
 
 def _reference(args) -> int:
@@ -87,6 +87,8 @@ def main(argv: list[str] | None = None) -> int:
     validate.add_argument("--dist", default="dist", help="folder of built FMUs (default: dist)")
     validate.add_argument("--jobs", type=int, default=2, help="cases run in parallel (default: 2)")
     validate.add_argument("--timeout", type=float, help="seconds per case (default: the scenario's, 120)")
+    validate.add_argument("--profile", help="bound set: strict (our FMUs' default) or engineering (what "
+                          "the printed data can resolve; the default for an FMU that is not ours)")
     validate.set_defaults(run=_harness_errors(_validate))
 
     reference = commands.add_parser("reference", help="regenerate the reference data with the "

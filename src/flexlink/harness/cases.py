@@ -15,6 +15,15 @@ from .refdata import ReferenceSet
 from .scenario import Scenario
 
 
+GENERATION_TOOL_PREFIX = "flexlink-fmu"  # the generationTool of both of our backends
+
+
+def default_profile(fmu: "FmuInfo") -> str:
+    """Our FMUs are exact to rounding: strict. Anyone else's FMU of the same plant is held to
+    what the printed data can resolve: engineering."""
+    return "strict" if fmu.ours else "engineering"
+
+
 @dataclass(frozen=True)
 class FmuInfo:
     path: Path
@@ -24,6 +33,7 @@ class FmuInfo:
     outputs: frozenset[str] = frozenset()
     parameters: frozenset[str] = frozenset()
     load_error: str | None = None    # why its modelDescription could not be read
+    ours: bool = False               # built by this project (its generationTool says so)
 
 
 @dataclass(frozen=True)
@@ -32,6 +42,11 @@ class Case:
     model: str
     fmu: FmuInfo
     reference: ReferenceSet | None = None
+    profile: str = "strict"          # which bound set of the scenario applies
+
+    @property
+    def bounds(self):
+        return self.scenario.bounds(self.profile)
 
     @property
     def id(self) -> str:
@@ -53,7 +68,8 @@ def fmu_info(path: Path, label: str | None = None) -> FmuInfo:
         return FmuInfo(path, label, load_error=f"{type(error).__name__}: {error}")
     by = lambda c: frozenset(v.name for v in description.modelVariables if v.causality == c)
     identifier = description.coSimulation.modelIdentifier if description.coSimulation else None
-    return FmuInfo(path, label, identifier, by("input"), by("output"), by("parameter"))
+    ours = (description.generationTool or "").startswith(GENERATION_TOOL_PREFIX)
+    return FmuInfo(path, label, identifier, by("input"), by("output"), by("parameter"), ours=ours)
 
 
 def dist_fmus(dist: Path) -> list[FmuInfo]:

@@ -52,9 +52,21 @@ def compare(name: str, t, y, t_ref, y_ref, tolerance: Tolerance) -> OutputMetric
                          float(np.sum(np.abs(error))), tube, not reasons, tuple(reasons))
 
 
+def margin(metrics: OutputMetrics, tolerance: Tolerance) -> float:
+    """How close an output came to its bounds: the largest error / bound over the criteria
+    checked (below 1 passes)."""
+    ratios = [metrics.max_abs / tolerance.max_abs if tolerance.max_abs is not None else 0.0,
+              metrics.max_rel_range / tolerance.max_rel_range if tolerance.max_rel_range is not None else 0.0]
+    if tolerance.max_tube_fraction > 0:
+        ratios.append(metrics.tube_fraction / tolerance.max_tube_fraction)
+    elif metrics.tube_fraction > 0:
+        ratios.append(float("inf"))
+    return max(ratios)
+
+
 def _violations(max_abs, rel, tube, tolerance: Tolerance) -> list[str]:
     reasons = []
-    if max_abs > tolerance.max_abs:
+    if tolerance.max_abs is not None and max_abs > tolerance.max_abs:
         reasons.append(f"max |error| {max_abs:.3g} > {tolerance.max_abs:g}")
     if tolerance.max_rel_range is not None and rel > tolerance.max_rel_range:
         reasons.append(f"max |error| / range {rel:.3g} > {tolerance.max_rel_range:g}")

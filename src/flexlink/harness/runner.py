@@ -40,12 +40,18 @@ class CaseResult:
     def passed(self) -> bool:
         return self.status == "pass"
 
+    def margins(self) -> dict[str, float]:
+        """Per output: error / bound (the largest over the criteria checked; below 1 passes)."""
+        from .metrics import margin
+        bounds = self.case.bounds
+        return {m.name: margin(m, bounds[m.name]) for m in self.outputs}
+
     def worst(self):
-        """The output with the largest error relative to its bound."""
+        """The output that came closest to (or went furthest past) its bound."""
         if not self.outputs:
             return None
-        bound = self.case.scenario.tolerances
-        return max(self.outputs, key=lambda m: m.max_abs / bound[m.name].max_abs)
+        margins = self.margins()
+        return max(self.outputs, key=lambda m: margins[m.name])
 
 
 def simulate(case: Case, log) -> np.ndarray:
@@ -74,7 +80,7 @@ def evaluate(case: Case, result: np.ndarray) -> tuple[str, str, list]:
         return "fail", f"the simulation stopped at t = {last:g} s before stop = {grid.stop:g} s", []
     ref = case.reference.data
     metrics = [compare(name, t, np.asarray(result[name], dtype=float), ref["time"], ref[name], tolerance)
-               for name, tolerance in case.scenario.tolerances.items()]
+               for name, tolerance in case.bounds.items()]
     failed = [m for m in metrics if not m.passed]
     message = "; ".join(f"{m.name}: {', '.join(m.reasons)}" for m in failed)
     return ("fail" if failed else "pass"), message, metrics

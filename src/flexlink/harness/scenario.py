@@ -17,17 +17,21 @@ from .signals import Grid, Signal, parse_signal
 
 SCENARIO_FILE = "scenario.toml"
 TOP_KEYS = {"description", "models", "start", "stop", "step", "timeout", "reference",
-            "start_values", "inputs", "outputs"}
+            "start_values", "inputs", "outputs", "profiles"}
 OUTPUT_KEYS = {"max_abs", "max_rel_range", "max_tube_fraction"}
+# strict: the [outputs.<name>] bounds, for our FMUs (exact to rounding on any platform);
+# engineering: [profiles.engineering], what the printed data can resolve, for any FMU
+PROFILES = ("strict", "engineering")
+ENGINEERING_KEYS = {"max_rel_range", "max_tube_fraction", "reasoning"}
 DEFAULT_TIMEOUT = 120.0
 
 
 @dataclass(frozen=True)
 class Tolerance:
-    """Pass bounds of one output: max |error| (SI), optionally max |error| / reference range,
-    and the largest fraction of samples allowed outside fmpy's tube."""
+    """Pass bounds of one output: max |error| (SI), max |error| / reference range (either may
+    be None: not checked), and the largest fraction of samples allowed outside fmpy's tube."""
 
-    max_abs: float
+    max_abs: float | None
     max_rel_range: float | None = None
     max_tube_fraction: float = 0.0
 
@@ -44,10 +48,23 @@ class Scenario:
     start_values: dict[str, float] = field(default_factory=dict)
     timeout: float = DEFAULT_TIMEOUT
     reference: str | None = None  # shared stem of the reference files, e.g. "measured"
+    engineering: dict[str, Tolerance] | None = None   # the engineering profile's bounds
+    engineering_reasoning: str = ""
 
     @property
     def folder(self) -> Path:
         return self.path.parent
+
+    def bounds(self, profile: str) -> dict[str, Tolerance]:
+        """The pass bounds of every checked output under a profile (strict or engineering)."""
+        if profile == "strict":
+            return self.tolerances
+        if profile == "engineering" and self.engineering is not None:
+            return self.engineering
+        if profile == "engineering":
+            raise HarnessInputError(at_key(self.path, "profiles.engineering"),
+                                    "this scenario has no [profiles.engineering] table")
+        raise HarnessInputError("--profile", f"unknown profile {profile!r} (known: {', '.join(PROFILES)})")
 
     def reference_stem(self, model: str) -> str:
         return self.reference or model
@@ -72,11 +89,39 @@ def load_scenario(path: Path) -> Scenario:
     grid = _grid(path, data)
     inputs = _inputs(path, data, grid, models)
     tolerances = _tolerances(path, data, models)
+    engineering, reasoning = _engineering(path, data, tolerances)
     return Scenario(name=path.parent.name, path=path, description=str(data.get("description", "")),
                     models=models, grid=grid, inputs=inputs, tolerances=tolerances,
                     start_values=_start_values(path, data, models),
                     timeout=_positive(path, data, "", "timeout", DEFAULT_TIMEOUT),
-                    reference=_stem(path, data))
+                    reference=_stem(path, data), engineering=engineering, engineering_reasoning=reasoning)
+
+
+def _engineering(path, data, tolerances) -> tuple[dict[str, Tolerance] | None, str]:
+    """[profiles.engineering]: one relative bound and tube for every checked output, with the
+    reasoning behind it."""
+    profiles = _table(path, data, "profiles")
+    for name in profiles:
+        if name != "engineering":
+            raise HarnessInputError(at_key(path, "profiles", name), "unknown profile (known: engineering; "
+                                    "strict is the [outputs.<name>] bounds)")
+    if "engineering" not in profiles:
+        return None, ""
+    table = "profiles.engineering"
+    spec = profiles["engineering"]
+    if not isinstance(spec, dict):
+        raise HarnessInputError(at_key(path, "profiles", "engineering"), "must be a table")
+    for key in spec:
+        if key not in ENGINEERING_KEYS:
+            raise HarnessInputError(at_key(path, table, key), f"unknown key (known: {', '.join(sorted(ENGINEERING_KEYS))})")
+    reasoning = spec.get("reasoning")
+    if not isinstance(reasoning, str) or not reasoning.strip():
+        raise HarnessInputError(at_key(path, table), "needs a 'reasoning' text: why these bounds")
+    rel = _positive(path, spec, table, "max_rel_range")
+    tube = _number(path, spec, table, "max_tube_fraction", 0.0)
+    if not 0.0 <= tube <= 1.0:
+        raise HarnessInputError(at_key(path, table, "max_tube_fraction"), f"{tube!r} must lie in [0, 1]")
+    return {name: Tolerance(None, rel, tube) for name in tolerances}, " ".join(reasoning.split())
 
 
 def _stem(path, data) -> str | None:

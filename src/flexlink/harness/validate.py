@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .cases import dist_fmus, fmu_info, pair
+from .cases import default_profile, dist_fmus, fmu_info, pair
 from .csvio import read_csv
 from .errors import HarnessInputError
 from .junit import write_junit
@@ -14,7 +14,7 @@ from .progress import Progress
 from .refdata import load_reference, write_reference
 from .report import failure_details, side_by_side, summary_table, write_index
 from .runner import run_cases
-from .scenario import Scenario, find_scenarios, load_scenario
+from .scenario import PROFILES, Scenario, find_scenarios, load_scenario
 
 HARNESS = Path(__file__).resolve().parents[3] / "harness"
 EXIT_PASS, EXIT_FAIL = 0, 1  # unusable input raises HarnessInputError: exit 2 in the CLI
@@ -43,9 +43,12 @@ def check_output_location(path: Path, protected: list[Path], what: str) -> None:
                                     "validation run never modifies; choose another folder")
 
 
-def plan(scenarios, fmu_paths, dist: Path, reference_root: Path | None, named_scenarios: bool):
-    """Cases with their reference data. `named_scenarios`: the user chose the scenarios with
-    --scenario, so an FMU given with --fmu must run every one of them."""
+def plan(scenarios, fmu_paths, dist: Path, reference_root: Path | None, named_scenarios: bool,
+         profile: str | None = None):
+    """Cases with their reference data and bound profile. `named_scenarios`: the user chose
+    the scenarios with --scenario, so an FMU given with --fmu must run every one of them.
+    `profile`: the bound set for every case (default: strict for our FMUs, engineering for
+    others)."""
     if fmu_paths:
         stems = [Path(p).stem for p in fmu_paths]
         # two FMUs of one name from different folders must not share a report folder
@@ -58,11 +61,15 @@ def plan(scenarios, fmu_paths, dist: Path, reference_root: Path | None, named_sc
     cases = pair(fmus, scenarios, explicit=named_scenarios, foreign=bool(fmu_paths))
     if not cases:
         raise HarnessInputError(dist, "no FMU applies to any selected scenario")
-    return [replace(c, reference=load_reference(c.scenario, c.model, reference_root)) for c in cases]
+    cases = [replace(c, reference=load_reference(c.scenario, c.model, reference_root),
+                     profile=profile or default_profile(c.fmu)) for c in cases]
+    for case in cases:
+        case.bounds  # a missing profile is unusable input before anything runs
+    return cases
 
 
 def validate(scenario_paths=None, fmu_paths=None, dist="dist", reference=None, report="report",
-             junit=None, jobs=2, timeout=None, harness=HARNESS, out=print) -> int:
+             junit=None, jobs=2, timeout=None, harness=HARNESS, out=print, profile=None) -> int:
     if jobs < 1:
         raise HarnessInputError("--jobs", f"{jobs!r} must be at least 1")
     if timeout is not None and not timeout > 0:
@@ -76,7 +83,10 @@ def validate(scenario_paths=None, fmu_paths=None, dist="dist", reference=None, r
     check_output_location(report, protected, "the report")
     if junit:
         check_output_location(Path(junit), protected, "the JUnit file")
-    cases = plan(scenarios, fmu_paths, Path(dist), reference_root, named_scenarios=bool(scenario_paths))
+    if profile is not None and profile not in PROFILES:
+        raise HarnessInputError("--profile", f"unknown profile {profile!r} (known: {', '.join(PROFILES)})")
+    cases = plan(scenarios, fmu_paths, Path(dist), reference_root, named_scenarios=bool(scenario_paths),
+                 profile=profile)
     report.mkdir(parents=True, exist_ok=True)
     results = run_cases(cases, report, jobs=jobs, timeout=timeout, progress=Progress(len(cases)))
     index = write_index(results, report)
@@ -89,8 +99,17 @@ def validate(scenario_paths=None, fmu_paths=None, dist="dist", reference=None, r
         if text:
             out("\n" + text)
     passed = sum(r.passed for r in results)
+    out(f"\nbounds: {profile_summary(results)}")
     out(f"\n{passed} passed, {len(results) - passed} failed; report: {index}")
     return EXIT_PASS if passed == len(results) else EXIT_FAIL
+
+
+def profile_summary(results) -> str:
+    """Which bound profile applied to how many cases, e.g. "strict profile (12 cases)"."""
+    counts = {}
+    for r in results:
+        counts[r.case.profile] = counts.get(r.case.profile, 0) + 1
+    return ", ".join(f"{name} profile ({n} case{'s' if n > 1 else ''})" for name, n in counts.items())
 
 
 def regenerate(scenario_paths=None, update=False, out_dir="build/reference", harness=HARNESS,

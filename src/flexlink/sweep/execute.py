@@ -39,6 +39,11 @@ def run_in_process(plan: RunPlan, samples: list, batch_size: int, progress=None)
     return results
 
 
+def _import_batch_code() -> None:
+    import fmpy.fmi2  # noqa: F401
+    from . import batch  # noqa: F401
+
+
 def _identity(value):
     return value
 
@@ -55,6 +60,8 @@ class Cluster:
             self.cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
                                         processes=True, dashboard_address=":0", silence_logs=logging.ERROR)
             self.client = Client(self.cluster)
+        # every worker imports fmpy, numpy and the batch code now, not in its first batch
+        self.client.run(_import_batch_code)
 
     @property
     def workers(self) -> int:
