@@ -51,7 +51,7 @@ def test_committed_reference_passes_for_every_fmu(full_run):
 
 def test_every_scenario_ran_on_both_variants(full_run, python_fmus, native_fmus):
     index = (full_run["root"] / "report" / "index.html").read_text()
-    ran = set(re.findall(r'<td><a href="#[^"]+">(\w+)\[\w+/(\w+)\]</a></td><td class="pass">', index))
+    ran = set(re.findall(r'<h2 id="[^"]+" class="pass">(\w+)\[\w+/(\w+)\]: PASS</h2>', index))
     assert ran == expected_cases(python_fmus, native_fmus)
 
 

@@ -29,61 +29,93 @@ def write_case_files(case, result: np.ndarray, folder: Path) -> None:
     plot_case(case, result, folder / PLOT_FILE)
 
 
+def allowed_error(tolerance, reference_range: float) -> float:
+    """The largest |error| a bound set lets through, in the output's unit (inf: unchecked)."""
+    limits = [tolerance.max_abs] if tolerance.max_abs is not None else []
+    if tolerance.max_rel_range is not None:
+        limits.append(tolerance.max_rel_range * reference_range)
+    return min(limits, default=float("inf"))
+
+
 def plot_case(case, result: np.ndarray, path: Path) -> None:
-    """For every checked output: FMU and reference (top), error (beneath), in the spirit of
-    the seed's Figures 2.11 and 2.13."""
-    import matplotlib
-    matplotlib.use("Agg")
-    from matplotlib import pyplot
+    """The inputs (top), then for every checked output: FMU and reference, and beneath it the
+    error with the bound drawn, in the spirit of the thesis's Figures 2.11 and 2.13."""
+    pyplot = _pyplot()
     from .metrics import reference_at
     names = list(case.scenario.tolerances)
     columns = 2 if len(names) > 1 else 1
     rows = -(-len(names) // columns)
-    figure, axes = pyplot.subplots(2 * rows, columns, figsize=(6.5 * columns, 3.6 * rows), squeeze=False,
-                                   sharex=True, gridspec_kw={"height_ratios": [2, 1] * rows})
+    figure = pyplot.figure(figsize=(6.5 * columns, 3.6 * rows + 1.6))
+    grid = figure.add_gridspec(1 + 2 * rows, columns, height_ratios=[1.1] + [2, 1] * rows)
+    inputs = figure.add_subplot(grid[0, :])
+    _plot_inputs(inputs, case)
     ref = case.reference.data
     t = np.asarray(result["time"], dtype=float)
+    bounds = case.bounds
     for i, name in enumerate(names):
-        top, bottom = axes[2 * (i // columns), i % columns], axes[2 * (i // columns) + 1, i % columns]
-        unit, factor = PLOT_UNITS.get(unit_of(case, name), (unit_of(case, name), 1.0))
+        top = figure.add_subplot(grid[1 + 2 * (i // columns), i % columns], sharex=inputs)
+        bottom = figure.add_subplot(grid[2 + 2 * (i // columns), i % columns], sharex=inputs)
+        unit, factor = plot_unit(unit_of(case, name))
         y = np.asarray(result[name], dtype=float)
         top.plot(ref["time"], factor * ref[name], color="0.6", linewidth=3, label="reference")
         top.plot(t, factor * y, color="C0", linewidth=1, label=case.fmu.label)
         top.set_ylabel(f"{name} [{unit}]")
         top.grid(True, alpha=0.3)
-        bottom.plot(t, factor * (y - reference_at(t, ref["time"], ref[name])), color="C3", linewidth=1)
+        bottom.plot(t, factor * (y - reference_at(t, ref["time"], ref[name])), color="C3", linewidth=1,
+                    label="error (FMU - reference)")
+        bound = allowed_error(bounds[name], float(np.ptp(ref[name])))
+        if np.isfinite(bound):
+            for sign in (1, -1):
+                bottom.axhline(sign * factor * bound, color="k", linestyle="--", linewidth=0.8,
+                               label=f"bound ({case.profile})" if sign > 0 else None)
         bottom.set_ylabel(f"error [{unit}]")
         bottom.grid(True, alpha=0.3)
-    for ax in axes[-1]:
-        ax.set_xlabel("time [s]")
-    for j in range(len(names), rows * columns):  # an odd number of outputs leaves one slot
-        axes[2 * (j // columns), j % columns].set_visible(False)
-        axes[2 * (j // columns) + 1, j % columns].set_visible(False)
+        if i >= len(names) - columns:
+            bottom.set_xlabel("time [s]")
+    handles = [h for ax in (top, bottom) for h in ax.get_legend_handles_labels()[0]]
+    labels = [lab for ax in (top, bottom) for lab in ax.get_legend_handles_labels()[1]]
     # wrapped to the figure's width (about 13 characters per inch at this size)
     title = textwrap.wrap(f"{case.id}: {case.scenario.description}", int(13 * figure.get_figwidth()))
     figure.suptitle("\n".join(title), fontsize="medium", y=1 - 0.1 / figure.get_figheight())
     # one legend for all panels, under the title: a legend inside a panel hides its data
-    figure.legend(*axes[0, 0].get_legend_handles_labels(), loc="upper center", ncol=2, fontsize="small",
-                  frameon=False, bbox_to_anchor=(0.5, 1 - (0.15 + 0.2 * len(title)) / figure.get_figheight()))
+    figure.legend(handles, labels, loc="upper center", ncol=4, fontsize="small", frameon=False,
+                  bbox_to_anchor=(0.5, 1 - (0.15 + 0.2 * len(title)) / figure.get_figheight()))
     # fixed margins (tight_layout would draw the whole figure once more); inches from the top
     # for the title lines and the legend
     height = figure.get_figheight()
     figure.subplots_adjust(left=0.1, right=0.98, bottom=0.55 / height,
-                           top=1 - (0.55 + 0.2 * len(title)) / height, wspace=0.3, hspace=0.3)
+                           top=1 - (0.6 + 0.2 * len(title)) / height, wspace=0.3, hspace=0.35)
     figure.savefig(path, dpi=80)
     pyplot.close(figure)
+
+
+def _plot_inputs(axis, case) -> None:
+    """The input signals as the FMU holds them: piecewise constant from each edge on."""
+    from .signals import input_table
+    signals = case.scenario.inputs_of(case.model)
+    table = input_table(signals, case.scenario.grid)
+    interface = MODELS[case.model].interface
+    for j, signal in enumerate(signals):
+        unit = interface[signal.name].unit if signal.name in interface else ""
+        # dashed after the first: equal inputs (the AMM's two torques) stay both visible
+        axis.plot(table["time"], table[signal.name], color=f"C{j + 2}", linewidth=1.2,
+                  linestyle="-" if j == 0 else "--", label=f"input {signal.name} [{unit}]")
+    axis.set_ylabel("inputs")
+    axis.grid(True, alpha=0.3)
+    axis.legend(fontsize="small", frameon=False, loc="upper right")
 
 
 def worst_text(result) -> str:
     worst = result.worst()
     if worst is None:
         return "-"
-    return f"{worst.max_abs:.3g} {unit_of(result.case, worst.name)} ({worst.name})"
+    return f"{worst.name}: {result.margins()[worst.name]:.3g}"
 
 
 def summary_table(results) -> str:
-    rows = [("case", "result", "worst error (output)", "wall time")]
-    rows += [(r.case.id, r.status.upper(), worst_text(r), f"{r.wall_time:.2f} s") for r in results]
+    rows = [("case", "result", "profile", "worst margin (error / bound)", "wall time")]
+    rows += [(r.case.id, r.status.upper(), r.case.profile, worst_text(r), f"{r.wall_time:.2f} s")
+             for r in results]
     return _format(rows)
 
 
@@ -99,7 +131,7 @@ def failure_details(results) -> str:
 
 
 def side_by_side(results) -> str:
-    """The seed's Table 2.3: for every reference file that several FMUs ran against, one row
+    """The thesis's Table 2.3: for every reference file that several FMUs ran against, one row
     per FMU and the L1 norm of the error per output."""
     groups: dict[Path, list] = {}
     for r in results:
@@ -126,61 +158,120 @@ def _format(rows) -> str:
     return "\n".join(lines)
 
 
+# ---- index.html of a validation run --------------------------------------------------------
+
+MARGIN_DECADES = 6  # the margin bar spans 1e-6 .. 1 of the bound on a log scale
+
+
+def margin_bar(margin: float) -> str:
+    """A small bar for error / bound on a log scale (1e-6 empty, 1 full); red past the bound."""
+    if not np.isfinite(margin) or margin > 1:
+        return '<span class="track"><span class="bar over" style="width:60px"></span></span>'
+    fill = 0.0 if margin <= 0 else min(1.0, max(0.0, (np.log10(margin) + MARGIN_DECADES) / MARGIN_DECADES))
+    return f'<span class="track"><span class="bar" style="width:{60 * fill:.0f}px"></span></span>'
+
+
+def _margin_cell(margin: float) -> str:
+    return f'<span class="num">{margin:.2g}</span> {margin_bar(margin)}'
+
+
+def variant_of(case) -> str:
+    """The column of the matrix: the dist folder (python, native), else the FMU's label."""
+    return case.fmu.label.split("/", 1)[0] if "/" in case.fmu.label else case.fmu.label
+
+
+def _matrix(results) -> str:
+    scenarios = list(dict.fromkeys(r.case.scenario.name for r in results))
+    variants = list(dict.fromkeys(variant_of(r.case) for r in results))
+    cells = {(r.case.scenario.name, variant_of(r.case)): r for r in results}
+    head = "".join(f"<th>{html.escape(v)}</th>" for v in variants)
+    rows = []
+    for scenario in scenarios:
+        row = [f"<th>{html.escape(scenario)}</th>"]
+        for variant in variants:
+            r = cells.get((scenario, variant))
+            if r is None:
+                row.append("<td>-</td>")
+                continue
+            worst = r.worst()
+            margin = _margin_cell(r.margins()[worst.name]) + f" <small>{html.escape(worst.name)}</small>" if worst else ""
+            row.append(f'<td><a class="{r.status}" href="#{html.escape(r.case.slug)}">{r.status.upper()}</a> '
+                       f"{margin}</td>")
+        rows.append("<tr>" + "".join(row) + "</tr>")
+    return (f"<table>\n<tr><th>case \\ variant</th>{head}</tr>\n" + "\n".join(rows) + "\n</table>\n"
+            "<p><small>Number: the worst output's margin, its error divided by its bound (below 1 passes). "
+            "Bar: the margin on a log scale from 1e-6 (empty) to 1 (full); red: past the bound.</small></p>")
+
+
+VALIDATION_LEGEND = (
+    ("max |error|", "largest |FMU - reference| over the communication points, in the output's unit; "
+     "\"at t\" is the time where it occurs"),
+    ("rel", "max |error| divided by the reference's range (max - min) over the run"),
+    ("L1", "sum over the communication points of |error|, the norm of the thesis's Table 2.3, in the output's unit"),
+    ("RMS", "square root of the mean squared error, in the output's unit"),
+    ("tube", "fraction of samples outside fmpy's validate_signal tube (a band of 10 % of the signal's range "
+     "around the reference, widened in time near steep changes)"),
+    ("margin", "error / bound: the largest over the bounds the profile checks (max |error|, rel, tube); "
+     "below 1 passes"),
+    ("strict / engineering", "the two bound sets of each scenario: strict (our FMUs, exact to rounding) and "
+     "engineering (what the thesis's printed data can resolve; any other FMU of the same plant)"),
+)
+
+
 def write_index(results, report: Path, title: str = "flexlink validation") -> Path:
     """index.html with relative links only, so a browser shows it from the file system."""
-    rows = "\n".join(_index_row(r, report) for r in results)
     passed = sum(r.passed for r in results)
-    page = f"""<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>
-<style>
-body {{ font-family: sans-serif; margin: 2em; }}
-table {{ border-collapse: collapse; }} td, th {{ border: 1px solid #ccc; padding: 4px 8px; vertical-align: top; }}
-.pass {{ color: #060; font-weight: bold; }} .fail, .error {{ color: #b00; font-weight: bold; }}
-img {{ max-width: 100%; }} pre {{ white-space: pre-wrap; font-size: small; }}
-</style></head><body>
-<h1>{html.escape(title)}</h1>
-<p>{passed} of {len(results)} cases passed. Errors are FMU minus reference, in SI units;
-plots show angles in degrees.</p>
-<table>
-<tr><th>case</th><th>result</th><th>worst error (output)</th><th>wall time</th><th>outputs</th><th>files</th></tr>
-{rows}
-</table>
-{_plots(results, report)}
-</body></html>
-"""
+    profiles = ", ".join(sorted({r.case.profile for r in results}))
+    legend = "".join(f"<dt>{html.escape(k)}</dt><dd>{html.escape(v)}</dd>" for k, v in VALIDATION_LEGEND)
+    body = (f"<p>{passed} of {len(results)} cases passed; bounds: {html.escape(profiles)} profile. "
+            "Errors are FMU minus reference, each in its output's SI unit; plots show angles in degrees.</p>\n"
+            f"{_matrix(results)}\n<h2>Metrics</h2>\n<dl class=\"legend\">{legend}</dl>\n"
+            + "\n".join(_case_section(r, report) for r in results))
     path = report / "index.html"
-    path.write_text(page)
+    path.write_text(html_page(title, body))
     return path
 
 
 def _relative(result, report: Path, name: str) -> str | None:
-    if result.folder is None or not (result.folder / name).exists():
+    """The link to a case file; None when it is missing or empty (an empty log links nowhere)."""
+    if result.folder is None or not (result.folder / name).exists() or (result.folder / name).stat().st_size == 0:
         return None
     return (result.folder / name).relative_to(report).as_posix()
 
 
-def _index_row(r, report) -> str:
-    outputs = "<br>".join(
-        f"{html.escape(m.name)}: max {m.max_abs:.3g}, rel {m.max_rel_range:.2g}, rms {m.rms:.3g}, "
-        f"L1 {m.l1:.3g}, tube {m.tube_fraction:.1%}{'' if m.passed else ' <b>FAIL</b>'}" for m in r.outputs)
-    if not r.passed:
-        outputs += f"<pre>{html.escape(r.message)}\n{html.escape(r.log)}</pre>"
+def _bound_text(tolerance, unit: str) -> str:
+    parts = [f"|error| <= {tolerance.max_abs:g} {unit}"] if tolerance.max_abs is not None else []
+    if tolerance.max_rel_range is not None:
+        parts.append(f"rel <= {tolerance.max_rel_range:g}")
+    parts.append(f"tube <= {tolerance.max_tube_fraction:.0%}")
+    return ", ".join(parts)
+
+
+def _case_section(r, report) -> str:
+    bounds = r.case.bounds
+    margins = r.margins()
+    header = ["output", "unit", "bound", "max |error|", "at t [s]", "rel", "L1", "RMS", "tube", "margin", ""]
+    rows = []
+    for m in r.outputs:
+        unit = unit_of(r.case, m.name)
+        cells = [m.name, unit, _bound_text(bounds[m.name], unit), f"{m.max_abs:.3g}", f"{m.time_of_max:g}",
+                 f"{m.max_rel_range:.2g}", f"{m.l1:.3g}", f"{m.rms:.3g}", f"{m.tube_fraction:.1%}"]
+        rows.append("<tr>" + "".join(f'<td{" class=num" if 3 <= i else ""}>{html.escape(c)}</td>'
+                                     for i, c in enumerate(cells))
+                    + f"<td>{_margin_cell(margins[m.name])}</td>"
+                    + f'<td class="{"pass" if m.passed else "fail"}">{"pass" if m.passed else "FAIL"}</td></tr>')
+    table = ("<table>\n<tr>" + "".join(f"<th>{h}</th>" for h in header) + "</tr>\n" + "\n".join(rows)
+             + "\n</table>") if rows else ""
     links = [f'<a href="{link}">{label}</a>' for label, name in (("plot", PLOT_FILE), ("csv", RESULT_FILE),
-             ("log", LOG_FILE)) if (link := _relative(r, report, name))]
-    anchor = html.escape(r.case.slug)
-    return (f'<tr><td><a href="#{anchor}">{html.escape(r.case.id)}</a></td><td class="{r.status}">'
-            f"{r.status.upper()}</td><td>{html.escape(worst_text(r))}</td><td>{r.wall_time:.2f} s</td>"
-            f"<td>{outputs}</td><td>{' '.join(links)}</td></tr>")
-
-
-def _plots(results, report) -> str:
-    sections = []
-    for r in results:
-        link = _relative(r, report, PLOT_FILE)
-        if link:
-            sections.append(f'<h2 id="{html.escape(r.case.slug)}">{html.escape(r.case.id)}</h2>\n'
-                            f'<img src="{link}" alt="{html.escape(r.case.id)}: FMU against reference">')
-    return "\n".join(sections)
+             ("FMU log", LOG_FILE)) if (link := _relative(r, report, name))]
+    message = f"<pre>{html.escape(r.message)}\n{html.escape(r.log)}</pre>" if not r.passed else ""
+    plot = _relative(r, report, PLOT_FILE)
+    image = f'<img src="{plot}" alt="{html.escape(r.case.id)}: FMU against reference">' if plot else ""
+    reasoning = r.case.scenario.engineering_reasoning if r.case.profile == "engineering" else ""
+    why = f"<p><small>Why these bounds: {html.escape(reasoning)}</small></p>" if reasoning else ""
+    return (f'<h2 id="{html.escape(r.case.slug)}" class="{r.status}">{html.escape(r.case.id)}: {r.status.upper()}</h2>\n'
+            f"<p>{html.escape(r.case.scenario.description)} Profile: {html.escape(r.case.profile)}; "
+            f"wall time {r.wall_time:.2f} s. {' '.join(links)}</p>\n{why}{message}{table}\n{image}")
 
 
 # ---- shared by the validation and the sweep report ----------------------------------------
