@@ -169,6 +169,7 @@ def test_failing_sample_is_a_row(tmp_path, native_fmus):
     table = execute(spec, in_process=True, batch_size=3).table
     assert table["status"].tolist() == ["ok", "failed", "ok"]
     assert "fmi2DoStep returned error at t = " in table["error"][1]
+    assert "step at t = " in table["error"][1].split(" s: ", 1)[1]  # the FMU's own message follows
     assert np.isnan(table["theta1.max"][1]) and table["stopped_at"][1] < 5.0
     alone = execute(load_spec(amm_spec(tmp_path, native_fmus["flexlink_tlfm_amm"], """
         [parameters.payload_mass]
@@ -273,6 +274,9 @@ BAD_SPECS = [
     ("[parameters.payload_mass]\ndistribution = \"uniform\"\nlow = 0.1\nhigh = 0.2\n",
      "missing key 'count' (needed by payload_mass"),
     ("[parameters.payload_mass]\nlinspace = [0.1, 0.2]\n", "[0.1, 0.2] must be [first, last, count]"),
+    # inside the modelDescription's closed [0, inf), refused by the model's own open bound
+    ("[parameters.link1_flexural_rigidity]\nvalues = [1.0, 0.0]\n",
+     "[parameters.link1_flexural_rigidity]: 0.0 is not a valid link1_flexural_rigidity: must be positive"),
     ("[parameters.modes_link1]\nvalues = [1]\n", "'modes_link1' is an Integer parameter"),
     ("[parameters.payload_mass]\nvalues = [0.1]\n[outputs.theta]\n", "'theta' is not an output"),
     ("stop = 2.0\n[parameters.payload_mass]\nvalues = [0.1]\n", "give either a scenario or inline"),

@@ -39,6 +39,24 @@ typedef struct {
 /* Sorted by value reference (the generator guarantees it); values[] uses the same order. */
 extern const VariableInfo model_variables[N_VARIABLES];
 
+/* A parameter's valid range (flexlink.runtime.interface.Bounds): finite, whole if
+ * `integer`, within [low, high] with the ends excluded where open. `requirement` is the
+ * message's reason, the same words as the Python models use. */
+typedef struct {
+    int idx;
+    double low, high;
+    int low_open, high_open, integer;
+    const char *requirement;
+} ParameterRule;
+
+extern const ParameterRule parameter_rules[N_PARAMETERS];
+
+/* The continuous state in the interface's order (the AMM lists its largest state), each
+ * state's start parameter, and the inputs: indices into model_variables. */
+extern const int state_value[N_STATES];
+extern const int state_start[N_STATES];
+extern const int input_index[N_INPUTS];
+
 typedef enum {
     PHASE_INSTANTIATED = 1, PHASE_INITIALIZATION = 2, PHASE_STEPPING = 4, PHASE_TERMINATED = 8
 } Phase;
@@ -68,24 +86,61 @@ void log_message(const ModelInstance *comp, fmi2Status status, const char *forma
 #endif
     ;
 
-/* Parameter checks at exitInitializationMode, with the messages of flexlink.runtime.errors.
- * Each returns 1 when the parameter values[idx] is acceptable, else logs and returns 0. */
-int require_finite(const ModelInstance *comp, int idx);
-int require_positive(const ModelInstance *comp, int idx);
-int require_non_negative(const ModelInstance *comp, int idx);
-int require_efficiency(const ModelInstance *comp, int idx);
+/* The shortest of %.15g, %.16g and %.17g that reads back as `value` (what
+ * flexlink.runtime.errors.number_text prints): both variants word a number alike. */
+#define NUMBER_TEXT_SIZE 32
+const char *number_text(double value, char buffer[NUMBER_TEXT_SIZE]);
+
+/* Logs "parameter <name> = <value> is invalid: <reason>" (the Python models' message) and
+ * returns 0. The framework checks every parameter's rule before model_initialize; a model
+ * file calls this only for what no single rule says. */
 int reject_parameter(const ModelInstance *comp, int idx, const char *reason);
+
+/* Why `value` breaks the rule of the parameter model_variables[idx], or NULL. */
+const char *parameter_problem(int idx, double value);
+
+/* Whether a stored value is a whole number inside fmi2Integer's 32-bit range. */
+int integer_value(double value);
+
+/* The parameters' rules, then model_initialize and the initial outputs: the model data
+ * from comp->s.values, or fmi2Error with a message naming the parameter. */
+fmi2Status prepare_model(const ModelInstance *comp, void *data);
 
 /* --- implemented by each model file --------------------------------------------------- */
 
 extern const size_t model_data_size;
 
-/* Checks the parameters in comp->s.values and prepares `data` (initial state, matrices).
- * Returns fmi2Error with a log message when a parameter makes no physical sense. */
-fmi2Status model_initialize(const ModelInstance *comp, void *data);
+/* Why parameters that each pass their rule still give no usable model, in the words of
+ * flexlink.runtime.errors; the framework names the parameter whose default alone makes
+ * the model usable, and refuses a non-finite initial output itself. */
+#define NOT_FINITE "gives derived matrices or frequencies that are not finite"
+#define SINGULAR_INERTIA "gives an inertia matrix B0 that is singular in double precision"
+#define SMALLEST_PIVOT 1e-12 /* B0 is singular when a squared Cholesky pivot is below this
+                              * fraction of its largest diagonal entry */
+
+/* Prepares `data` (initial state, matrices) from the parameters in comp->s.values, which
+ * already satisfy their rules. Returns fmi2Error either with *unusable set to one of the
+ * reasons above, or, for a fault it has logged itself, with *unusable left NULL. */
+fmi2Status model_initialize(const ModelInstance *comp, void *data, const char **unusable);
 
 /* Writes the outputs and locals of the state held in `data` into `values`. */
 void model_publish(const void *data, double *values);
+
+/* The model's independent state inside an FMU state (state.c): the continuous state and
+ * the integrator's memory, MODEL_STATE_MAX doubles at most. Everything else in `data` is
+ * derived from the parameters and rebuilt on reading. */
+#define MODEL_STATE_MAX 32
+#define MODEL_FIELD_SIZE 48
+extern const size_t model_state_capacity; /* the most entries model_save writes */
+size_t model_state_length(const void *data);
+void model_save(const void *data, double *state);
+
+/* Takes `model_state_length(data)` saved entries into `data`, just prepared from the
+ * saved parameters. Returns NULL, or the reason the entry *entry is refused. */
+const char *model_load(void *data, const double *state, size_t *entry);
+
+/* The name of entry `entry` of the model state, for messages. */
+void model_state_name(const void *data, size_t entry, char field[MODEL_FIELD_SIZE]);
 
 /* Advances comp->data by h with the inputs held. On failure it logs, returns fmi2Error and
  * leaves comp->data as it was. */

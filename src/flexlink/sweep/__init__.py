@@ -17,7 +17,6 @@ import numpy as np
 
 from .batch import RunPlan, RunResult, metric_columns
 from .execute import Cluster, Progress, default_batch_size, run_in_process, run_on_dask
-from .sampling import sample_table
 from .spec import SweepSpec, load_spec
 
 NOMINAL = -1  # run number of the run with every parameter at its nominal value
@@ -62,7 +61,7 @@ def execute(spec: SweepSpec, scheduler: str | None = None, workers: int | None =
     runs are checked against, and the benchmark's bare loop)."""
     import pandas
     plan = plan_of(spec)
-    values = sample_table(spec.parameters, spec.method, spec.count, spec.seed)
+    values = spec.samples
     samples = [(run, tuple(row)) for run, row in enumerate(values.tolist())]
     samples.append((NOMINAL, nominal_values(spec)))
     started = time.perf_counter()

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..fmilog import point_proxy_at
 from .metrics import output_metrics
 
 STATUS_NAMES = {1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
@@ -87,24 +88,34 @@ def unpacked(plan: RunPlan) -> Path:
     return _UNPACKED[digest]
 
 
+_messages: list[str] = []  # the FMU's messages during the current run
+_callbacks = None
+
+
+def _collect(environment, instance, status, category, message) -> None:
+    _messages.append(message.decode(errors="replace") if isinstance(message, bytes) else str(message))
+    del _messages[:-LOG_KEEP]
+
+
+def sweep_callbacks():
+    """(callbacks, logger) of the sweep, made once per process (see flexlink.fmilog)."""
+    global _callbacks
+    if _callbacks is None:
+        from ..fmilog import callbacks_for
+        _callbacks = callbacks_for(_collect)
+    return _callbacks
+
+
 class Instance:
-    """One FMU instance with its log; `reset` makes it ready for the next run."""
+    """One FMU instance; `simulate` resets it for each run after the first."""
 
     def __init__(self, plan: RunPlan):
-        from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
-        from fmpy.fmi1 import calloc, free
-        from fmpy.logging import addLoggerProxy
+        from fmpy.fmi2 import FMU2Slave
         self.plan = plan
-        self.messages: list[str] = []
         self.slave = FMU2Slave(guid=plan.guid, unzipDirectory=str(unpacked(plan)),
                                modelIdentifier=plan.identifier, instanceName="sweep")
-        callbacks = fmi2CallbackFunctions()
-        callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
-        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        addLoggerProxy(ctypes.byref(callbacks))  # formats the FMU's printf-style message
-        self.callbacks = callbacks  # kept alive as long as the instance
+        callbacks, logger = sweep_callbacks()
+        point_proxy_at(logger)
         self.slave.instantiate(callbacks=callbacks, loggingOn=False)
         self.fresh = True
         n_in, n_out = len(plan.input_refs), len(plan.output_refs)
@@ -113,11 +124,6 @@ class Instance:
         self._out_refs = (ctypes.c_uint * n_out)(*plan.output_refs)
         self._out_values = (ctypes.c_double * n_out)()
         self._out_view = np.ctypeslib.as_array(self._out_values)
-
-    def _log(self, environment, instance, status, category, message):
-        text = message.decode(errors="replace") if isinstance(message, bytes) else str(message)
-        self.messages.append(text)
-        del self.messages[:-LOG_KEEP]
 
     def close(self) -> None:
         # the library stays loaded for the next instance: unloading a pythonfmu binary from
@@ -128,7 +134,8 @@ class Instance:
         """Outputs at every communication point, shape (steps + 1, outputs); RunFailed on an
         error status."""
         from fmpy.fmi1 import FMICallException
-        self.messages.clear()
+        point_proxy_at(sweep_callbacks()[1])
+        _messages.clear()
         self.k = -1  # the step being taken; -1 during set-up
         try:
             return self._simulate(values)
@@ -166,7 +173,7 @@ class Instance:
         y[k] = self._out_view
 
     def _last_message(self) -> str:
-        return f": {self.messages[-1].strip()}" if self.messages else ""
+        return f": {_messages[-1].strip()}" if _messages else ""
 
 
 def run_batch(plan: RunPlan, samples: list[tuple[int, tuple[float, ...]]]) -> list[RunResult]:

@@ -13,10 +13,12 @@ import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from ..harness.errors import HarnessInputError, at_key
 from ..harness.scenario import _grid, _number, _positive, _read_toml, _table, load_scenario
 from ..harness.signals import Grid, Signal, parse_signal
-from .sampling import Parameter, parse_parameter
+from .sampling import Parameter, parse_parameter, sample_table
 
 TOP_KEYS = {"description", "fmu", "scenario", "start", "stop", "step", "inputs", "start_values",
             "parameters", "sampling", "outputs", "reference", "trajectory_points"}
@@ -80,6 +82,7 @@ class SweepSpec:
     trajectory_points: int = DEFAULT_TRAJECTORY_POINTS
     scenario_name: str | None = None
     scratch: Path | None = field(default=None, compare=False)  # temporary build folder
+    samples: "np.ndarray | None" = field(default=None, compare=False)  # runs x parameters
 
     def cleanup(self) -> None:
         if self.scratch is not None:
@@ -121,13 +124,32 @@ def _checked_spec(path, data, scenario, fmu: FmuSource, scratch) -> SweepSpec:
     start_values.update(_start_values(path, data, fmu))
     parameters = _parameters(path, data, fmu)
     method, count, seed = _sampling(path, data, parameters)
+    samples = sample_table(parameters, method, count, seed)
+    _check_samples(path, fmu, parameters, samples)
     outputs = _outputs(path, data, fmu)
     return SweepSpec(path=path, description=str(data.get("description", "")), fmu=fmu, grid=grid,
                      inputs=inputs, start_values=start_values, parameters=parameters, method=method,
                      count=count, seed=seed, outputs=outputs,
                      reference=_reference(path, data, scenario, fmu, outputs),
                      trajectory_points=_trajectory_points(path, data),
-                     scenario_name=scenario.name if scenario else None, scratch=scratch)
+                     scenario_name=scenario.name if scenario else None, scratch=scratch,
+                     samples=samples)
+
+
+def _check_samples(path, fmu: FmuSource, parameters, samples) -> None:
+    """Every value a run will set, through our models' own parameter rules (open bounds and
+    all) when the FMU is ours; the modelDescription's min/max were checked at load."""
+    if fmu.model is None:
+        return
+    from ..catalog import MODELS
+    interface = MODELS[fmu.model].interface
+    for j, parameter in enumerate(parameters):
+        variable = interface[parameter.name] if parameter.name in interface else None
+        for value in samples[:, j] if variable is not None else ():
+            reason = variable.problem(float(value))
+            if reason is not None:
+                raise HarnessInputError(at_key(path, f"parameters.{parameter.name}"),
+                                        f"{float(value)!r} is not a valid {parameter.name}: {reason}")
 
 
 def _scenario(path, data, harness):
@@ -185,8 +207,7 @@ def _built_fmu(path, table) -> tuple[FmuSource, Path]:
     except BaseException:
         shutil.rmtree(scratch, ignore_errors=True)
         raise
-    return FmuSource(source.path, source.identifier, source.guid, source.variables, source.tolerance,
-                     model=model), scratch
+    return source, scratch
 
 
 def _float_or_none(text) -> float | None:
@@ -206,8 +227,19 @@ def read_fmu(fmu: Path, where) -> FmuSource:
                                      float(v.start) if v.start is not None and v.type in ("Real", "Integer") else None)
                  for v in description.modelVariables}
     experiment = description.defaultExperiment
-    return FmuSource(Path(fmu), description.coSimulation.modelIdentifier, description.guid, variables,
-                     _float_or_none(experiment.tolerance) if experiment else None)
+    identifier = description.coSimulation.modelIdentifier
+    return FmuSource(Path(fmu), identifier, description.guid, variables,
+                     _float_or_none(experiment.tolerance) if experiment else None,
+                     model=_our_model(identifier, description.generationTool))
+
+
+def _our_model(identifier: str, generation_tool: str | None) -> str | None:
+    """Our model identifier when this project built the FMU, else None."""
+    from ..catalog import MODELS
+    from ..harness.cases import GENERATION_TOOL_PREFIX, identifier_matches
+    if not (generation_tool or "").startswith(GENERATION_TOOL_PREFIX):
+        return None
+    return next((m for m in MODELS if identifier_matches(identifier, m)), None)
 
 
 def _input_tables(path, data):
