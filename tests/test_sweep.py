@@ -192,8 +192,11 @@ def dask_cluster():
     from distributed import Client
     address = f"tcp://127.0.0.1:{free_port()}"
     common = ["--no-dashboard"]
+    # one retry of a task whose worker died, then Dask gives up on it (KilledWorker): keeps
+    # the crashing-FMU test short
+    env = os.environ | {"DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES": "1"}
     processes = [subprocess.Popen([str(DASK), "scheduler", "--host", "127.0.0.1", "--port",
-                                   address.rsplit(":", 1)[1], *common],
+                                   address.rsplit(":", 1)[1], *common], env=env,
                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)]
     try:
         for _ in range(2):
@@ -250,6 +253,53 @@ def test_worker_killed_mid_sweep_loses_and_duplicates_no_row(tmp_path, native_fm
     here = execute(spec, in_process=True)
     same_rows(result.table, here.table)
     np.testing.assert_array_equal(result.nominal.trajectory, here.nominal.trajectory)
+
+
+def crashing_fmu(folder: Path) -> Path:
+    """A pythonfmu FMU whose do_step kills its own process when its parameter `crash` is set."""
+    from pythonfmu import FmuBuilder
+    script = folder / "sweep_crasher.py"
+    script.write_text(textwrap.dedent("""
+        import os
+        import signal
+        from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
+
+
+        class sweep_crasher(Fmi2Slave):
+            def __init__(self, **kwargs):
+                super().__init__(**kwargs)
+                self.u, self.y, self.crash = 0.0, 0.0, 0.0
+                self.register_variable(Real("u", causality=Fmi2Causality.input))
+                self.register_variable(Real("y", causality=Fmi2Causality.output))
+                self.register_variable(Real("crash", causality=Fmi2Causality.parameter,
+                                            variability=Fmi2Variability.tunable))
+
+            def do_step(self, current_time, step_size):
+                if self.crash > 0.5:
+                    os.kill(os.getpid(), signal.SIGKILL)
+                self.y = self.u + current_time + step_size
+                return True
+        """))
+    return Path(FmuBuilder.build_FMU(script, dest=folder / "sweep_crasher.fmu"))
+
+
+def test_run_that_crashes_its_worker_is_a_failed_row(tmp_path, dask_cluster):
+    path = write_spec(tmp_path, f"""
+        start = 0.0
+        stop = 0.01
+        step = 0.001
+        [inputs.u]
+        shape = "constant"
+        value = 1.0
+        [fmu]
+        path = "{crashing_fmu(tmp_path)}"
+        [parameters.crash]
+        values = [0.0, 1.0, 0.0, 0.0]
+        """)
+    table = execute(load_spec(path), scheduler=dask_cluster, batch_size=2).table
+    assert table["status"].tolist() == ["ok", "failed", "ok", "ok"]
+    assert "the worker process died running this sample" in table["error"][1]
+    assert table["y.final"][0] == pytest.approx(1.01)  # u + t + h at the last step, t = 0.009
 
 
 def test_local_cluster_with_one_worker_gives_the_same_rows(tmp_path, native_fmus):
