@@ -9,7 +9,6 @@ import socket
 import subprocess
 import sys
 import textwrap
-import time
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +17,7 @@ import pytest
 from scipy import stats
 
 from flexlink.harness.scenario import load_scenario
-from flexlink.sweep import NOMINAL, execute
+from flexlink.sweep import execute
 from flexlink.sweep.metrics import output_metrics
 from flexlink.sweep.sampling import sample_table
 from flexlink.sweep.spec import load_spec

@@ -37,8 +37,7 @@ def _sweep(args) -> int:
     try:
         check_out_folder(Path(args.out), spec)
         from .sweep.execute import Progress
-        from .sweep import _grid_points
-        progress = Progress(spec.count * _grid_points(spec) + 1)
+        progress = Progress(spec.runs + 1)  # and the nominal run
         result = execute(spec, scheduler=args.scheduler, workers=args.workers,
                          batch_size=args.batch_size, progress=progress)
         write_results(result, Path(args.out))

@@ -283,6 +283,7 @@ td, th { border: 1px solid #ccc; padding: 3px 8px; vertical-align: top; text-ali
 td.num { text-align: right; font-variant-numeric: tabular-nums; }
 .pass, .ok { color: #060; font-weight: bold; } .fail, .error, .failed { color: #b00; font-weight: bold; }
 img { max-width: 100%; } pre { white-space: pre-wrap; font-size: small; }
+.plots { display: flex; flex-wrap: wrap; gap: 1em; align-items: flex-start; }
 .bar { display: inline-block; height: 0.7em; background: #4a4; vertical-align: middle; }
 .bar.over { background: #c33; } .track { display: inline-block; width: 60px; background: #eee; }
 dl.legend dt { font-weight: bold; } dl.legend dd { margin: 0 0 0.4em 1.5em; }
@@ -363,10 +364,12 @@ def plot_tornado(correlations, output: str, path: Path, metrics=("max", "min", "
     axis.axvline(0, color="k", linewidth=0.8)
     axis.set_xlabel("Spearman rank correlation with the parameter")
     axis.set_title(f"{output}: influence of each parameter", fontsize="medium")
-    axis.legend(fontsize="small", frameon=False, loc="lower right")
+    # under the axes: inside, the legend would cover the bars
+    axis.legend(fontsize="small", frameon=False, loc="upper center", bbox_to_anchor=(0.5, -0.3),
+                ncol=len(rows))
     axis.grid(True, axis="x", alpha=0.3)
     figure.tight_layout()
-    figure.savefig(path, dpi=90)
+    figure.savefig(path, dpi=90, bbox_inches="tight")
     pyplot.close(figure)
 
 
@@ -407,13 +410,15 @@ def write_sweep_report(result, stats, correlations, out: Path) -> Path:
         plot_tornado(correlations, output.name, out / files["tornado"])
         plot_scatter(table, output.name, output.unit, parameters, out / files["scatter"])
         images = "".join(f'<img src="{f}" alt="{output.name}: {k}">' for k, f in files.items())
-        sections.append(f"<h3>{html.escape(output.name)} [{html.escape(output.unit)}]</h3>\n{images}")
+        sections.append(f'<h3>{html.escape(output.name)} [{html.escape(output.unit)}]</h3>\n<div class="plots">{images}</div>')
     failed = table[table["status"] != "ok"]
     failures = html_table(["run", *parameters, "error"],
                           [[r["run"], *(f"{r[p]:.6g}" for p in parameters), r["error"]] for _, r in failed.iterrows()],
                           numeric=range(len(parameters) + 1)) if len(failed) else "<p>No run failed.</p>"
-    stat_columns = ["metric", "runs", "mean", "std", "min", "p5", "p50", "p95", "max"]
-    stat_rows = [[r["metric"], r["runs"], *(f"{r[c]:.5g}" if c in r and r[c] == r[c] else "-" for c in stat_columns[2:])]
+    units = {o.name: o.unit for o in spec.outputs}
+    stat_columns = ["metric", "unit", "runs", "mean", "std", "min", "p5", "p50", "p95", "max"]
+    stat_rows = [[r["metric"], _metric_unit(r["metric"], units), r["runs"],
+                  *(f"{r[c]:.5g}" if c in r and r[c] == r[c] else "-" for c in stat_columns[3:])]
                  for _, r in stats.iterrows()]
     source = f"scenario {spec.scenario_name}" if spec.scenario_name else "inputs given in the spec"
     body = f"""<p>{html.escape(spec.description)}</p>
@@ -426,7 +431,7 @@ Tables: <a href="samples.parquet">samples.parquet</a>, <a href="samples.csv">sam
 {html_table(["parameter", "how it varies"], [[p.name, _varies(p)] for p in spec.parameters])}
 {_sweep_legend()}
 <h2>Summary of the finished runs</h2>
-{html_table(stat_columns, stat_rows, numeric=range(1, len(stat_columns)))}
+{html_table(stat_columns, stat_rows, numeric=range(2, len(stat_columns)))}
 <h2>Failed runs</h2>
 {failures}
 <h2>Outputs</h2>
@@ -434,6 +439,12 @@ Tables: <a href="samples.parquet">samples.parquet</a>, <a href="samples.csv">sam
     path = out / "index.html"
     path.write_text(html_page(f"flexlink sweep: {spec.path.stem}", body))
     return path
+
+
+def _metric_unit(column: str, units: dict[str, str]) -> str:
+    """Times are in s; every other metric (L1 too: a sum of errors) in its output's unit."""
+    output, metric = column.split(".", 1)
+    return "s" if metric.endswith("_time") else units.get(output, "")
 
 
 def _varies(parameter) -> str:

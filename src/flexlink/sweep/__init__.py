@@ -25,7 +25,7 @@ NOMINAL = -1  # run number of the run with every parameter at its nominal value
 @dataclass
 class SweepResult:
     spec: SweepSpec
-    table: "pandas.DataFrame"     # one row per run: parameters, status, error, metrics
+    table: object                 # pandas DataFrame, one row per run: parameters, status, error, metrics
     nominal: RunResult
     times: np.ndarray             # decimated communication points of the trajectories
     trajectories: np.ndarray      # runs x points x outputs (NaN for failed runs)
@@ -94,7 +94,7 @@ def run(spec, out: str | Path | None = None, scheduler: str | None = None, worke
     owned = not isinstance(spec, SweepSpec)
     spec = load_spec(Path(spec)) if owned else spec
     try:
-        bar = Progress(spec.count * max(1, _grid_points(spec)) + 1) if progress else None
+        bar = Progress(spec.runs + 1) if progress else None
         result = execute(spec, scheduler, workers, batch_size, progress=bar)
         if out is not None:
             from .output import write_results
@@ -104,6 +104,3 @@ def run(spec, out: str | Path | None = None, scheduler: str | None = None, worke
         if owned:
             spec.cleanup()
 
-
-def _grid_points(spec: SweepSpec) -> int:
-    return math.prod(len(p.values) for p in spec.parameters if not p.is_random)

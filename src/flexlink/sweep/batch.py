@@ -185,7 +185,7 @@ def run_batch(plan: RunPlan, samples: list[tuple[int, tuple[float, ...]]]) -> li
             instance = instance or Instance(plan)
             results.append(_run_one(plan, instance, run, np.asarray(values, dtype=float)))
         except Exception as error:
-            results.append(_failed(plan, run, f"{type(error).__name__}: {error}", plan.start))
+            results.append(failed_result(plan, run, f"{type(error).__name__}: {error}", plan.start))
         if results[-1].status != "ok" and instance is not None:
             _discard(instance)
             instance = None
@@ -206,11 +206,11 @@ def _run_one(plan: RunPlan, instance: Instance, run: int, values: np.ndarray) ->
     try:
         y = instance.simulate(values)
     except RunFailed as failure:
-        return _failed(plan, run, str(failure), failure.time)
+        return failed_result(plan, run, str(failure), failure.time)
     bad = ~np.isfinite(y)
     if bad.any():
         k, j = np.argwhere(bad)[0]
-        return _failed(plan, run, f"non-finite {plan.output_names[j]} = {y[k, j]} at t = {times[k]:.6g} s",
+        return failed_result(plan, run, f"non-finite {plan.output_names[j]} = {y[k, j]} at t = {times[k]:.6g} s",
                        float(times[k]))
     metrics = {}
     for j, name in enumerate(plan.output_names):
@@ -229,7 +229,7 @@ def metric_columns(plan: RunPlan) -> list[str]:
     return columns
 
 
-def _failed(plan: RunPlan, run: int, message: str, time: float) -> RunResult:
+def failed_result(plan: RunPlan, run: int, message: str, time: float) -> RunResult:
     points = len(range(0, plan.steps + 1, plan.trajectory_every))
     nan = math.nan
     return RunResult(run, "failed", message, float(time), {c: nan for c in metric_columns(plan)},

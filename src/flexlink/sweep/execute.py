@@ -15,9 +15,9 @@ import sys
 import time
 import uuid
 
-from .batch import RunPlan, RunResult, _failed, run_batch
+from .batch import RunPlan, RunResult, failed_result, run_batch
 
-MAX_BATCH = 50
+MAX_BATCH = 20  # a 5 s AMM run takes about 40 ms: 20 runs per task keep the tail short
 BATCHES_PER_WORKER = 4   # enough tasks for an even spread, few enough to keep overhead low
 
 
@@ -101,7 +101,7 @@ def run_on_dask(client, plan: RunPlan, samples: list, batch_size: int, progress=
                     pending[retry] = single
                     queue.add(retry)
                 continue
-            results = [_failed(plan, batch[0][0], "the worker process died running this sample "
+            results = [failed_result(plan, batch[0][0], "the worker process died running this sample "
                                "(Dask gave up after repeated crashes)", plan.start)]
         for result in results:
             rows[result.run] = result

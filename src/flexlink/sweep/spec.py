@@ -84,6 +84,10 @@ class SweepSpec:
     scratch: Path | None = field(default=None, compare=False)  # temporary build folder
     samples: "np.ndarray | None" = field(default=None, compare=False)  # runs x parameters
 
+    @property
+    def runs(self) -> int:
+        return len(self.samples)
+
     def cleanup(self) -> None:
         if self.scratch is not None:
             shutil.rmtree(self.scratch, ignore_errors=True)
@@ -362,9 +366,10 @@ def _reference(path, data, scenario, fmu: FmuSource, outputs) -> dict | None:
     if not isinstance(value, str) or not value:
         raise HarnessInputError(where, f"{value!r} must be \"scenario\" or a CSV file")
     if value == "scenario":
-        if scenario is None or fmu.model is None and not _single_model(scenario):
-            raise HarnessInputError(where, "\"scenario\" needs a scenario and an FMU of one of its models")
+        if scenario is None:
+            raise HarnessInputError(where, "\"scenario\" needs a scenario in the spec")
         from ..harness.refdata import load_reference
+        # an FMU that is not ours compares with the reference of the scenario's first model
         model = fmu.model if fmu.model in scenario.models else scenario.models[0]
         data_ = load_reference(scenario, model).data
     else:
@@ -374,10 +379,6 @@ def _reference(path, data, scenario, fmu: FmuSource, outputs) -> dict | None:
     if not names:
         raise HarnessInputError(where, "the reference has none of the measured outputs")
     return {n: (data_["time"].astype(float), data_[n].astype(float)) for n in names}
-
-
-def _single_model(scenario) -> bool:
-    return len(scenario.models) == 1
 
 
 def _trajectory_points(path, data) -> int:
