@@ -326,7 +326,9 @@ BAD_SPECS = [
     # inside the modelDescription's closed [0, inf), refused by the model's own open bound
     ("[parameters.link1_flexural_rigidity]\nvalues = [1.0, 0.0]\n",
      "[parameters.link1_flexural_rigidity]: 0.0 is not a valid link1_flexural_rigidity: must be positive"),
-    ("[parameters.modes_link1]\nvalues = [1]\n", "'modes_link1' is an Integer parameter"),
+    ("[parameters.modes_link1]\nvalues = [1, 2.5]\n", "2.5 is not a whole number, and modes_link1 is an Integer"),
+    ("[parameters.modes_link1]\ndistribution = \"uniform\"\nlow = 1\nhigh = 3\n",
+     "'modes_link1' is an Integer parameter: give a grid"),
     ("[parameters.payload_mass]\nvalues = [0.1]\n[outputs.theta]\n", "'theta' is not an output"),
     ("stop = 2.0\n[parameters.payload_mass]\nvalues = [0.1]\n", "give either a scenario or inline"),
 ]

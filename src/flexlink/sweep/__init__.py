@@ -43,8 +43,10 @@ def plan_of(spec: SweepSpec) -> RunPlan:
         tolerance=spec.fmu.tolerance, start=grid.start, step=grid.step, steps=steps,
         input_refs=tuple(variables[s.name].value_reference for s in spec.inputs),
         input_changes=tuple((k, tuple(s.value_at_index(k) for s in spec.inputs)) for k in changes),
-        fixed=tuple((variables[n].value_reference, v) for n, v in spec.start_values.items()),
+        fixed=tuple((variables[n].value_reference, v, variables[n].type == "Integer")
+                    for n, v in spec.start_values.items()),
         parameter_refs=tuple(variables[p.name].value_reference for p in spec.parameters),
+        parameter_integer=tuple(variables[p.name].type == "Integer" for p in spec.parameters),
         output_names=tuple(o.name for o in spec.outputs),
         output_refs=tuple(variables[o.name].value_reference for o in spec.outputs),
         settling_bands=tuple(o.settling_band for o in spec.outputs),

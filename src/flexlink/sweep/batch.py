@@ -40,8 +40,9 @@ class RunPlan:
     steps: int
     input_refs: tuple[int, ...]
     input_changes: tuple[tuple[int, tuple[float, ...]], ...]  # (step index, every input's value)
-    fixed: tuple[tuple[int, float], ...]                       # (value reference, value)
+    fixed: tuple[tuple[int, float, bool], ...]                 # (value reference, value, is Integer)
     parameter_refs: tuple[int, ...]                            # columns of a sample, in order
+    parameter_integer: tuple[bool, ...]                        # which columns are Integer variables
     output_names: tuple[str, ...]
     output_refs: tuple[int, ...]
     settling_bands: tuple[float, ...]
@@ -151,8 +152,13 @@ class Instance:
             slave.reset()
         self.fresh = False
         slave.setupExperiment(tolerance=plan.tolerance, startTime=plan.start)
-        refs = [r for r, _ in plan.fixed] + list(plan.parameter_refs)
-        slave.setReal(refs, [v for _, v in plan.fixed] + [float(v) for v in values])
+        settings = list(plan.fixed) + list(zip(plan.parameter_refs, values, plan.parameter_integer))
+        reals = [(r, float(v)) for r, v, integer in settings if not integer]
+        integers = [(r, int(v)) for r, v, integer in settings if integer]
+        if reals:
+            slave.setReal(*zip(*reals))
+        if integers:
+            slave.setInteger(*zip(*integers))
         slave.enterInitializationMode()
         slave.exitInitializationMode()
         y = np.empty((plan.steps + 1, len(plan.output_refs)))

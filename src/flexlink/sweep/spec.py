@@ -163,7 +163,7 @@ def _scenario(path, data, harness):
     if not isinstance(name, str) or not name:
         raise HarnessInputError(at_key(path, "", "scenario"), f"{name!r} must be a case name or a scenario file")
     if harness is None:
-        from ..harness.validate import HARNESS as harness
+        from ..paths import HARNESS as harness
     candidates = [path.parent / name, Path(harness) / name]
     for candidate in candidates:
         file = candidate / "scenario.toml" if candidate.is_dir() else candidate
@@ -268,20 +268,29 @@ def _inputs(path, fmu: FmuSource, signals: dict[str, Signal], scenario) -> list[
 def _start_values(path, data, fmu: FmuSource) -> dict[str, float]:
     values = {}
     for name, value in _table(path, data, "start_values").items():
-        variable = _real_parameter(at_key(path, "start_values", name), fmu, name)
+        where = at_key(path, "start_values", name)
+        variable = _settable_parameter(where, fmu, name)
         values[name] = _number(path, {name: value}, "start_values", name)
-        check_in_range(at_key(path, "start_values", name), variable, [values[name]])
+        _check_whole(where, variable, [values[name]])
+        check_in_range(where, variable, [values[name]])
     return values
 
 
-def _real_parameter(where, fmu: FmuSource, name: str) -> FmuVariable:
+def _settable_parameter(where, fmu: FmuSource, name: str) -> FmuVariable:
     variable = fmu.variables.get(name)
     if variable is None or variable.causality != "parameter":
         known = ", ".join(v.name for v in fmu.of("parameter"))
         raise HarnessInputError(where, f"{name!r} is not a parameter of {fmu.identifier} (parameters: {known})")
-    if variable.type != "Real":
-        raise HarnessInputError(where, f"{name!r} is an {variable.type} parameter; only Real parameters can be set here")
+    if variable.type not in ("Real", "Integer"):
+        raise HarnessInputError(where, f"{name!r} is a {variable.type} parameter; only Real and Integer "
+                                "parameters can be set")
     return variable
+
+
+def _check_whole(where, variable: FmuVariable, values) -> None:
+    for value in values if variable.type == "Integer" else ():
+        if value != math.floor(value):
+            raise HarnessInputError(where, f"{value!r} is not a whole number, and {variable.name} is an Integer")
 
 
 def check_in_range(where, variable: FmuVariable, values) -> None:
@@ -303,8 +312,13 @@ def _parameters(path, data, fmu: FmuSource) -> list[Parameter]:
         table = f"parameters.{name}"
         if not isinstance(spec, dict):
             raise HarnessInputError(at_key(path, "parameters", name), "must be a table")
-        variable = _real_parameter(at_key(path, table), fmu, name)
+        variable = _settable_parameter(at_key(path, table), fmu, name)
         parameter = parse_parameter(path, table, name, spec, variable.min, variable.max)
+        if variable.type == "Integer":
+            if parameter.is_random:
+                raise HarnessInputError(at_key(path, table), f"{name!r} is an Integer parameter: give a grid "
+                                        "(values = [...]), not a distribution")
+            _check_whole(at_key(path, table), variable, parameter.values)
         check_in_range(at_key(path, table), variable, parameter.extremes())
         parameters.append(parameter)
     return parameters
