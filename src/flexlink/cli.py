@@ -39,7 +39,8 @@ def _validate(args) -> int:
     _check_fmu_paths(args.fmu)
     return validate(scenario_paths=args.scenario, fmu_paths=args.fmu, dist=args.dist,
                     reference=args.reference, report=args.report, junit=args.junit,
-                    jobs=args.jobs, timeout=args.timeout, harness=args.harness)
+                    jobs=args.jobs, timeout=args.timeout, harness=args.harness,
+                    profile=args.profile)
 
 
 def _reference(args) -> int:
@@ -50,6 +51,28 @@ def _reference(args) -> int:
                          f"package ({args.harness}); copy them and pass --harness COPY")
     return regenerate(scenario_paths=args.scenario, update=args.update_reference,
                       out_dir=args.out, harness=args.harness)
+
+
+def _sweep(args) -> int:
+    from .sweep import execute
+    from .sweep.output import check_out_folder, summary_text, write_results
+    from .sweep.spec import load_spec
+    from .harness.errors import HarnessInputError
+    for option, value in (("--workers", args.workers), ("--batch-size", args.batch_size)):
+        if value is not None and value < 1:
+            raise HarnessInputError(option, f"{value!r} must be at least 1")
+    spec = load_spec(Path(args.spec))
+    try:
+        check_out_folder(Path(args.out), spec)
+        from .sweep.execute import Progress
+        progress = Progress(spec.runs + 1)  # and the nominal run
+        result = execute(spec, scheduler=args.scheduler, workers=args.workers,
+                         batch_size=args.batch_size, progress=progress)
+        write_results(result, Path(args.out))
+        print(summary_text(result, Path(args.out)))
+    finally:
+        spec.cleanup()
+    return 0
 
 
 def _docs(args) -> int:
@@ -104,6 +127,8 @@ def parser() -> argparse.ArgumentParser:
     validate.add_argument("--dist", default="dist", help="folder of built FMUs (default: dist)")
     validate.add_argument("--jobs", type=int, default=2, help="cases run in parallel (default: 2)")
     validate.add_argument("--timeout", type=float, help="seconds per case (default: the scenario's, 120)")
+    validate.add_argument("--profile", help="bound set: strict (our FMUs' default) or engineering (what "
+                          "the printed data can resolve; the default for an FMU that is not ours)")
     validate.set_defaults(run=_user_errors(_validate))
 
     reference = commands.add_parser("reference", help="regenerate the reference data with the "
@@ -116,6 +141,16 @@ def parser() -> argparse.ArgumentParser:
                            help="where to write without --update-reference, relative to the "
                                 "current folder (default: build/reference)")
     reference.set_defaults(run=_user_errors(_reference))
+
+    sweep = commands.add_parser("sweep", help="run an FMU over varied parameters on Dask and write "
+                                "a table, plots and index.html (exit 2 on a bad spec)")
+    sweep.add_argument("spec", help="sweep spec (TOML)")
+    sweep.add_argument("--out", required=True, help="results folder")
+    sweep.add_argument("--scheduler", help="address of a running Dask scheduler (default: a local "
+                       "cluster started for this sweep)")
+    sweep.add_argument("--workers", type=int, help="worker processes of the local cluster (default: one per core)")
+    sweep.add_argument("--batch-size", type=int, help="runs per Dask task (default: about four tasks per worker)")
+    sweep.set_defaults(run=_user_errors(_sweep))
 
     docs = commands.add_parser("docs", help="regenerate the interface tables of docs/models.md")
     docs.add_argument("--page", default="docs/models.md",
