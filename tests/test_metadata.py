@@ -21,7 +21,8 @@ BSD_2_CLAUSE_CONDITIONS = (
     "   this list of conditions and the following disclaimer in the documentation\n"
     "   and/or other materials provided with the distribution.")
 # words that meant something only to the people who wrote the project
-STALE = re.compile(r"\bseed\b|GUIDE|\bissue \d|closing notes", re.IGNORECASE)
+# "seed" as a name for the thesis (a random seed is fine: "seed = 2026", "the same seed")
+STALE = re.compile(r"\bthe seed\b|\bseed'?s? (section|table|eq|equation|\d)|GUIDE|\bissue \d|closing notes", re.IGNORECASE)
 
 
 def test_license_is_bsd_2_clause_and_declared():
