@@ -152,6 +152,12 @@ def test_darwin64_dylib_is_universal_and_exports_only_fmi2(model, native_fmus, t
         assert [line.split()[0] for line in used[1:]] == [dylib.name, "/usr/lib/libSystem.B.dylib"]
         undefined = llvm("nm", "-m", "--undefined-only", f"--arch={arch}", str(dylib)).splitlines()
         assert undefined and all(line.endswith("(from libSystem)") for line in undefined), undefined
+        # loads on macOS from 10.15 (Intel) and 11.0 (Apple silicon), not only the newest
+        build = llvm("objdump", "--macho", "--private-headers", f"--arch={arch}", str(dylib))
+        assert re.search(r"minos (\S+)", build).group(1) == {"x86_64": "10.15", "arm64": "11.0"}[arch]
+    # Apple silicon runs only signed code: the arm64 slice needs (at least) an ad-hoc signature
+    commands = llvm("objdump", "--macho", "--private-headers", "--arch=arm64", str(dylib))
+    assert "LC_CODE_SIGNATURE" in commands
 
 
 # --- every platform: exports and warnings --------------------------------------------------

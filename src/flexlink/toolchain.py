@@ -37,8 +37,10 @@ TARGETS = {target.name: target for target in (
     Target("x86_64-linux", None, ".so"),
     Target("aarch64-linux", "aarch64-linux-gnu", ".so"),
     Target("x86_64-windows", "x86_64-windows-gnu", ".dll", ".exe"),
-    Target("x86_64-darwin", "x86_64-macos", ".dylib"),
-    Target("aarch64-darwin", "aarch64-macos", ".dylib"),
+    # oldest macOS that loads the binary (zig's default is its newest): 10.15 on Intel,
+    # 11.0 (the first release) on Apple silicon
+    Target("x86_64-darwin", "x86_64-macos.10.15", ".dylib"),
+    Target("aarch64-darwin", "aarch64-macos.11.0", ".dylib"),
 )}
 
 WARNINGS_AS_ERRORS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror"]
