@@ -26,7 +26,7 @@ from hypothesis.stateful import RuleBasedStateMachine, initialize, rule
 
 import fuzz_values as fv
 from flexlink.runtime.errors import ParameterError
-from fuzz_oracle import ERROR, OK, Phase, Rules
+from fuzz_oracle import DISCARD, ERROR, OK, TIME_TOLERANCE, Phase, Rules
 
 A, T, D, F = 0, 1, 2, 3  # instance slots in the driver: attacked, twin, donor, foreign
 TWIN_STATES = 32          # T's state slot = A's + 32
@@ -112,8 +112,18 @@ class FmiSequences(RuleBasedStateMachine):
             if twin.status != reply.status:
                 self.fail(f"{what}: the twin answered {twin.name} to the call A accepted "
                           f"({reply.name}); log {twin.log}")
+        self.flush_deferred(allowed)
         self.check_twins(what)
         return reply
+
+    def flush_deferred(self, allowed: set[int]):
+        """Where a refusal may be reported later (by the next doStep), a doStep with h = -1
+        takes it from both instances, so that A and T go on alike."""
+        if self.rules.deferred_refusals and self.rules.refused() - {OK} <= allowed - {OK}:
+            for instance in (A, T):
+                reply = self.call(f"dostep {instance} {hexf(self.time)} {hexf(-1.0)} 0")
+                if reply.status == OK:
+                    self.fail(f"fmi2DoStep with h = -1 returned fmi2OK on instance {instance}")
 
     def check_refusal_logged(self, reply, what):
         if self.rules.logs_refusals(self.logging) and not reply.log:
@@ -122,8 +132,11 @@ class FmiSequences(RuleBasedStateMachine):
     def check_twins(self, what: str):
         a, t = self.snapshot(A), self.snapshot(T)
         if a.key() != t.key():
-            self.fail(f"after {what}, the instance differs from its twin that never saw the refused "
-                      f"call (or that received the same accepted calls):\n  A {a}\n  T {t}")
+            why = (f"A restored {self.hidden_mutation}, which showed the same values as the original "
+                   "blob that T restored: A accepted corrupt content it did not show"
+                   if self.hidden_mutation else "T never saw A's refused calls and received the "
+                   "accepted ones")
+            self.fail(f"after {what}, the instance differs from its twin ({why}):\n  A {a}\n  T {t}")
         values = a.real_values()
         if not finite(values):
             names = [v.name for v in self.target.interface.variables if v.type == "Real"]
@@ -143,12 +156,13 @@ class FmiSequences(RuleBasedStateMachine):
         self.states: dict[int, Recorded] = {}
         self.blobs: list[tuple[bytes, Recorded]] = []
         self.lenient = False  # after A took a visibly mutated state: only crash/twin/finite checks
+        self.hidden_mutation = None  # the mutated blob A holds while it looks like T's original
         self.instantiate()
         self.make_donor()
 
     def instantiate(self):
-        for instance, name in ((A, "A%s"), (T, "T%s")):
-            reply = self.call(f"inst {instance} {self.target.library} {name % self.target.format_probe} 1")
+        for instance, name in ((A, "A"), (T, "T")):
+            reply = self.call(f"inst {instance} {self.target.library} {name} 1")
             if reply.fields != ["0"]:
                 self.fail(f"fmi2Instantiate returned NULL for instance {instance}")
         self.phase = Phase.INSTANTIATED
@@ -181,8 +195,8 @@ class FmiSequences(RuleBasedStateMachine):
 
     def teardown(self):
         driver = self.target.driver
-        if driver.process is None:
-            return
+        if driver.process is None or driver.dirty:
+            return  # after a finding the driver is restarted, not cleaned
         for slot in self.states:
             driver.call(f"freestate {A} {slot}")
             driver.call(f"freestate {T} {slot + TWIN_STATES}")
@@ -214,7 +228,7 @@ class FmiSequences(RuleBasedStateMachine):
                 f"{int(stop is not None)} {hexf(stop if stop is not None else 0.0)}")
         allowed = self.rules.setup(self.phase, tolerance, start, stop)
         if self.lenient:
-            allowed = {OK, ERROR, 2}
+            allowed = {OK, DISCARD, ERROR}
         reply = self.on_both(line, allowed, "fmi2SetupExperiment")
         if reply.status == OK:
             self.time = start
@@ -279,6 +293,7 @@ class FmiSequences(RuleBasedStateMachine):
             self.inputs = {v.name: ("moderate", v.start) for v in self.target.interface.inputs}
             self.benign_history = True
             self.lenient = False
+            self.hidden_mutation = None
 
     @rule()
     def free_and_instantiate(self):
@@ -289,7 +304,19 @@ class FmiSequences(RuleBasedStateMachine):
         self.call(f"free {A}")
         self.call(f"free {T}")
         self.lenient = False
+        self.hidden_mutation = None
         self.instantiate()
+
+    @rule(probe=st.sampled_from(("%s%s%s%s%n", "%x%x%x%d", "100%")), refused=st.sampled_from(
+        ("setreal {i} 1 4096 0x1p+0", "setup {i} 0 0x0p+0 nan 0 0x0p+0", "dostep {i} 0x0p+0 -0x1p+0 0")))
+    def format_probe(self, probe, refused):
+        """An instance whose name is a printf format makes a refused call, so its name goes
+        into a log message: the message must show the name, not format with it."""
+        reply = self.call(f"inst {F} {self.target.library} {probe} 1")
+        if reply.fields != ["0"]:
+            self.fail(f"fmi2Instantiate of an instance named {probe!r} returned NULL")
+        self.call(refused.format(i=F))
+        self.call(f"free {F}")
 
     @rule(on=st.booleans(), categories=st.lists(st.sampled_from(("logAll", "logStatusError", "logNoSuch",
                                                                    "%s%s%n")), max_size=3))
@@ -303,7 +330,7 @@ class FmiSequences(RuleBasedStateMachine):
     # --- values -------------------------------------------------------------------------
 
     def any_if_lenient(self, allowed: set[int]) -> set[int]:
-        return {OK, 2, ERROR} if self.lenient else allowed
+        return {OK, DISCARD, ERROR} if self.lenient else allowed
 
     @rule(data=st.data())
     def set_parameter(self, data):
@@ -314,7 +341,7 @@ class FmiSequences(RuleBasedStateMachine):
             # an Integer through fmi2SetReal or a Real through fmi2SetInteger: refused
             line = (f"setreal {{i}} 1 {variable.value_reference} {hexf(float(value))}" if variable.type == "Integer"
                     else f"setint {{i}} 1 {variable.value_reference} 1")
-            self.on_both(line, {ERROR}, f"setting {variable.name} through the wrong type")
+            self.on_both(line, self.rules.refused(), f"setting {variable.name} through the wrong type")
             return
         if kind != "non-finite" and fv.outside_bounds(variable, value):
             kind = "invalid"
@@ -347,7 +374,7 @@ class FmiSequences(RuleBasedStateMachine):
         pairs = [(interface.inputs[0].value_reference, 0.125)] if good else []
         pairs.append((bad, 1.0))
         text = " ".join(f"{vr} {hexf(v)}" for vr, v in pairs)
-        self.on_both(f"setreal {{i}} {len(pairs)} {text}", {ERROR}, f"fmi2SetReal of value reference {bad}")
+        self.on_both(f"setreal {{i}} {len(pairs)} {text}", self.rules.refused(), f"fmi2SetReal of value reference {bad}")
 
     @rule(references=st.lists(st.sampled_from((0, 3, 99, 4096, 2**32 - 1, 1, 10, 20, 111)), min_size=1, max_size=3),
           integer=st.booleans())
@@ -357,7 +384,7 @@ class FmiSequences(RuleBasedStateMachine):
         wanted = "Integer" if integer else "Real"
         good = all(r in by_reference and by_reference[r].type == wanted for r in references)
         command = "getint" if integer else "getreal"
-        allowed = {OK} if good else {ERROR}
+        allowed = {OK} if good else self.rules.refused()
         if good and not self.rules.strict_getters and self.phase == Phase.INSTANTIATED:
             allowed = {OK, ERROR}
         reply = self.on_both(f"{command} {{i}} {len(references)} {' '.join(map(str, references))}",
@@ -384,6 +411,10 @@ class FmiSequences(RuleBasedStateMachine):
             t = self.time + delta * max(1.0, abs(self.time))
         else:
             t = self.time + delta if math.isfinite(delta) else delta
+        if not (math.isfinite(t) and abs(t - self.time) <= TIME_TOLERANCE * max(1.0, abs(self.time))):
+            offset_class = "mismatch"
+        elif offset_class == "mismatch":
+            offset_class = "rounding"  # a small offset at a large time is within the tolerance
         benign = self.benign and step_class == "normal" and offset_class != "mismatch"
         allowed = self.any_if_lenient(self.rules.do_step(self.phase, step_class, offset_class, benign))
         before = self.last
@@ -477,7 +508,10 @@ class FmiSequences(RuleBasedStateMachine):
             return
         reply = self.call(f"derivatives {A} 1")
         expected = self.rules.derivatives()
-        if [int(s) for s in [reply.status, *reply.fields]] != expected and not self.lenient:
+        statuses = [int(s) for s in [reply.status, *reply.fields]]
+        if expected is None:
+            expected = statuses if all(s in (DISCARD, ERROR) for s in statuses) else "refusals"
+        if statuses != expected and not self.lenient:
             self.fail(f"the derivative calls returned {[reply.status, *reply.fields]}, expected {expected}")
         self.check_twins("the derivative calls")
 
@@ -497,6 +531,7 @@ class FmiSequences(RuleBasedStateMachine):
             twin = self.call(f"{command} {T} {slot + TWIN_STATES}{extra}")
             if twin.status != reply.status:
                 self.fail(f"{what}: the twin answered {twin.name} where A answered {reply.name}")
+        self.flush_deferred(allowed)
         self.check_twins(what)
         return reply
 
@@ -513,21 +548,43 @@ class FmiSequences(RuleBasedStateMachine):
     def restore_state(self, slot):
         record = self.states.get(slot)
         if record is None:
-            self.on_slot("setstate", slot, {ERROR}, f"fmi2SetFMUstate of the empty slot {slot}")
+            self.on_slot("setstate", slot, self.rules.refused(), f"fmi2SetFMUstate of the empty slot {slot}")
             return
-        allowed = {OK} if record.trusted and record.origin == "own" else {OK, ERROR}
+        allowed = {OK} if record.trusted and record.origin == "own" else {OK} | self.rules.refused()
+        before = self.last
         reply = self.call(f"setstate {A} {slot}")
         if reply.status not in self.any_if_lenient(allowed):
             self.fail(f"fmi2SetFMUstate of a {record.origin} state returned {reply.name}; log {reply.log}")
         if reply.status != OK:
             self.check_refusal_logged(reply, "fmi2SetFMUstate")
+            self.flush_deferred(allowed)
             self.check_twins(f"a refused fmi2SetFMUstate of a {record.origin} state")
             return
         self.call(f"setstate {T} {slot + TWIN_STATES}")
-        self.adopt(record, f"fmi2SetFMUstate of a {record.origin} state")
+        self.flush_deferred(allowed)
+        self.settle(record, before, f"fmi2SetFMUstate of a {record.origin} state")
 
-    def adopt(self, record: Recorded, what: str):
-        """A accepted the state `record` describes: it must hold exactly the recorded values."""
+    def settle(self, record: Recorded, before: Snapshot, what: str):
+        """After A (and T) answered fmi2OK to restoring `record`: a foreign state must have
+        changed nothing (its refusal is reported later), an unchanged instance took a
+        deferred refusal, anything else is adopted."""
+        a = self.snapshot(A)
+        if record.origin == "foreign" or (self.rules.deferred_refusals and not record.trusted
+                                          and a.key() == before.key()):
+            if a.key() != before.key():
+                self.fail(f"after {what}, the instance changed from\n  {before}\nto\n  {a}")
+            self.check_twins(what)
+            return
+        if not record.trusted:
+            self.lenient = True
+            self.check_twins(what)
+            return
+        self.adopt(record, what)
+
+    def adopt(self, record: Recorded, what: str, hidden: str | None = None):
+        """A accepted the state `record` describes: it must hold exactly the recorded values.
+        `hidden` names the mutation of a blob that changed none of them."""
+        self.hidden_mutation = hidden
         a = self.snapshot(A)
         self.last = a
         if record.trusted and a.key() != record.snapshot.key():
@@ -565,14 +622,14 @@ class FmiSequences(RuleBasedStateMachine):
     @rule(slot=SLOTS, size_change=st.sampled_from((0, 0, 0, -1, 1, -10**6)))
     def serialize(self, slot, size_change):
         record = self.states.get(slot)
-        reply = self.on_slot("sersize", slot, {OK} if record else {ERROR}, f"fmi2SerializedFMUstateSize({slot})")
+        reply = self.on_slot("sersize", slot, {OK} if record else self.rules.refused(), f"fmi2SerializedFMUstateSize({slot})")
         if record is None or reply.status != OK:
             return
         size = int(reply.fields[0])
         if size <= 0:
             self.fail(f"fmi2SerializedFMUstateSize gave {size} bytes")
         asked = max(size + size_change, 0)
-        allowed = {OK} if asked == size else ({OK, ERROR} if asked > size else {ERROR})
+        allowed = {OK} if asked == size else ({OK} | self.rules.refused() if asked > size else self.rules.refused())
         reply = self.on_slot("serialize", slot, allowed, f"fmi2SerializeFMUstate({slot}, {asked} bytes)",
                              f" {asked}")
         if reply.status == OK:
@@ -590,15 +647,15 @@ class FmiSequences(RuleBasedStateMachine):
         offered = blob
         if mutation is not None:
             offered = fv.mutate(blob, mutation)
-            if reseal:
-                offered = fv.reseal(offered, self.target.crc_position(blob))
+            resealed = fv.reseal(offered, self.target.crc_position(blob)) if reseal else offered
+            reseal, offered = resealed != offered, resealed
         mutated = offered != blob
         what = (f"fmi2DeSerializeFMUstate of a {record.origin} blob"
                 f"{f' mutated by {mutation}' + (' and resealed' if reseal else '') if mutated else ''}")
         if record.origin == "foreign":
-            allowed = {ERROR}
+            allowed = self.rules.refused()
         elif record.origin == "donor" or mutated:
-            allowed = {OK, ERROR}
+            allowed = {OK} | self.rules.refused()
         else:
             allowed = {OK}
         hex_blob = offered.hex()
@@ -610,6 +667,14 @@ class FmiSequences(RuleBasedStateMachine):
             self.check_twins(what)
             return
         self.target.accepted_mutations += mutated
+        if self.rules.deferred_refusals or record.origin == "foreign":
+            # T takes the same call; restoring it is checked by restore_state (settle)
+            self.call(f"deserialize {T} {slot + TWIN_STATES} {offered.hex()}".rstrip())
+            self.flush_deferred(allowed)
+            self.states[slot] = Recorded(record.snapshot, record.phase, record.time, record.benign,
+                                         record.parameters, record.origin, trusted=not mutated)
+            self.check_twins(what)
+            return
         # The twin gets the unmutated blob: if A's state then differs in behaviour from T's,
         # A accepted corrupt content that it did not show.
         twin = self.call(f"deserialize {T} {slot + TWIN_STATES} {blob.hex()}".rstrip())
@@ -640,7 +705,8 @@ class FmiSequences(RuleBasedStateMachine):
             record = self.states[slot]
             self.states[slot] = Recorded(record.snapshot, record.phase, record.time, record.benign,
                                          record.parameters, record.origin, trusted=True)
-            self.adopt(self.states[slot], f"fmi2SetFMUstate after {what} (no value changed)")
+            self.adopt(self.states[slot], f"fmi2SetFMUstate after {what} (no value changed)",
+                       hidden=what.replace("fmi2DeSerializeFMUstate of ", ""))
             return
         self.lenient = True
         if self.call(f"deserialize {T} {slot + TWIN_STATES} {offered.hex()}").status != OK or \

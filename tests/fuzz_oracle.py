@@ -29,9 +29,14 @@ class Rules:
     """The native FMUs: every refusal is fmi2Error at the call itself, with a message."""
 
     refusal = ERROR
+    deferred_refusals = False    # True: a refused call may answer fmi2OK and the next doStep discards
     strict_getters = True        # fmi2Get* of a variable works in every phase
     has_time_status = True       # fmi2GetRealStatus(fmi2LastSuccessfulTime) is provided
     benign_duration = 2.0        # seconds of simulated time a benign run is vouched for
+
+    def refused(self) -> set[int]:
+        """What a call that must be refused may return."""
+        return {self.refusal}
 
     def names(self, statuses):
         return [NAMES.get(s, str(s)) for s in statuses]
@@ -122,3 +127,44 @@ class Rules:
 
     def derivatives(self) -> list[int]:
         return [self.refusal] * 3
+
+
+class PythonRules(Rules):
+    """The pythonfmu FMUs, as far as pythonfmu 0.7.0 lets a slave answer: a refusal may come
+    as fmi2Discard or fmi2Error at the call, or as fmi2OK with a logged error that the next
+    fmi2DoStep reports as fmi2Discard (docs/errors.md). Never fmi2Fatal, and nothing that
+    the native rules allow is refused."""
+
+    refusal = ERROR
+    refusals = {OK, DISCARD, ERROR}
+    deferred_refusals = True
+    has_time_status = False
+    strict_getters = False
+
+    def refused(self) -> set[int]:
+        return set(self.refusals)
+
+    def logs_refusals(self, logging_on: bool) -> bool:
+        return False  # pythonfmu drops messages without debug logging; the machine checks with it on
+
+    def logging_after(self, on: bool, categories) -> bool:
+        return on
+
+    def _widen(self, allowed: set[int]) -> set[int]:
+        return allowed | self.refusals if self.refusal in allowed else allowed
+
+    def __getattribute__(self, name):
+        attribute = object.__getattribute__(self, name)
+        if name in ("setup", "enter", "exit", "terminate", "debug_logging", "set_parameter", "set_inputs",
+                    "boolean_or_string", "do_step", "cancel"):
+            return lambda *args: object.__getattribute__(self, "_widen")(attribute(*args))
+        return attribute
+
+    def status(self, which: str, kind: int) -> set[int]:
+        return {OK, DISCARD, ERROR}
+
+    def check_status_value(self, machine, which: str, kind: int, value: str):
+        pass
+
+    def derivatives(self) -> list[int] | None:
+        return None  # any refusal status

@@ -99,6 +99,7 @@ class Driver:
         self.process: subprocess.Popen | None = None
         self.transcript: list[str] = []
         self.calls = 0
+        self.dirty = False
 
     def _start(self):
         env = dict(os.environ, **SANITIZER_ENV, OPENBLAS_NUM_THREADS="1")
@@ -122,9 +123,15 @@ class Driver:
         return self.stderr.read().decode("utf-8", "replace")
 
     def begin(self):
-        """A new sequence: a fresh transcript, and a driver (re)started if needed."""
+        """A new sequence: a fresh transcript, and a fresh driver after a finding, so that
+        no sequence inherits the damage of the one before (every finding reproduces alone)."""
+        if self.dirty and self.process is not None:
+            self.process.kill()
+            self._stderr_text()
+            self.process = None
         if self.process is None or self.process.poll() is not None:
             self._start()
+        self.dirty = False
         self.transcript = []
 
     def call(self, line: str) -> Reply:
@@ -178,12 +185,14 @@ class Driver:
         stderr = self._stderr_text()
         code = self.process.returncode
         self.process = None
-        raise DriverCrash(f"{what} (exit code {code}).\n{self.reproducer()}"
+        summary = [line for line in stderr.splitlines() if line.startswith("SUMMARY:") or "runtime error" in line]
+        raise DriverCrash(f"{what} (exit code {code}){': ' + summary[0] if summary else ''}.\n{self.reproducer()}"
                           + "\n--- driver stderr (last 4000 characters) ---\n" + stderr[-4000:])
 
     def reproducer(self) -> str:
         """The commands of this sequence, written whole to a file (`driver < file` replays
         them) and shown with long blobs shortened."""
+        self.dirty = True
         lines = self._loads + self.transcript
         FINDINGS.mkdir(parents=True, exist_ok=True)
         path = FINDINGS / f"sequence-{os.getpid()}-{next(_numbers)}.txt"

@@ -12,8 +12,8 @@ from hypothesis.stateful import run_state_machine_as_test
 from flexlink.catalog import MODELS
 from flexlink.runtime.interface import ModelInterface
 from fuzz_machine import F, FOREIGN_STATE, FmiSequences, Recorded, Snapshot, hexf
-from fuzz_oracle import OK, Phase, Rules
-from fuzz_process import Driver, Library, compile_driver, compile_sanitized_fmu, native_driver
+from fuzz_oracle import OK, Phase, PythonRules, Rules
+from fuzz_process import Driver, Library, compile_driver, compile_sanitized_fmu, fmpy_driver, native_driver
 from fuzz_values import crc_position
 
 # Another valid parameter set per model, for the blob "from an instance with other
@@ -32,7 +32,6 @@ class Target:
     driver: Driver
     library: int
     rules: Rules
-    format_probe: str = "%s%n"  # in instance names: a message must never use it as a format
     foreign_blobs: list = field(default_factory=list)
     sequences: int = 0
     accepted_mutations: int = 0
@@ -66,6 +65,17 @@ def native_targets(fmus: dict[str, Path], folder: Path, timeout: float = 60.0) -
     libraries = [Library(*compile_sanitized_fmu(fmus[m], folder / m)) for m in models]
     driver = native_driver(compile_driver(folder / "fuzz_driver"), libraries, timeout)
     targets = {m: Target(f"{m} (native, sanitized)", m, driver, i, Rules()) for i, m in enumerate(models)}
+    attach_foreign_blobs(targets)
+    return targets
+
+
+def python_targets(fmus: dict[str, Path], timeout: float = 120.0) -> dict[str, Target]:
+    """Every pythonfmu FMU, through fmpy, in one driver process."""
+    import fmpy
+    models = sorted(fmus)
+    libraries = [Library(fmus[m], fmpy.read_model_description(str(fmus[m])).guid) for m in models]
+    driver = fmpy_driver(libraries, timeout)
+    targets = {m: Target(f"{m} (pythonfmu, fmpy)", m, driver, i, PythonRules()) for i, m in enumerate(models)}
     attach_foreign_blobs(targets)
     return targets
 
