@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: venv system-packages fmus validate test bench clean
+.PHONY: venv system-packages fmus validate test bench fuzz clean
 
 venv: $(STAMP)
 
@@ -41,6 +41,13 @@ test: system-packages $(STAMP)
 
 bench: fmus
 	$(BIN)/python bench/run.py
+
+# A long fuzz campaign on every FMU (docs/fuzzing.md): FUZZ_SECONDS (default 3600) of random
+# FMI call sequences; the summary goes to fuzz-report.json, reproducers to fuzz-findings/.
+FUZZ_SECONDS ?= 3600
+fuzz: system-packages $(STAMP)
+	FUZZ_SECONDS=$(FUZZ_SECONDS) FUZZ_REPORT=fuzz-report.json FUZZ_FINDINGS=fuzz-findings \
+		$(BIN)/python tests/fuzz_campaign.py
 
 clean:
 	rm -rf dist report build

@@ -672,7 +672,7 @@ class FmiSequences(RuleBasedStateMachine):
             self.call(f"deserialize {T} {slot + TWIN_STATES} {offered.hex()}".rstrip())
             self.flush_deferred(allowed)
             self.states[slot] = Recorded(record.snapshot, record.phase, record.time, record.benign,
-                                         record.parameters, record.origin, trusted=not mutated)
+                                         record.parameters, record.origin, trusted=record.trusted and not mutated)
             self.check_twins(what)
             return
         # The twin gets the unmutated blob: if A's state then differs in behaviour from T's,
@@ -681,12 +681,12 @@ class FmiSequences(RuleBasedStateMachine):
         if twin.status != OK:
             self.fail(f"{what}: the twin refused the unmutated blob ({twin.log})")
         self.states[slot] = Recorded(record.snapshot, record.phase, record.time, record.benign,
-                                     record.parameters, record.origin, trusted=not mutated)
+                                     record.parameters, record.origin, trusted=record.trusted and not mutated)
         self.check_twins(what)
         if mutated:
-            self.hidden_mutation_check(slot, offered, what)
+            self.hidden_mutation_check(slot, offered, what, record.trusted)
 
-    def hidden_mutation_check(self, slot: int, offered: bytes, what: str):
+    def hidden_mutation_check(self, slot: int, offered: bytes, what: str, record_trusted: bool):
         """A mutated blob was accepted: restore it in A and the original in T. If they hold
         the same values, the mutation must not change anything later either (the twin
         checks that from here on); if they differ, T takes the mutated blob too and the rest
@@ -701,7 +701,7 @@ class FmiSequences(RuleBasedStateMachine):
             return
         self.call(f"setstate {T} {slot + TWIN_STATES}")
         a, t = self.snapshot(A), self.snapshot(T)
-        if a.key() == t.key():
+        if a.key() == t.key() and self.states[slot].trusted is False and record_trusted:
             record = self.states[slot]
             self.states[slot] = Recorded(record.snapshot, record.phase, record.time, record.benign,
                                          record.parameters, record.origin, trusted=True)
