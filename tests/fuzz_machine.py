@@ -258,7 +258,7 @@ class FmiSequences(RuleBasedStateMachine):
         set must be refused here, naming the parameter)."""
         if not self.target.linear or self.lenient:
             return
-        starts = [self.parameters[n] for n in self.target.model_class.state_parameters]
+        starts = [self.parameters[n] for n in self.target.interface.state_starts]
         if max(map(abs, starts)) > 1e6:
             return
         saved = {name: self.inputs[name] for name in self.inputs}
@@ -343,7 +343,7 @@ class FmiSequences(RuleBasedStateMachine):
                     else f"setint {{i}} 1 {variable.value_reference} 1")
             self.on_both(line, self.rules.refused(), f"setting {variable.name} through the wrong type")
             return
-        if kind != "non-finite" and fv.outside_bounds(variable, value):
+        if kind != "non-finite" and variable.problem(value) is not None:
             kind = "invalid"
         allowed = self.any_if_lenient(self.rules.set_parameter(self.phase, kind))
         line = self.set_line("{i}", variable, value)
@@ -461,8 +461,7 @@ class FmiSequences(RuleBasedStateMachine):
         after_of = {v.name: x for v, x in zip(reals, after.real_values())}
         try:
             model = self.target.model_class({name: value_of[name] for name in self.parameters})
-        except (ParameterError, ValueError, ZeroDivisionError, OverflowError, FloatingPointError,
-                np.linalg.LinAlgError):
+        except ParameterError:
             return
         outputs = [v.name for v in interface.outputs]
         x = np.array([value_of[n] for n in outputs])

@@ -11,6 +11,7 @@ from hypothesis.stateful import run_state_machine_as_test
 
 from flexlink.catalog import MODELS
 from flexlink.runtime.interface import ModelInterface
+from flexlink.runtime.model import LinearModel
 from fuzz_machine import F, FOREIGN_STATE, FmiSequences, Recorded, Snapshot, hexf
 from fuzz_oracle import OK, Phase, PythonRules, Rules
 from fuzz_process import Driver, Library, compile_driver, compile_sanitized_fmu, fmpy_driver, native_driver
@@ -47,7 +48,7 @@ class Target:
 
     @property
     def linear(self) -> bool:
-        return hasattr(self.model_class, "state_parameters")
+        return issubclass(self.model_class, LinearModel)
 
     @property
     def donor_parameters(self) -> dict:

@@ -59,11 +59,6 @@ def parameter_values(variable) -> st.SearchStrategy:
                      st.tuples(st.just("non-finite"), st.sampled_from(NON_FINITE)))
 
 
-def outside_bounds(variable, value) -> bool:
-    return ((variable.min is not None and value < variable.min)
-            or (variable.max is not None and value > variable.max))
-
-
 # --- state-blob mutations ----------------------------------------------------------------
 
 mutations = st.one_of(
