@@ -197,10 +197,12 @@ class FmiSequences(RuleBasedStateMachine):
         driver = self.target.driver
         if driver.process is None or driver.dirty:
             return  # after a finding the driver is restarted, not cleaned
-        for slot in self.states:
-            driver.call(f"freestate {A} {slot}")
-            driver.call(f"freestate {T} {slot + TWIN_STATES}")
-        driver.call(f"freestate {D} {DONOR_STATE}")
+        for line in ([f"freestate {A} {slot}" for slot in self.states]
+                     + [f"freestate {T} {slot + TWIN_STATES}" for slot in self.states]
+                     + [f"freestate {D} {DONOR_STATE}"]):
+            reply = driver.call(line)
+            if reply.status != OK:
+                self.fail(f"cleaning up: {line} returned {reply.name}; log {reply.log}")
         for instance in (A, T, D):
             driver.call(f"free {instance}")
 
@@ -213,7 +215,8 @@ class FmiSequences(RuleBasedStateMachine):
     def benign(self) -> bool:
         """Whether a normal doStep must succeed now: plausible parameters, tolerance and
         inputs, a state reached only by valid steps, and no more time than the rules vouch for."""
-        return (not self.lenient and self.benign_history and self.phase == Phase.STEPPING
+        return (not self.lenient and not self.rules.deferred_refusals and self.benign_history
+                and self.phase == Phase.STEPPING
                 and all(c == "moderate" for c, _ in self.inputs.values())
                 and self.rules.benign_parameters(self.parameter_classes)
                 and self.time_since_start <= self.rules.benign_duration)
@@ -256,8 +259,8 @@ class FmiSequences(RuleBasedStateMachine):
         """A linear model that passed exitInitializationMode must step: its transition
         matrix exists for every finite parameter set it accepted (an unusable parameter
         set must be refused here, naming the parameter)."""
-        if not self.target.linear or self.lenient:
-            return
+        if not self.target.linear or self.lenient or self.rules.deferred_refusals:
+            return  # (a deferred refusal leaves the phase unknown to the machine)
         starts = [self.parameters[n] for n in self.target.interface.state_starts]
         if max(map(abs, starts)) > 1e6:
             return
@@ -512,6 +515,8 @@ class FmiSequences(RuleBasedStateMachine):
             expected = statuses if all(s in (DISCARD, ERROR) for s in statuses) else "refusals"
         if statuses != expected and not self.lenient:
             self.fail(f"the derivative calls returned {[reply.status, *reply.fields]}, expected {expected}")
+        self.call(f"derivatives {T} 1")  # refused alike: T takes them too, for deferred refusals
+        self.flush_deferred(self.rules.refused())
         self.check_twins("the derivative calls")
 
     # --- FMU states -------------------------------------------------------------------------
@@ -546,6 +551,8 @@ class FmiSequences(RuleBasedStateMachine):
     @rule(slot=SLOTS)
     def restore_state(self, slot):
         record = self.states.get(slot)
+        if record is None and not self.rules.null_states:
+            return
         if record is None:
             self.on_slot("setstate", slot, self.rules.refused(), f"fmi2SetFMUstate of the empty slot {slot}")
             return
@@ -615,12 +622,16 @@ class FmiSequences(RuleBasedStateMachine):
 
     @rule(slot=SLOTS)
     def free_state(self, slot):
+        if slot not in self.states and not self.rules.null_states:
+            return  # FMI: freeing a NULL state is ignored; pythonfmu 0.7.0 breaks the instance
         self.on_slot("freestate", slot, {OK}, f"fmi2FreeFMUstate of slot {slot}")
         self.states.pop(slot, None)
 
     @rule(slot=SLOTS, size_change=st.sampled_from((0, 0, 0, -1, 1, -10**6)))
     def serialize(self, slot, size_change):
         record = self.states.get(slot)
+        if record is None and not self.rules.null_states:
+            return
         reply = self.on_slot("sersize", slot, {OK} if record else self.rules.refused(), f"fmi2SerializedFMUstateSize({slot})")
         if record is None or reply.status != OK:
             return

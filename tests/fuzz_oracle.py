@@ -30,6 +30,7 @@ class Rules:
 
     refusal = ERROR
     deferred_refusals = False    # True: a refused call may answer fmi2OK and the next doStep discards
+    null_states = True           # a NULL FMU state is refused with fmi2Error
     strict_getters = True        # fmi2Get* of a variable works in every phase
     has_time_status = True       # fmi2GetRealStatus(fmi2LastSuccessfulTime) is provided
     benign_duration = 2.0        # seconds of simulated time a benign run is vouched for
@@ -138,6 +139,10 @@ class PythonRules(Rules):
     refusal = ERROR
     refusals = {OK, DISCARD, ERROR}
     deferred_refusals = True
+    # pythonfmu 0.7.0's wrapper passes a NULL FMU state to Python itself (Py_BuildValue) and
+    # answers fmi2Fatal before the slave sees the call: out of the slave's reach, so a
+    # master must not do it (docs/errors.md); the fuzzer does not.
+    null_states = False
     has_time_status = False
     strict_getters = False
 

@@ -100,6 +100,7 @@ class Driver:
         self.transcript: list[str] = []
         self.calls = 0
         self.dirty = False
+        self.previous: list[str] = []  # the sequence before, in the same process
 
     def _start(self):
         env = dict(os.environ, **SANITIZER_ENV, OPENBLAS_NUM_THREADS="1")
@@ -129,8 +130,10 @@ class Driver:
             self.process.kill()
             self._stderr_text()
             self.process = None
+        self.previous = self.transcript
         if self.process is None or self.process.poll() is not None:
             self._start()
+            self.previous = []
         self.dirty = False
         self.transcript = []
 
@@ -193,13 +196,15 @@ class Driver:
         """The commands of this sequence, written whole to a file (`driver < file` replays
         them) and shown with long blobs shortened."""
         self.dirty = True
-        lines = self._loads + self.transcript
+        lines = self._loads + self.previous + self.transcript
         FINDINGS.mkdir(parents=True, exist_ok=True)
         path = FINDINGS / f"sequence-{os.getpid()}-{next(_numbers)}.txt"
         path.write_text("\n".join(lines) + "\n")
         shown = [line if len(line) <= 200 else f"{line[:120]}...({len(line) - 120} more characters)"
                  for line in lines]
-        return f"Driver commands of this sequence (whole in {path}):\n" + "\n".join(shown)
+        shown = shown[:len(self._loads)] + shown[len(self._loads) + len(self.previous):]
+        return (f"Driver commands of this sequence (whole in {path}, with the {len(self.previous)} "
+                "commands of the sequence before it in the same process):\n" + "\n".join(shown))
 
     def close(self) -> str:
         """Ends the driver; returns the stderr of its exit (a leak report if not empty)."""

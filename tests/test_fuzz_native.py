@@ -9,8 +9,8 @@ import pytest
 from flexlink.catalog import MODELS
 from fuzz_targets import native_targets, run
 
-# About 40 s on this 2-core machine for the three models together (with the build).
-EXAMPLES = {"flexlink_slfm": 60, "flexlink_tlfm_decoupled": 40, "flexlink_tlfm_amm": 40}
+# About 25 s on this 2-core machine for the three models together, the sanitized build included.
+EXAMPLES = {"flexlink_slfm": 150, "flexlink_tlfm_decoupled": 120, "flexlink_tlfm_amm": 150}
 STEPS = 40
 
 

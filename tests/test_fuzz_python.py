@@ -8,7 +8,7 @@ import pytest
 from flexlink.catalog import MODELS
 from fuzz_targets import python_targets, run
 
-EXAMPLES = 8
+EXAMPLES = 25
 STEPS = 25
 
 
