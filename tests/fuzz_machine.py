@@ -623,7 +623,7 @@ class FmiSequences(RuleBasedStateMachine):
     @rule(slot=SLOTS)
     def free_state(self, slot):
         if slot not in self.states and not self.rules.null_states:
-            return  # FMI: freeing a NULL state is ignored; pythonfmu 0.7.0 breaks the instance
+            return  # see PythonRules.null_states
         self.on_slot("freestate", slot, {OK}, f"fmi2FreeFMUstate of slot {slot}")
         self.states.pop(slot, None)
 

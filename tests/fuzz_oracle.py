@@ -140,8 +140,10 @@ class PythonRules(Rules):
     refusals = {OK, DISCARD, ERROR}
     deferred_refusals = True
     # pythonfmu 0.7.0's wrapper passes a NULL FMU state to Python itself (Py_BuildValue) and
-    # answers fmi2Fatal before the slave sees the call: out of the slave's reach, so a
-    # master must not do it (docs/errors.md); the fuzzer does not.
+    # answers fmi2Set/SerializedFMUstateSize with fmi2Fatal before the slave sees the call;
+    # after fmi2FreeFMUstate(NULL) an instance was seen to read all zeros later in the same
+    # process. Out of the slave's reach, so a master must not do it (docs/errors.md), and
+    # the fuzzer does not.
     null_states = False
     has_time_status = False
     strict_getters = False
