@@ -6,7 +6,8 @@
 A finding is a failed example: a crash, a sanitizer report, a hang or a broken oracle
 rule. Examples run unshrunk; the first finding of each kind is then shrunk (hypothesis
 replays it from an in-memory database) so its reproducer is short. The summary goes to
-stdout and to FUZZ_REPORT (default fuzz-report.json); reproducers to FUZZ_FINDINGS.
+stdout and to FUZZ_REPORT (default fuzz-report.json); reproducers, and the builds their
+`load` lines name, to FUZZ_FINDINGS.
 """
 from __future__ import annotations
 
@@ -14,7 +15,6 @@ import json
 import os
 import re
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -27,6 +27,7 @@ from hypothesis.stateful import run_state_machine_as_test  # noqa: E402
 from flexlink.build import build_python_fmu  # noqa: E402
 from flexlink.catalog import MODELS  # noqa: E402
 from flexlink.native import build_native_fmu  # noqa: E402
+from fuzz_process import FINDINGS  # noqa: E402
 from fuzz_targets import machine_for, native_targets  # noqa: E402
 
 EXAMPLES_PER_ROUND = {"native": 50, "python": 5}
@@ -72,42 +73,42 @@ def main() -> int:
     seconds = float(os.environ.get("FUZZ_SECONDS", "3600"))
     variants = os.environ.get("FUZZ_VARIANTS", "native,python").split(",")
     report = Path(os.environ.get("FUZZ_REPORT", "fuzz-report.json"))
-    with tempfile.TemporaryDirectory(prefix="flexlink_fuzz_") as folder:
-        targets = build_targets(variants, Path(folder))
-        findings: dict[str, dict] = {}
-        started = time.monotonic()
-        rounds = 0
-        while time.monotonic() - started < seconds:
-            for name, target in targets.items():
-                if time.monotonic() - started >= seconds:
-                    break
-                variant = name.split()[0]
-                database = InMemoryExampleDatabase()
-                error = run_round(target, variant, shrink=False, database=database)
-                rounds += 1
-                if error is None:
-                    continue
-                kind = f"{name}: {signature(error)}"
-                entry = findings.setdefault(kind, {"target": name, "count": 0, "example": None})
-                entry["count"] += 1
-                if entry["example"] is None:
-                    shrunk = run_round(target, variant, shrink=True, database=database)
-                    entry["example"] = str(shrunk or error)
-                    print(f"\nFINDING {kind}\n{entry['example'][:3000]}\n", flush=True)
-        elapsed = time.monotonic() - started
-        summary = {
-            "seconds": round(elapsed),
-            "targets": {name: {"sequences": t.sequences, "accepted_mutated_blobs": t.accepted_mutations}
-                        for name, t in targets.items()},
-            "calls": {variant: sum({id(t.driver): t.driver.calls for n, t in targets.items()
-                                    if n.startswith(variant)}.values()) for variant in variants},
-            "findings": [{"kind": kind, **entry} for kind, entry in findings.items()],
-        }
-        for target in {id(t.driver): t for t in targets.values()}.values():
-            leaks = target.driver.close()
-            if leaks:
-                summary["findings"].append({"kind": f"{target.name}: sanitizer report at exit", "count": 1,
-                                            "example": leaks[-3000:]})
+    # The builds stay beside the reproducers, whose `load` lines name them.
+    targets = build_targets(variants, FINDINGS / "build")
+    findings: dict[str, dict] = {}
+    started = time.monotonic()
+    rounds = 0
+    while time.monotonic() - started < seconds:
+        for name, target in targets.items():
+            if time.monotonic() - started >= seconds:
+                break
+            variant = name.split()[0]
+            database = InMemoryExampleDatabase()
+            error = run_round(target, variant, shrink=False, database=database)
+            rounds += 1
+            if error is None:
+                continue
+            kind = f"{name}: {signature(error)}"
+            entry = findings.setdefault(kind, {"target": name, "count": 0, "example": None})
+            entry["count"] += 1
+            if entry["example"] is None:
+                shrunk = run_round(target, variant, shrink=True, database=database)
+                entry["example"] = str(shrunk or error)
+                print(f"\nFINDING {kind}\n{entry['example'][:3000]}\n", flush=True)
+    elapsed = time.monotonic() - started
+    summary = {
+        "seconds": round(elapsed),
+        "targets": {name: {"sequences": t.sequences, "accepted_mutated_blobs": t.accepted_mutations}
+                    for name, t in targets.items()},
+        "calls": {variant: sum({id(t.driver): t.driver.calls for n, t in targets.items()
+                                if n.startswith(variant)}.values()) for variant in variants},
+        "findings": [{"kind": kind, **entry} for kind, entry in findings.items()],
+    }
+    for target in {id(t.driver): t for t in targets.values()}.values():
+        leaks = target.driver.close()
+        if leaks:
+            summary["findings"].append({"kind": f"{target.name}: sanitizer report at exit", "count": 1,
+                                        "example": leaks[-3000:]})
     report.write_text(json.dumps(summary, indent=1))
     print(f"\n{rounds} rounds in {elapsed:.0f} s")
     for name, counts in summary["targets"].items():
