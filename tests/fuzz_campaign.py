@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import signal
 import sys
 import time
 from pathlib import Path
@@ -55,6 +56,23 @@ def run_round(target, variant: str, shrink: bool, database) -> BaseException | N
     return None
 
 
+def record_round(name: str, target, findings: dict):
+    """One round of examples on one target; a finding is counted by kind, the first of
+    each kind shrunk and printed."""
+    variant = name.split()[0]
+    database = InMemoryExampleDatabase()
+    error = run_round(target, variant, shrink=False, database=database)
+    if error is None:
+        return
+    kind = f"{name}: {signature(error)}"
+    entry = findings.setdefault(kind, {"target": name, "count": 0, "example": None})
+    entry["count"] += 1
+    if entry["example"] is None:
+        shrunk = run_round(target, variant, shrink=True, database=database)
+        entry["example"] = str(shrunk or error)
+        print(f"\nFINDING {kind}\n{entry['example'][:3000]}\n", flush=True)
+
+
 def build_targets(variants: list[str], folder: Path) -> dict[str, object]:
     targets = {}
     if "native" in variants:
@@ -78,23 +96,17 @@ def main() -> int:
     findings: dict[str, dict] = {}
     started = time.monotonic()
     rounds = 0
-    while time.monotonic() - started < seconds:
-        for name, target in targets.items():
-            if time.monotonic() - started >= seconds:
-                break
-            variant = name.split()[0]
-            database = InMemoryExampleDatabase()
-            error = run_round(target, variant, shrink=False, database=database)
-            rounds += 1
-            if error is None:
-                continue
-            kind = f"{name}: {signature(error)}"
-            entry = findings.setdefault(kind, {"target": name, "count": 0, "example": None})
-            entry["count"] += 1
-            if entry["example"] is None:
-                shrunk = run_round(target, variant, shrink=True, database=database)
-                entry["example"] = str(shrunk or error)
-                print(f"\nFINDING {kind}\n{entry['example'][:3000]}\n", flush=True)
+    # Ctrl-C or SIGTERM ends the campaign early, with its summary.
+    signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt))
+    try:
+        while time.monotonic() - started < seconds:
+            for name, target in targets.items():
+                if time.monotonic() - started >= seconds:
+                    break
+                rounds += 1
+                record_round(name, target, findings)
+    except KeyboardInterrupt:
+        print("\ninterrupted", flush=True)
     elapsed = time.monotonic() - started
     summary = {
         "seconds": round(elapsed),

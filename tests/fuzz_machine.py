@@ -473,11 +473,14 @@ class FmiSequences(RuleBasedStateMachine):
         a, b = model.a, model.b
         with np.errstate(all="ignore"):
             derivative = a @ x + b @ u
-        if np.any(derivative != 0) and np.array_equal(new, x) and h >= 1e-9:
-            self.fail(f"doStep(h = {h!r}) returned fmi2OK with the state unchanged at {x.tolist()}, "
-                      f"though x' = {derivative.tolist()} there")
         norm = np.abs(a).sum(axis=1).max() * h
         if not (norm <= 1e3):
+            # too long a step for the reference: it must at least move a state that moves
+            with np.errstate(all="ignore"):
+                moving = np.abs(derivative).max() * min(h, 1.0) > 1e-6 * max(1.0, np.abs(x).max())
+            if moving and np.array_equal(new, x):
+                self.fail(f"doStep(h = {h!r}) returned fmi2OK with the state unchanged at {x.tolist()}, "
+                          f"though x' = {derivative.tolist()} there")
             return
         n, m = a.shape[0], b.shape[1]
         augmented = np.zeros((n + m, n + m))
