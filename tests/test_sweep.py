@@ -359,3 +359,7 @@ def test_bad_options_and_fmu(tmp_path, capsys):
     assert code == 2 and "spec.toml:5: [fmu] variant: 'java' must be one of native, python" in err
     code, _, err = run_cli(capsys, "sweep", spec, "--out", tmp_path / "out", "--workers", "0")
     assert code == 2 and "--workers: 0 must be at least 1" in err
+    spec.write_text(spec.read_text().replace('"java"', '"native"'))
+    code, _, err = run_cli(capsys, "sweep", spec, "--out", tmp_path / "out", "--scheduler", "tcp://127.0.0.1:1")
+    assert code == 2 and "--scheduler: cannot reach a Dask scheduler at 'tcp://127.0.0.1:1'" in err
+    assert not (tmp_path / "out").exists()

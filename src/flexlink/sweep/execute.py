@@ -48,6 +48,20 @@ def _identity(value):
     return value
 
 
+def _check_reachable(address: str) -> None:
+    """A refused tcp:// address fails at once instead of after Dask's connect timeout."""
+    import socket
+    from urllib.parse import urlsplit
+    parts = urlsplit(address if "://" in address else f"tcp://{address}")
+    if parts.scheme != "tcp" or not parts.hostname:
+        return
+    try:
+        socket.create_connection((parts.hostname, parts.port or 8786), timeout=5).close()
+    except (OSError, ValueError) as error:
+        from ..harness.errors import HarnessInputError
+        raise HarnessInputError("--scheduler", f"cannot reach a Dask scheduler at {address!r}: {error}") from None
+
+
 class Cluster:
     """A Dask client on an existing scheduler, or on a LocalCluster started (and stopped) here."""
 
@@ -55,7 +69,13 @@ class Cluster:
         from distributed import Client, LocalCluster
         self.cluster = None
         if scheduler:
-            self.client = Client(scheduler, timeout="20s")
+            _check_reachable(scheduler)
+            try:
+                self.client = Client(scheduler, timeout="20s")
+            except (OSError, TimeoutError, ValueError) as error:
+                from ..harness.errors import HarnessInputError
+                raise HarnessInputError("--scheduler", f"cannot reach a Dask scheduler at {scheduler!r}: "
+                                        f"{type(error).__name__}: {error}") from None
         else:
             self.cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
                                         processes=True, dashboard_address=":0", silence_logs=logging.ERROR)
