@@ -297,7 +297,7 @@ def test_run_that_crashes_its_worker_is_a_failed_row(tmp_path, dask_cluster):
         """)
     table = execute(load_spec(path), scheduler=dask_cluster, batch_size=2).table
     assert table["status"].tolist() == ["ok", "failed", "ok", "ok"]
-    assert "the worker process died running this sample" in table["error"][1]
+    assert "the worker process died running this sample (2 times, alone on its worker)" in table["error"][1]
     assert table["y.final"][0] == pytest.approx(1.01)  # u + t + h at the last step, t = 0.009
 
 

@@ -99,7 +99,13 @@ class Cluster:
         self.close()
 
 
+ISOLATED_CRASHES = 2  # a run alone on its worker that kills it this often is a crash
+
+
 def run_on_dask(client, plan: RunPlan, samples: list, batch_size: int, progress=None) -> list[RunResult]:
+    """Rows in the order of `samples`. A batch that Dask gives up on (KilledWorker: its worker
+    died too often while it was running or queued there) is split into single runs, which go
+    one at a time, so a crash can be blamed only on the run that caused it."""
     from distributed import KilledWorker, as_completed
     token = uuid.uuid4().hex[:12]
     # one copy of the plan (with the FMU's bytes) in the graph; workers fetch it once, and
@@ -107,26 +113,42 @@ def run_on_dask(client, plan: RunPlan, samples: list, batch_size: int, progress=
     shared = client.submit(_identity, plan, key=f"flexlink-plan-{token}", pure=False)
     pending = {client.submit(run_batch, shared, batch, key=f"flexlink-batch-{token}-{i}", pure=False): batch
                for i, batch in enumerate(batches(samples, batch_size))}
+    suspects: list = []                 # single samples of split batches, waiting their turn
+    crashes: dict[int, int] = {}        # run -> KilledWorker count while isolated
+    isolated = None                     # the one suspect in flight
     rows: dict[int, RunResult] = {}
     queue = as_completed(list(pending))
+
+    def isolate_next():
+        nonlocal isolated
+        if isolated is None and suspects:
+            sample = suspects.pop(0)
+            isolated = client.submit(run_batch, shared, [sample], pure=False,
+                                     key=f"flexlink-single-{token}-{sample[0]}-{crashes.get(sample[0], 0)}")
+            pending[isolated] = [sample]
+            queue.add(isolated)
+
     for future in queue:
         batch = pending.pop(future)
+        was_isolated = future is isolated
+        isolated = None if was_isolated else isolated
         try:
             results = future.result()
         except KilledWorker:
-            if len(batch) > 1:
-                for j, single in enumerate(batches(batch, 1)):
-                    retry = client.submit(run_batch, shared, single, pure=False,
-                                          key=f"flexlink-single-{token}-{single[0][0]}-{j}")
-                    pending[retry] = single
-                    queue.add(retry)
-                continue
-            results = [failed_result(plan, batch[0][0], "the worker process died running this sample "
-                               "(Dask gave up after repeated crashes)", plan.start)]
+            results = []
+            run = batch[0][0]
+            if was_isolated:
+                crashes[run] = crashes.get(run, 0) + 1
+            if was_isolated and crashes[run] >= ISOLATED_CRASHES:
+                results = [failed_result(plan, run, "the worker process died running this sample "
+                                         f"({crashes[run]} times, alone on its worker)", plan.start)]
+            else:
+                suspects.extend(batch if not was_isolated else [batch[0]])
         for result in results:
             rows[result.run] = result
-        if progress:
+        if progress and results:
             progress(len(results))
+        isolate_next()
     shared.release()
     return [rows[run] for run, _ in samples]
 
