@@ -79,6 +79,7 @@ def wine():
     10-25 s, using it a second. The wineserver is stopped at the end."""
     env = {**os.environ, "WINEPREFIX": str(CHECKOUT / "build" / "wine-prefix"), "WINEDEBUG": "-all",
            "WINEDLLOVERRIDES": "mscoree,mshtml="}  # no Mono or Gecko installer on first start
+    (CHECKOUT / "build").mkdir(exist_ok=True)  # a fresh clone has none; wine makes only the last level
     run(["wineboot", "--init"], env=env)
     yield env
     subprocess.run(["wineserver", "-k"], env=env, capture_output=True)
