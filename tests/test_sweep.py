@@ -297,7 +297,7 @@ def test_run_that_crashes_its_worker_is_a_failed_row(tmp_path, dask_cluster):
         """)
     table = execute(load_spec(path), scheduler=dask_cluster, batch_size=2).table
     assert table["status"].tolist() == ["ok", "failed", "ok", "ok"]
-    assert "the worker process died running this sample" in table["error"][1]
+    assert "the worker process died running this sample (2 times, alone on its worker)" in table["error"][1]
     assert table["y.final"][0] == pytest.approx(1.01)  # u + t + h at the last step, t = 0.009
 
 
@@ -359,3 +359,7 @@ def test_bad_options_and_fmu(tmp_path, capsys):
     assert code == 2 and "spec.toml:5: [fmu] variant: 'java' must be one of native, python" in err
     code, _, err = run_cli(capsys, "sweep", spec, "--out", tmp_path / "out", "--workers", "0")
     assert code == 2 and "--workers: 0 must be at least 1" in err
+    spec.write_text(spec.read_text().replace('"java"', '"native"'))
+    code, _, err = run_cli(capsys, "sweep", spec, "--out", tmp_path / "out", "--scheduler", "tcp://127.0.0.1:1")
+    assert code == 2 and "--scheduler: cannot reach a Dask scheduler at 'tcp://127.0.0.1:1'" in err
+    assert not (tmp_path / "out").exists()
