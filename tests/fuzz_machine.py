@@ -62,9 +62,10 @@ class Recorded:
     """What an FMU state (in a slot or a blob) must restore."""
 
     def __init__(self, snapshot: Snapshot, phase: Phase, time: float, benign: bool, parameters: dict,
-                 origin: str = "own", trusted: bool = True):
+                 origin: str = "own", trusted: bool = True, classes: dict | None = None):
         self.snapshot, self.phase, self.time, self.benign = snapshot, phase, time, benign
         self.parameters = dict(parameters)
+        self.classes = dict(classes or {})  # the oracle's class of each parameter value
         self.origin = origin      # own, donor, foreign
         self.trusted = trusted    # False for a mutated blob: its content is unknown
 
@@ -525,7 +526,8 @@ class FmiSequences(RuleBasedStateMachine):
     # --- FMU states -------------------------------------------------------------------------
 
     def record(self, origin="own") -> Recorded:
-        return Recorded(self.last, self.phase, self.time, self.benign_history, self.parameters, origin)
+        return Recorded(self.last, self.phase, self.time, self.benign_history, self.parameters, origin,
+                        classes=self.parameter_classes)
 
     def on_slot(self, command: str, slot: int, allowed: set[int], what: str, extra: str = ""):
         """A state call on A with A's slot and, when accepted, on T with T's slot."""
@@ -603,6 +605,7 @@ class FmiSequences(RuleBasedStateMachine):
         self.check_twins(what)
         self.phase, self.time = record.phase, record.time
         self.parameters = dict(record.parameters)
+        self.parameter_classes = dict(record.classes)
         self.benign_history = record.benign and record.trusted
         if record.origin == "donor" and record.trusted:
             self.parameter_classes = {name: "plausible" for name in self.target.donor_parameters}
@@ -685,7 +688,8 @@ class FmiSequences(RuleBasedStateMachine):
             self.call(f"deserialize {T} {slot + TWIN_STATES} {offered.hex()}".rstrip())
             self.flush_deferred(allowed)
             self.states[slot] = Recorded(record.snapshot, record.phase, record.time, record.benign,
-                                         record.parameters, record.origin, trusted=record.trusted and not mutated)
+                                         record.parameters, record.origin, trusted=record.trusted and not mutated,
+                                         classes=record.classes)
             self.check_twins(what)
             return
         # The twin gets the unmutated blob: if A's state then differs in behaviour from T's,
@@ -694,10 +698,13 @@ class FmiSequences(RuleBasedStateMachine):
         if twin.status != OK:
             self.fail(f"{what}: the twin refused the unmutated blob ({twin.log})")
         self.states[slot] = Recorded(record.snapshot, record.phase, record.time, record.benign,
-                                     record.parameters, record.origin, trusted=record.trusted and not mutated)
+                                     record.parameters, record.origin, trusted=record.trusted and not mutated,
+                                         classes=record.classes)
         self.check_twins(what)
         if mutated:
-            self.hidden_mutation_check(slot, offered, what, record.trusted)
+            # A resealed blob is a forged valid state: its hidden fields (the AMM's integrator
+            # memory) may differ legitimately, so only an unsealed mutation must be a no-op.
+            self.hidden_mutation_check(slot, offered, what, record.trusted and not reseal)
 
     def hidden_mutation_check(self, slot: int, offered: bytes, what: str, record_trusted: bool):
         """A mutated blob was accepted: restore it in A and the original in T. If they hold
@@ -717,7 +724,7 @@ class FmiSequences(RuleBasedStateMachine):
         if a.key() == t.key() and self.states[slot].trusted is False and record_trusted:
             record = self.states[slot]
             self.states[slot] = Recorded(record.snapshot, record.phase, record.time, record.benign,
-                                         record.parameters, record.origin, trusted=True)
+                                         record.parameters, record.origin, trusted=True, classes=record.classes)
             self.adopt(self.states[slot], f"fmi2SetFMUstate after {what} (no value changed)",
                        hidden=what.replace("fmi2DeSerializeFMUstate of ", ""))
             return
