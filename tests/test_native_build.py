@@ -57,7 +57,10 @@ def test_same_variables_as_the_python_variant(model, native_fmus, python_fmus):
         return [(v.name, v.valueReference, v.type, v.causality, v.variability, v.unit, v.start, v.min,
                  v.max) for v in description.modelVariables]
 
-    assert table(native) == table(python)
+    # the native variant adds the accelerations that Model Exchange needs, nothing else
+    accelerations = {v.name for v in MODELS[model].interface.derivative_variables}
+    assert [row for row in table(native) if row[0] not in accelerations] == table(python)
+    assert {v.name for v in native.modelVariables} - {v.name for v in python.modelVariables} == accelerations
     assert native.coSimulation.modelIdentifier != python.coSimulation.modelIdentifier
     assert native.guid != python.guid
 

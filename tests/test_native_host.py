@@ -99,7 +99,7 @@ def test_host_misuse_is_refused_with_a_message(model, host, unpacked, tmp_path):
         results[name] = [float(n) for n in numbers]
     invalid_cases = {f"invalid_parameter_{vr}" for vr, _ in scenario.invalid}
     expected_cases = {
-        "instantiate_null_callbacks", "instantiate_wrong_guid", "instantiate_model_exchange",
+        "instantiate_null_callbacks", "instantiate_wrong_guid", "instantiate_unknown_type",
         "do_step_without_logger",
         "do_step_before_initialisation", "exit_initialisation_before_enter",
         "setup_experiment_in_initialisation", "get_unknown_vr", "set_unknown_vr",

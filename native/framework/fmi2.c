@@ -1,4 +1,5 @@
-/* The FMI 2.0 co-simulation API, once for every flexlink model.
+/* The FMI 2.0 co-simulation API and what Model Exchange shares with it (fmi2_me.c has the
+ * rest), once for every flexlink model.
  *
  * Every call checks its instance and pointers, then the calling sequence, then its
  * arguments; a rejected call logs why, returns fmi2Error and changes nothing, so the
@@ -20,8 +21,6 @@
 #define TIME_TOLERANCE 1e-9
 #define MESSAGE_SIZE 1024
 
-#define ALL_PHASES (PHASE_INSTANTIATED | PHASE_INITIALIZATION | PHASE_STEPPING | PHASE_TERMINATED)
-#define SETTABLE_PHASES (PHASE_INSTANTIATED | PHASE_INITIALIZATION | PHASE_STEPPING)
 
 /* An FMU state, in memory and serialised alike: this header, then CommonState, then the
  * model data. The identifier and GUID reject a blob of another model or another build. */
@@ -33,8 +32,17 @@ typedef struct {
 
 #define STATE_SIZE (sizeof(StateHeader) + sizeof(CommonState) + model_data_size)
 
-static const char *const PHASE_NAMES[] = {"", "instantiated", "initialization mode", "", "stepping",
-                                          "", "", "", "terminated"};
+static const char *phase_name(Phase phase) {
+    switch (phase) {
+    case PHASE_INSTANTIATED: return "instantiated";
+    case PHASE_INITIALIZATION: return "initialization mode";
+    case PHASE_STEPPING: return "stepping";
+    case PHASE_TERMINATED: return "terminated";
+    case PHASE_EVENT: return "event mode";
+    case PHASE_CONTINUOUS: return "continuous-time mode";
+    }
+    return "an unknown phase";
+}
 
 /* --- logging and checks --------------------------------------------------------------- */
 
@@ -49,18 +57,17 @@ void log_message(const ModelInstance *comp, fmi2Status status, const char *forma
                  status >= fmi2Error ? "logStatusError" : "logAll", "%s", message);
 }
 
-/* The instance behind a handle, or NULL after the call has been refused. */
-static ModelInstance *checked(fmi2Component c, int phases, const char *function) {
+ModelInstance *checked(fmi2Component c, int phases, const char *function) {
     ModelInstance *comp = (ModelInstance *)c;
     if (comp == NULL) return NULL;
     if (!(comp->s.phase & phases)) {
-        log_message(comp, fmi2Error, "%s is not allowed in %s", function, PHASE_NAMES[comp->s.phase]);
+        log_message(comp, fmi2Error, "%s is not allowed in %s", function, phase_name(comp->s.phase));
         return NULL;
     }
     return comp;
 }
 
-static int non_null(const ModelInstance *comp, const void *pointer, const char *what, const char *function) {
+int non_null(const ModelInstance *comp, const void *pointer, const char *what, const char *function) {
     if (pointer != NULL) return 1;
     log_message(comp, fmi2Error, "%s: %s is NULL", function, what);
     return 0;
@@ -103,7 +110,7 @@ static int settable(const ModelInstance *comp, int idx, double value, const char
                     v->causality == CAUSALITY_OUTPUT ? "output" : "local variable");
         return 0;
     }
-    if (v->causality == CAUSALITY_PARAMETER && comp->s.phase == PHASE_STEPPING) {
+    if (v->causality == CAUSALITY_PARAMETER && (comp->s.phase & INITIALIZED_PHASES)) {
         log_message(comp, fmi2Error, "%s: parameter %s is fixed after initialisation; the value %.17g "
                     "was ignored", function, v->name, value);
         return 0;
@@ -188,8 +195,9 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         return NULL;
     }
     strcpy(comp->name, instanceName);
-    if (fmuType != fmi2CoSimulation) {
-        log_message(comp, fmi2Error, "fmi2Instantiate: %s supports co-simulation only", MODEL_IDENTIFIER);
+    comp->type = fmuType;
+    if (fmuType != fmi2CoSimulation && fmuType != fmi2ModelExchange) {
+        log_message(comp, fmi2Error, "fmi2Instantiate: unknown fmuType %d", (int)fmuType);
     } else if (fmuGUID == NULL || strcmp(fmuGUID, MODEL_GUID) != 0) {
         log_message(comp, fmi2Error, "fmi2Instantiate: GUID %s does not match this binary's %s",
                     fmuGUID ? fmuGUID : "(NULL)", MODEL_GUID);
@@ -256,12 +264,12 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     comp->scratch = comp->data;
     comp->data = prepared;
     model_publish(comp->data, comp->s.values);
-    comp->s.phase = PHASE_STEPPING;
+    comp->s.phase = comp->type == fmi2ModelExchange ? PHASE_EVENT : PHASE_STEPPING;
     return fmi2OK;
 }
 
 fmi2Status fmi2Terminate(fmi2Component c) {
-    ModelInstance *comp = checked(c, PHASE_STEPPING, "fmi2Terminate");
+    ModelInstance *comp = checked(c, INITIALIZED_PHASES, "fmi2Terminate");
     if (comp == NULL) return fmi2Error;
     comp->s.phase = PHASE_TERMINATED;
     return fmi2OK;
@@ -279,6 +287,7 @@ static fmi2Status get_values(fmi2Component c, const fmi2ValueReference vr[], siz
                              fmi2Real *reals, fmi2Integer *integers, const char *function) {
     ModelInstance *comp = checked(c, ALL_PHASES, function);
     size_t i;
+    int accelerations_fresh = 0; /* computed on demand, once per call */
     if (comp == NULL) return fmi2Error;
     if (nvr == 0) return fmi2OK;
     if (!non_null(comp, vr, "vr", function) ||
@@ -287,6 +296,10 @@ static fmi2Status get_values(fmi2Component c, const fmi2ValueReference vr[], siz
     for (i = 0; i < nvr; i++) {
         int idx = typed_index(comp, vr[i], type, function);
         if (idx < 0) return fmi2Error;
+        if (IS_ACCELERATION(idx) && !accelerations_fresh) {
+            if (publish_derivatives(comp, function) != fmi2OK) return fmi2Error;
+            accelerations_fresh = 1;
+        }
         if (type == TYPE_REAL) reals[i] = comp->s.values[idx];
         else integers[i] = (fmi2Integer)comp->s.values[idx];
     }
@@ -472,15 +485,18 @@ static void write_header(StateHeader *header) {
     header->size = (unsigned long)STATE_SIZE;
 }
 
-static int known_phase(Phase phase) {
-    return phase == PHASE_INSTANTIATED || phase == PHASE_INITIALIZATION || phase == PHASE_STEPPING ||
-           phase == PHASE_TERMINATED;
+/* A phase of this instance's interface: a co-simulation state does not fit a Model Exchange
+ * instance, nor the reverse. */
+static int known_phase(const ModelInstance *comp, Phase phase) {
+    if (phase == PHASE_INSTANTIATED || phase == PHASE_INITIALIZATION || phase == PHASE_TERMINATED) return 1;
+    if (comp->type == fmi2ModelExchange) return phase == PHASE_EVENT || phase == PHASE_CONTINUOUS;
+    return phase == PHASE_STEPPING;
 }
 
 /* Whether `size` bytes at `blob` are a state of this very model and build; logs why not.
  * Both the length given and the header's must be this build's STATE_SIZE: a blob whose
  * header merely agrees with a short length would otherwise be copied past its end. The
- * phase is checked because it indexes PHASE_NAMES; the rest of the content is trusted. */
+ * phase is checked because it selects the functions allowed; the rest of the content is trusted. */
 static int state_fits(const ModelInstance *comp, const void *blob, size_t size, const char *function) {
     StateHeader header, expected;
     Phase phase;
@@ -503,8 +519,9 @@ static int state_fits(const ModelInstance *comp, const void *blob, size_t size, 
         return 0;
     }
     memcpy(&phase, (const unsigned char *)blob + sizeof header + offsetof(CommonState, phase), sizeof phase);
-    if (!known_phase(phase)) {
-        log_message(comp, fmi2Error, "%s: the FMU state is corrupt (phase %d)", function, (int)phase);
+    if (!known_phase(comp, phase)) {
+        log_message(comp, fmi2Error, "%s: the FMU state is corrupt or of the other interface (phase %d)",
+                    function, (int)phase);
         return 0;
     }
     return 1;

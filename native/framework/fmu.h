@@ -2,8 +2,10 @@
  * the few functions each model file implements.
  *
  * fmi2.c implements the FMI 2.0 co-simulation API once, for every model: the calling
- * sequence, get/set by value reference, the FMU state and logging. A model file
- * (models/<model>.c) only checks its parameters, prepares its numerics and steps.
+ * sequence, get/set by value reference, the FMU state and logging; fmi2_me.c adds FMI 2.0
+ * Model Exchange and fmi3.c FMI 3.0 (both interfaces) over the same instance. A model file
+ * (models/<model>.c) only checks its parameters, prepares its numerics, steps, and maps its
+ * data to the Model Exchange state vector and its derivative.
  */
 #ifndef FLEXLINK_FMU_H
 #define FLEXLINK_FMU_H
@@ -39,9 +41,25 @@ typedef struct {
 /* Sorted by value reference (the generator guarantees it); values[] uses the same order. */
 extern const VariableInfo model_variables[N_VARIABLES];
 
+/* One entry of the Model Exchange state vector: indices into model_variables. */
+typedef struct {
+    int state;
+    int derivative;
+    double nominal;
+} StateInfo;
+
+extern const StateInfo model_states[N_STATES];
+
+/* STEPPING is co-simulation after initialisation; Model Exchange has EVENT and CONTINUOUS
+ * (FMI's Event Mode and Continuous-Time Mode) instead. */
 typedef enum {
-    PHASE_INSTANTIATED = 1, PHASE_INITIALIZATION = 2, PHASE_STEPPING = 4, PHASE_TERMINATED = 8
+    PHASE_INSTANTIATED = 1, PHASE_INITIALIZATION = 2, PHASE_STEPPING = 4, PHASE_TERMINATED = 8,
+    PHASE_EVENT = 16, PHASE_CONTINUOUS = 32
 } Phase;
+
+#define INITIALIZED_PHASES (PHASE_STEPPING | PHASE_EVENT | PHASE_CONTINUOUS)
+#define ALL_PHASES (PHASE_INSTANTIATED | PHASE_INITIALIZATION | PHASE_TERMINATED | INITIALIZED_PHASES)
+#define SETTABLE_PHASES (PHASE_INSTANTIATED | PHASE_INITIALIZATION | INITIALIZED_PHASES)
 
 /* Everything besides the model data that an FMU state must restore: plain old data. */
 typedef struct {
@@ -53,6 +71,7 @@ typedef struct {
 
 typedef struct {
     char *name;
+    fmi2Type type; /* the interface it was instantiated for */
     fmi2CallbackLogger logger;
     fmi2ComponentEnvironment environment;
     fmi2Boolean debug_logging;
@@ -67,6 +86,17 @@ void log_message(const ModelInstance *comp, fmi2Status status, const char *forma
     __attribute__((format(printf, 3, 4)))
 #endif
     ;
+
+/* The instance behind a handle if `function` may be called in its phase, else NULL after
+ * logging why not. */
+ModelInstance *checked(fmi2Component c, int phases, const char *function);
+
+/* 1 when `pointer` is not NULL, else logs that `what` is NULL and returns 0. */
+int non_null(const ModelInstance *comp, const void *pointer, const char *what, const char *function);
+
+/* fmi2_me.c: writes the accelerations (the derivatives that are no state, IS_ACCELERATION)
+ * of the current state and inputs into comp->s.values. */
+fmi2Status publish_derivatives(ModelInstance *comp, const char *function);
 
 /* Parameter checks at exitInitializationMode, with the messages of flexlink.runtime.errors.
  * Each returns 1 when the parameter values[idx] is acceptable, else logs and returns 0. */
@@ -90,6 +120,16 @@ void model_publish(const void *data, double *values);
 /* Advances comp->data by h with the inputs held. On failure it logs, returns fmi2Error and
  * leaves comp->data as it was. */
 fmi2Status model_step(ModelInstance *comp, double h);
+
+/* Model Exchange: the state held in `data` as the vector of model_states, and back. A model
+ * whose vector has slots it does not use (the AMM's absent modes) reads them as zero and
+ * ignores what is written there. */
+void model_get_states(const void *data, double *x);
+void model_set_states(void *data, const double *x);
+
+/* dx/dt of the state in `data` with the inputs in comp->s.values; on failure it logs and
+ * returns fmi2Error. `data` is non-const only for the model's scratch use. */
+fmi2Status model_derivatives(const ModelInstance *comp, void *data, double *dx);
 
 #if defined(__GNUC__)
 #pragma GCC visibility pop

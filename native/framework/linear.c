@@ -62,3 +62,11 @@ fmi2Status linear_advance(const ModelInstance *comp, LinearSystem *system, doubl
     }
     return fmi2OK;
 }
+
+void linear_derivative(const LinearSystem *system, double u, double dx[LINEAR_STATES]) {
+    int i, j;
+    for (i = 0; i < N; i++) {
+        dx[i] = system->b[i] * u;
+        for (j = 0; j < N; j++) dx[i] += system->a[i * N + j] * system->x[j];
+    }
+}

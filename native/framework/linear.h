@@ -37,6 +37,9 @@ void linear_init(LinearSystem *system, const double *a, const double *b, const d
 fmi2Status linear_advance(const ModelInstance *comp, LinearSystem *system, double u, double h,
                           double next[LINEAR_STATES]);
 
+/* dx = A x + B u: the right-hand side that linear_advance integrates exactly. */
+void linear_derivative(const LinearSystem *system, double u, double dx[LINEAR_STATES]);
+
 #if defined(__GNUC__)
 #pragma GCC visibility pop
 #endif

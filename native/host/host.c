@@ -1,5 +1,5 @@
-/* A minimal FMI 2.0 co-simulation host: proof that the native FMUs serve tools without
- * Python, and the harness of their C-level tests and benchmark.
+/* A minimal FMI 2.0 host, co-simulation and Model Exchange: proof that the native FMUs serve
+ * tools without Python, and the harness of their C-level tests and benchmark.
  *
  *   host SCENARIO run     steps the scenario, prints time and outputs as CSV, then checks
  *                         that a rollback (get/set FMU state), a serialised state and a reset
@@ -8,9 +8,14 @@
  *                         one line per case: name, status, log messages received
  *   host SCENARIO bench   prints the median cost of a doStep and of a full cycle
  *                         (set inputs, doStep, get outputs) in nanoseconds
+ *   host SCENARIO me      as run, but as Model Exchange: classic RK4 at the fixed step,
+ *                         inputs held over each step and changed in event mode
+ *   host SCENARIO me_misuse  the Model Exchange calls made wrongly, reported as by misuse
+ *   host SCENARIO me_bench   prints the median cost of one fmi2GetDerivatives in nanoseconds
  *
  * SCENARIO is a text file of lines `key values...`:
  *   library PATH.so | guid GUID | resources URI | step H | steps N | tolerance TOL
+ *   states NX         the number of continuous states (Model Exchange)
  *   param VR VALUE    set before initialisation
  *   output VR         recorded after every step
  *   input VR          an input; `at K VR VALUE` sets it from step K on (default 0)
@@ -52,12 +57,23 @@ typedef struct {
     fmi2SerializedFMUstateSizeTYPE *serialized_size;
     fmi2SerializeFMUstateTYPE *serialize;
     fmi2DeSerializeFMUstateTYPE *deserialize;
+    /* Model Exchange */
+    fmi2EnterEventModeTYPE *enter_event_mode;
+    fmi2NewDiscreteStatesTYPE *new_discrete_states;
+    fmi2EnterContinuousTimeModeTYPE *enter_continuous_time_mode;
+    fmi2CompletedIntegratorStepTYPE *completed_integrator_step;
+    fmi2SetTimeTYPE *set_time;
+    fmi2SetContinuousStatesTYPE *set_states;
+    fmi2GetContinuousStatesTYPE *get_states;
+    fmi2GetDerivativesTYPE *get_derivatives;
+    fmi2GetNominalsOfContinuousStatesTYPE *get_nominals;
+    fmi2GetEventIndicatorsTYPE *get_event_indicators;
 } Api;
 
 typedef struct {
     char library[1024], guid[128], resources[1024], foreign_library[1024], foreign_guid[128];
     double step, tolerance;
-    long steps;
+    long steps, states;
     size_t n_params, n_outputs, n_inputs, n_events, n_invalid, n_fixed;
     fmi2ValueReference param_vr[MAX_ITEMS], output_vr[MAX_ITEMS], input_vr[MAX_ITEMS];
     double param_value[MAX_ITEMS];
@@ -127,6 +143,16 @@ static void load(Api *api, const char *path) {
     LOAD(api, serialized_size, "fmi2SerializedFMUstateSize");
     LOAD(api, serialize, "fmi2SerializeFMUstate");
     LOAD(api, deserialize, "fmi2DeSerializeFMUstate");
+    LOAD(api, enter_event_mode, "fmi2EnterEventMode");
+    LOAD(api, new_discrete_states, "fmi2NewDiscreteStates");
+    LOAD(api, enter_continuous_time_mode, "fmi2EnterContinuousTimeMode");
+    LOAD(api, completed_integrator_step, "fmi2CompletedIntegratorStep");
+    LOAD(api, set_time, "fmi2SetTime");
+    LOAD(api, set_states, "fmi2SetContinuousStates");
+    LOAD(api, get_states, "fmi2GetContinuousStates");
+    LOAD(api, get_derivatives, "fmi2GetDerivatives");
+    LOAD(api, get_nominals, "fmi2GetNominalsOfContinuousStates");
+    LOAD(api, get_event_indicators, "fmi2GetEventIndicators");
 }
 
 /* --- the scenario file ---------------------------------------------------------------- */
@@ -149,6 +175,7 @@ static void parse_line(Scenario *s, const char *line) {
     if (strcmp(key, "step") == 0 && sscanf(line, "%*s %lf", &s->step) == 1) return;
     if (strcmp(key, "steps") == 0 && sscanf(line, "%*s %ld", &s->steps) == 1) return;
     if (strcmp(key, "tolerance") == 0 && sscanf(line, "%*s %lf", &s->tolerance) == 1) return;
+    if (strcmp(key, "states") == 0 && sscanf(line, "%*s %ld", &s->states) == 1) return;
     if (strcmp(key, "foreign") == 0 && sscanf(line, "%*s %1023s %127s", s->foreign_library, s->foreign_guid) == 2)
         return;
     if (strcmp(key, "param") == 0 && sscanf(line, "%*s %u %lf", &vr, &value) == 2) {
@@ -403,8 +430,8 @@ static int misuse(const Api *api, const Scenario *s) {
            api->instantiate("host", fmi2CoSimulation, "{wrong}", NULL, &CALLBACKS, fmi2False, fmi2False) == NULL
                ? fmi2Error : fmi2OK, before);
     before = log_count;
-    report("instantiate_model_exchange",
-           api->instantiate("host", fmi2ModelExchange, s->guid, NULL, &CALLBACKS, fmi2False, fmi2False) == NULL
+    report("instantiate_unknown_type",
+           api->instantiate("host", (fmi2Type)7, s->guid, NULL, &CALLBACKS, fmi2False, fmi2False) == NULL
                ? fmi2Error : fmi2OK, before);
     c = api->instantiate("host", fmi2CoSimulation, s->guid, NULL, &SILENT_CALLBACKS, fmi2False, fmi2True);
     if (c == NULL) fail("fmi2Instantiate without a logger failed");
@@ -477,16 +504,195 @@ static int bench(const Api *api, const Scenario *s) {
     return 0;
 }
 
+/* --- Model Exchange -------------------------------------------------------------------- */
+
+#define MAX_STATES 64
+
+static size_t state_count;
+
+static fmi2Component me_instantiate(const Api *api, const Scenario *s) {
+    fmi2Component c = api->instantiate("host", fmi2ModelExchange, s->guid, s->resources[0] ? s->resources : NULL,
+                                       &CALLBACKS, fmi2False, fmi2False);
+    if (c == NULL) fail("fmi2Instantiate (Model Exchange) failed");
+    return c;
+}
+
+static void event_update(const Api *api, fmi2Component c) {
+    fmi2EventInfo info;
+    do check(api->new_discrete_states(c, &info), "fmi2NewDiscreteStates");
+    while (info.newDiscreteStatesNeeded);
+    check(api->enter_continuous_time_mode(c), "fmi2EnterContinuousTimeMode");
+}
+
+/* Initialises into continuous-time mode. */
+static void me_initialise(const Api *api, const Scenario *s, fmi2Component c) {
+    double nominals[MAX_STATES];
+    if (s->states < 1 || s->states > MAX_STATES) fail("the scenario needs a states line (1 to %d)", MAX_STATES);
+    state_count = (size_t)s->states;
+    initialise(api, s, c);
+    event_update(api, c);
+    check(api->get_nominals(c, nominals, state_count), "fmi2GetNominalsOfContinuousStates");
+}
+
+/* dx at time t and state x. */
+static void derivative_at(const Api *api, fmi2Component c, double t, const double *x, double *dx) {
+    check(api->set_time(c, t), "fmi2SetTime");
+    check(api->set_states(c, x, state_count), "fmi2SetContinuousStates");
+    check(api->get_derivatives(c, dx, state_count), "fmi2GetDerivatives");
+}
+
+/* One classic Runge-Kutta step of h from t. */
+static void rk4_step(const Api *api, fmi2Component c, double t, double h) {
+    double x[MAX_STATES], k1[MAX_STATES], k2[MAX_STATES], k3[MAX_STATES], k4[MAX_STATES], y[MAX_STATES];
+    fmi2Boolean enter_event, terminate;
+    size_t i;
+    check(api->get_states(c, x, state_count), "fmi2GetContinuousStates");
+    derivative_at(api, c, t, x, k1);
+    for (i = 0; i < state_count; i++) y[i] = x[i] + 0.5 * h * k1[i];
+    derivative_at(api, c, t + 0.5 * h, y, k2);
+    for (i = 0; i < state_count; i++) y[i] = x[i] + 0.5 * h * k2[i];
+    derivative_at(api, c, t + 0.5 * h, y, k3);
+    for (i = 0; i < state_count; i++) y[i] = x[i] + h * k3[i];
+    derivative_at(api, c, t + h, y, k4);
+    for (i = 0; i < state_count; i++) y[i] = x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+    check(api->set_time(c, t + h), "fmi2SetTime");
+    check(api->set_states(c, y, state_count), "fmi2SetContinuousStates");
+    check(api->completed_integrator_step(c, fmi2True, &enter_event, &terminate), "fmi2CompletedIntegratorStep");
+    if (enter_event || terminate) fail("the FMU asked for an event or termination");
+}
+
+/* As run_steps: an input change is an event (event mode, then continuous-time mode). */
+static void me_run_steps(const Api *api, const Scenario *s, fmi2Component c, long first, long last, double *rows) {
+    double inputs[MAX_ITEMS];
+    long k;
+    for (k = first; k < last; k++) {
+        if (has_event(s, k) || k == first) {
+            check(api->enter_event_mode(c), "fmi2EnterEventMode");
+            inputs_at(s, k, inputs);
+            check(api->set_real(c, s->input_vr, s->n_inputs, inputs), "fmi2SetReal (inputs)");
+            event_update(api, c);
+        }
+        rk4_step(api, c, k * s->step, s->step);
+        check(api->get_real(c, s->output_vr, s->n_outputs, rows + (k + 1) * s->n_outputs), "fmi2GetReal");
+    }
+}
+
+static void me_replay_matches(const Api *api, const Scenario *s, fmi2Component c, long first, long last,
+                              const double *rows, const char *what) {
+    size_t width = s->n_outputs * sizeof(double);
+    double *replay = calloc((size_t)s->steps + 1, width);
+    if (replay == NULL) fail("out of memory");
+    me_run_steps(api, s, c, first, last, replay);
+    if (memcmp(replay + (first + 1) * s->n_outputs, rows + (first + 1) * s->n_outputs,
+               (size_t)(last - first) * width) != 0)
+        fail("%s did not replay the outputs bit for bit", what);
+    printf("# %s replays bit for bit\n", what);
+    free(replay);
+}
+
+static int me_run(const Api *api, const Scenario *s) {
+    long middle = s->steps / 2;
+    fmi2Component c = me_instantiate(api, s);
+    fmi2FMUstate saved = NULL, restored = NULL;
+    fmi2Byte *bytes;
+    size_t size;
+    double *rows = calloc((size_t)s->steps + 1, s->n_outputs * sizeof(double));
+    if (rows == NULL) fail("out of memory");
+    me_initialise(api, s, c);
+    check(api->get_real(c, s->output_vr, s->n_outputs, rows), "fmi2GetReal");
+    me_run_steps(api, s, c, 0, middle, rows);
+    check(api->get_state(c, &saved), "fmi2GetFMUstate");
+    me_run_steps(api, s, c, middle, s->steps, rows);
+    print_rows(s, rows);
+    check(api->set_state(c, saved), "fmi2SetFMUstate");
+    me_replay_matches(api, s, c, middle, s->steps, rows, "rollback to the saved state");
+    check(api->serialized_size(c, saved, &size), "fmi2SerializedFMUstateSize");
+    bytes = malloc(size);
+    if (bytes == NULL) fail("out of memory");
+    check(api->serialize(c, saved, bytes, size), "fmi2SerializeFMUstate");
+    check(api->deserialize(c, bytes, size, &restored), "fmi2DeSerializeFMUstate");
+    check(api->set_state(c, restored), "fmi2SetFMUstate (deserialised)");
+    me_replay_matches(api, s, c, middle, s->steps, rows, "the deserialised state");
+    free(bytes);
+    check(api->free_state(c, &saved), "fmi2FreeFMUstate");
+    check(api->free_state(c, &restored), "fmi2FreeFMUstate");
+    check(api->terminate(c), "fmi2Terminate");
+    api->free_instance(c);
+    free(rows);
+    return 0;
+}
+
+/* Whether the continuous states equal `x` (a rejected call must keep them). */
+static int states_are(const Api *api, fmi2Component c, const double *x) {
+    double now[MAX_STATES];
+    check(api->get_states(c, now, state_count), "fmi2GetContinuousStates");
+    return memcmp(now, x, state_count * sizeof(double)) == 0;
+}
+
+static int me_misuse(const Api *api, const Scenario *s) {
+    fmi2Component c = me_instantiate(api, s), cs;
+    double x[MAX_STATES] = {0}, bad[MAX_STATES], dx[MAX_STATES], z[1];
+    fmi2Boolean enter_event, terminate;
+    fmi2EventInfo info;
+    CASE("me_set_states_before_initialisation", api->set_states(c, x, 1));
+    CASE("me_set_time_before_initialisation", api->set_time(c, 0.0));
+    me_initialise(api, s, c);
+    check(api->get_states(c, x, state_count), "fmi2GetContinuousStates");
+    memcpy(bad, x, sizeof x);
+    bad[state_count - 1] = NAN;
+    CASE("me_set_nan_state", api->set_states(c, bad, state_count));
+    CASE("me_set_states_wrong_nx", api->set_states(c, x, state_count + 1));
+    CASE("me_get_derivatives_wrong_nx", api->get_derivatives(c, dx, state_count - 1));
+    CASE("me_get_derivatives_null", api->get_derivatives(c, NULL, state_count));
+    CASE("me_set_nan_time", api->set_time(c, NAN));
+    CASE("me_event_indicators", api->get_event_indicators(c, z, 1));
+    CASE("me_do_step", api->do_step(c, 0.0, s->step, fmi2True));
+    CASE("me_new_discrete_states_in_continuous_time", api->new_discrete_states(c, &info));
+    printf("me_states_kept %d\n", states_are(api, c, x));
+    check(api->enter_event_mode(c), "fmi2EnterEventMode");
+    CASE("me_set_states_in_event_mode", api->set_states(c, x, state_count));
+    CASE("me_completed_step_in_event_mode", api->completed_integrator_step(c, fmi2True, &enter_event, &terminate));
+    event_update(api, c);
+    CASE("me_get_derivatives", api->get_derivatives(c, dx, state_count));
+    api->free_instance(c);
+    cs = instantiate(api, s);
+    initialise(api, s, cs);
+    CASE("me_get_states_of_cosimulation", api->get_states(cs, x, state_count));
+    api->free_instance(cs);
+    return 0;
+}
+
+/* The median cost of one fmi2GetDerivatives at the state after initialisation. */
+static int me_bench(const Api *api, const Scenario *s) {
+    enum { REPEATS = 15, CALLS = 20000 };
+    double dx[MAX_STATES], ns[REPEATS], start;
+    fmi2Component c = me_instantiate(api, s);
+    int r, k;
+    me_initialise(api, s, c);
+    for (r = 0; r < REPEATS; r++) {
+        start = now_ns();
+        for (k = 0; k < CALLS; k++) check(api->get_derivatives(c, dx, state_count), "fmi2GetDerivatives");
+        ns[r] = (now_ns() - start) / CALLS;
+    }
+    qsort(ns, REPEATS, sizeof(double), compare_doubles);
+    printf("get_derivatives_ns %.1f\n", ns[REPEATS / 2]);
+    api->free_instance(c);
+    return 0;
+}
+
 int main(int argc, char **argv) {
     Scenario scenario;
     Api api;
     int status;
-    if (argc != 3) fail("usage: host SCENARIO run|misuse|bench");
+    if (argc != 3) fail("usage: host SCENARIO run|misuse|bench|me|me_misuse|me_bench");
     read_scenario(&scenario, argv[1]);
     load(&api, scenario.library);
     if (strcmp(argv[2], "run") == 0) status = run(&api, &scenario);
     else if (strcmp(argv[2], "misuse") == 0) status = misuse(&api, &scenario);
     else if (strcmp(argv[2], "bench") == 0) status = bench(&api, &scenario);
+    else if (strcmp(argv[2], "me") == 0) status = me_run(&api, &scenario);
+    else if (strcmp(argv[2], "me_misuse") == 0) status = me_misuse(&api, &scenario);
+    else if (strcmp(argv[2], "me_bench") == 0) status = me_bench(&api, &scenario);
     else fail("unknown mode %s", argv[2]);
     dlclose(api.library);
     return status;

@@ -65,3 +65,16 @@ fmi2Status model_step(ModelInstance *comp, double h) {
     memcpy(link->x, next, sizeof next);
     return fmi2OK;
 }
+
+void model_get_states(const void *data, double *x) {
+    memcpy(x, ((const LinearSystem *)data)->x, sizeof(double) * LINEAR_STATES);
+}
+
+void model_set_states(void *data, const double *x) {
+    memcpy(((LinearSystem *)data)->x, x, sizeof(double) * LINEAR_STATES);
+}
+
+fmi2Status model_derivatives(const ModelInstance *comp, void *data, double *dx) {
+    linear_derivative(data, comp->s.values[IDX_V_m], dx);
+    return fmi2OK;
+}

@@ -484,3 +484,60 @@ fmi2Status model_step(ModelInstance *comp, double h) {
     m->next_step = result.next_step;
     return fmi2OK;
 }
+
+/* --- Model Exchange ----------------------------------------------------------------------- */
+
+/* The state vector has every mode slot: x = (theta1, theta2, delta11..delta13,
+ * delta21..delta23, then their rates), whatever the modes used; y packs only those. */
+#define SLOTS (2 + 2 * MAX_MODES)
+typedef char state_vector_has_every_slot[N_STATES == 2 * SLOTS ? 1 : -1];
+
+/* Where slot k of q lies in y, or -1 for an unused mode. */
+static int packed_index(const Data *m, int slot) {
+    int link, j;
+    if (slot < 2) return slot;
+    link = (slot - 2) / MAX_MODES, j = (slot - 2) % MAX_MODES;
+    if (j >= m->link[link].count) return -1;
+    return 2 + (link == 1 ? m->link[0].count : 0) + j;
+}
+
+/* x from y (or from a derivative dy), zero in the unused slots. */
+static void unpack(const Data *m, const double *y, double *x) {
+    int slot;
+    for (slot = 0; slot < SLOTS; slot++) {
+        int k = packed_index(m, slot);
+        x[slot] = k < 0 ? 0.0 : y[k];
+        x[SLOTS + slot] = k < 0 ? 0.0 : y[m->dyn.n + k];
+    }
+}
+
+void model_get_states(const void *data, double *x) {
+    const Data *m = data;
+    unpack(m, m->y, x);
+}
+
+/* An unused slot is ignored: its derivative is zero whatever it holds (a solver that
+ * perturbs it to estimate a Jacobian sees no effect). */
+void model_set_states(void *data, const double *x) {
+    Data *m = data;
+    int slot;
+    for (slot = 0; slot < SLOTS; slot++) {
+        int k = packed_index(m, slot);
+        if (k < 0) continue;
+        m->y[k] = x[slot];
+        m->y[m->dyn.n + k] = x[SLOTS + slot];
+    }
+    m->fsal_valid = 0;
+}
+
+fmi2Status model_derivatives(const ModelInstance *comp, void *data, double *dx) {
+    Data *m = data;
+    double dy[MAX_Y];
+    m->dyn.tau[0] = comp->s.values[IDX_tau1], m->dyn.tau[1] = comp->s.values[IDX_tau2];
+    if (!rhs(&m->dyn, m->y, dy)) {
+        log_message(comp, fmi2Error, "the derivatives at t = %.17g cannot be computed: %s", comp->s.time, FAILURES[3]);
+        return fmi2Error;
+    }
+    unpack(m, dy, dx);
+    return fmi2OK;
+}

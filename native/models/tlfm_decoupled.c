@@ -97,3 +97,24 @@ fmi2Status model_step(ModelInstance *comp, double h) {
     for (k = 0; k < STAGES; k++) memcpy(d->stage[k].x, next[k], sizeof next[k]);
     return fmi2OK;
 }
+
+/* The state vector: the shoulder's four states, then the elbow's. */
+void model_get_states(const void *data, double *x) {
+    const Data *d = data;
+    int k;
+    for (k = 0; k < STAGES; k++) memcpy(x + k * LINEAR_STATES, d->stage[k].x, sizeof d->stage[k].x);
+}
+
+void model_set_states(void *data, const double *x) {
+    Data *d = data;
+    int k;
+    for (k = 0; k < STAGES; k++) memcpy(d->stage[k].x, x + k * LINEAR_STATES, sizeof d->stage[k].x);
+}
+
+fmi2Status model_derivatives(const ModelInstance *comp, void *data, double *dx) {
+    const Data *d = data;
+    int k;
+    for (k = 0; k < STAGES; k++)
+        linear_derivative(&d->stage[k], comp->s.values[STAGE[k].input], dx + k * LINEAR_STATES);
+    return fmi2OK;
+}

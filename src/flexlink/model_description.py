@@ -38,8 +38,8 @@ def _initial(variable: Variable) -> str | None:
     return None
 
 
-def _unit_definitions(root: Element, interface: ModelInterface) -> None:
-    used = sorted({v.unit for v in interface.variables})
+def _unit_definitions(root: Element, variables) -> None:
+    used = sorted({v.unit for v in variables})
     units = SubElement(root, "UnitDefinitions")
     for name in used:
         unit = SubElement(units, "Unit", name=name)
@@ -49,7 +49,8 @@ def _unit_definitions(root: Element, interface: ModelInterface) -> None:
                 SubElement(unit, "DisplayUnit", name=display, factor=_number(factor))
 
 
-def _scalar_variable(parent: Element, variable: Variable) -> None:
+def _scalar_variable(parent: Element, variable: Variable, derivative_of: int | None = None,
+                     nominal: float | None = None) -> None:
     attributes = {
         "name": variable.name,
         "valueReference": str(variable.value_reference),
@@ -66,6 +67,10 @@ def _scalar_variable(parent: Element, variable: Variable) -> None:
         typed["unit"] = variable.unit
         if variable.display_unit:
             typed["displayUnit"] = variable.display_unit
+    if derivative_of is not None:
+        typed["derivative"] = str(derivative_of)
+    if nominal is not None:
+        typed["nominal"] = _number(nominal)
     if variable.min is not None:
         typed["min"] = _number(variable.min) if variable.type == "Real" else str(int(variable.min))
     if variable.max is not None:
@@ -75,10 +80,30 @@ def _scalar_variable(parent: Element, variable: Variable) -> None:
     SubElement(scalar, variable.type, typed)
 
 
+def _common_capabilities(needs_execution_tool: bool) -> dict[str, str]:
+    """The attributes that <ModelExchange> and <CoSimulation> share."""
+    return {
+        "needsExecutionTool": FMI_BOOLEAN[needs_execution_tool],
+        "canBeInstantiatedOnlyOncePerProcess": "false",
+        "canNotUseMemoryManagementFunctions": "true",
+        "canGetAndSetFMUstate": "true",
+        "canSerializeFMUstate": "true",
+        "providesDirectionalDerivative": "false",
+    }
+
+
+def _source_files(parent: Element, source_files) -> None:
+    if source_files:
+        files = SubElement(parent, "SourceFiles")
+        for name in source_files:
+            SubElement(files, "File", name=name)
+
+
 def model_description(interface: ModelInterface, *, guid: str, model_identifier: str,
                       generation_tool: str, needs_execution_tool: bool,
-                      source_files: list[str] = ()) -> bytes:
-    """The complete modelDescription.xml of one FMU variant."""
+                      source_files: list[str] = (), model_exchange: bool = False) -> bytes:
+    """The complete FMI 2.0 modelDescription.xml of one FMU variant: co-simulation, and
+    with `model_exchange` also Model Exchange (its continuous states and derivatives)."""
     root = Element("fmiModelDescription", {
         "fmiVersion": "2.0",
         "modelName": interface.model_name,
@@ -88,24 +113,23 @@ def model_description(interface: ModelInterface, *, guid: str, model_identifier:
         "variableNamingConvention": "flat",
         "numberOfEventIndicators": "0",
     })
+    variables = interface.model_exchange_variables() if model_exchange else interface.variables
+    if model_exchange:
+        # no events: nothing a completedIntegratorStep could detect
+        me = SubElement(root, "ModelExchange", {"modelIdentifier": model_identifier,
+                                                "completedIntegratorStepNotNeeded": "true",
+                                                **_common_capabilities(needs_execution_tool)})
+        _source_files(me, source_files)
     cosim = SubElement(root, "CoSimulation", {
         "modelIdentifier": model_identifier,
-        "needsExecutionTool": FMI_BOOLEAN[needs_execution_tool],
         "canHandleVariableCommunicationStepSize": "true",
         "canInterpolateInputs": "false",
         "maxOutputDerivativeOrder": "0",
         "canRunAsynchronuously": "false",
-        "canBeInstantiatedOnlyOncePerProcess": "false",
-        "canNotUseMemoryManagementFunctions": "true",
-        "canGetAndSetFMUstate": "true",
-        "canSerializeFMUstate": "true",
-        "providesDirectionalDerivative": "false",
+        **_common_capabilities(needs_execution_tool),
     })
-    if source_files:
-        files = SubElement(cosim, "SourceFiles")
-        for name in source_files:
-            SubElement(files, "File", name=name)
-    _unit_definitions(root, interface)
+    _source_files(cosim, source_files)
+    _unit_definitions(root, variables)
     categories = SubElement(root, "LogCategories")
     for name, text in LOG_CATEGORIES.items():
         SubElement(categories, "Category", name=name, description=text)
@@ -115,22 +139,41 @@ def model_description(interface: ModelInterface, *, guid: str, model_identifier:
         experiment["tolerance"] = _number(interface.default_tolerance)
     SubElement(root, "DefaultExperiment", experiment)
 
-    ordered = sorted(interface.variables, key=lambda v: v.value_reference)
-    variables = SubElement(root, "ModelVariables")
-    for variable in ordered:
-        _scalar_variable(variables, variable)
-
-    structure = SubElement(root, "ModelStructure")
+    ordered = sorted(variables, key=lambda v: v.value_reference)
     index = {v.name: i + 1 for i, v in enumerate(ordered)}
-    # Outputs depend on the state, which the inputs change only through a step: no direct
-    # feedthrough, so outputs list no dependencies on inputs.
+    states = interface.continuous_states if model_exchange else ()
+    state_of = {s.derivative: s.name for s in states}
+    nominal = {s.name: s.nominal for s in states}
+    model_variables = SubElement(root, "ModelVariables")
+    for variable in ordered:
+        state = state_of.get(variable.name)
+        _scalar_variable(model_variables, variable, index[state] if state else None,
+                         nominal.get(variable.name))
+    _model_structure(root, ordered, index, states)
+    indent(root)
+    return tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
+def _model_structure(root: Element, ordered: list[Variable], index: dict[str, int],
+                     states) -> None:
+    structure = SubElement(root, "ModelStructure")
+    # The outputs are functions of the state alone: no direct feedthrough from the inputs.
+    # In co-simulation the knowns are the inputs only, so they depend on none; with Model
+    # Exchange the states are knowns too, and an output may depend on any of them.
+    dependencies = " ".join(str(index[s.name]) for s in states)
     outputs = SubElement(structure, "Outputs")
     for variable in ordered:
         if variable.causality == "output":
-            SubElement(outputs, "Unknown", index=str(index[variable.name]), dependencies="")
+            SubElement(outputs, "Unknown", index=str(index[variable.name]),
+                       dependencies=dependencies)
+    if states:
+        derivatives = SubElement(structure, "Derivatives")
+        for state in states:
+            SubElement(derivatives, "Unknown", index=str(index[state.derivative]))
+    # outputs, and the states and derivatives (all initial="calculated"), in index order
+    unknowns = {v.name for v in ordered if v.causality == "output"}
+    unknowns |= {s.name for s in states} | {s.derivative for s in states}
     initial_unknowns = SubElement(structure, "InitialUnknowns")
     for variable in ordered:
-        if variable.causality == "output":
+        if variable.name in unknowns:
             SubElement(initial_unknowns, "Unknown", index=str(index[variable.name]))
-    indent(root)
-    return tostring(root, encoding="UTF-8", xml_declaration=True)

@@ -58,7 +58,7 @@ import numpy as np
 
 from .amm_modes import MAX_MODES, LinkModes, TipBody, link_modes
 from .errors import ParameterError, StepError, require_finite, require_non_negative, require_positive
-from .interface import ModelInterface, Variable, input_, local, output, parameter
+from .interface import ModelInterface, Variable, input_, local, mechanical_states, output, parameter
 from .model import Model
 from .rk import IntegrationError, integrate
 
@@ -98,6 +98,12 @@ def _modal_variables() -> list[Variable]:
                                        f"Initial rate of delta{i}{j}", 0.0))
     return variables
 
+
+# Model Exchange: q = (theta1, theta2, every mode slot delta11..delta23), then q_dot. The
+# vector has a fixed size; a link's unused slots are held at zero with a zero derivative.
+STATES, ACCELERATIONS = mechanical_states(
+    (("theta1", "rad", 1.0, 1.0), ("theta2", "rad", 1.0, 1.0))
+    + tuple((f"delta{i}{j}", "m", 1e-3, 1e-2) for i in LINKS for j in MODES), first_vr=300)
 
 INTERFACE = ModelInterface(
     model_identifier="flexlink_tlfm_amm",
@@ -159,6 +165,8 @@ INTERFACE = ModelInterface(
                   display_unit="deg/s"),
         *_modal_variables(),
     ]),
+    continuous_states=STATES,
+    derivative_variables=ACCELERATIONS,
 )
 
 POSITIVE_PARAMETERS = ("link1_length", "link2_length", "link1_density", "link2_density",

@@ -39,6 +39,7 @@ UNITS: dict[str, dict[str, int]] = {
     "kg/m": {"kg": 1, "m": -1},
     "rad/(s2.V)": {"rad": 1, "s": 1, "kg": -1, "m": -2, "A": 1},
     "m/s": {"m": 1, "s": -1},
+    "m/s2": {"m": 1, "s": -2},
     "Hz": {"s": -1},
     "J": {"kg": 1, "m": 2, "s": -2},
 }
@@ -50,6 +51,9 @@ DISPLAY_UNITS: dict[str, tuple[str, float]] = {
 }
 
 CAUSALITIES = ("parameter", "input", "output", "local")
+# FMI 3.0 requires one independent variable (time); FMI 2.0 has none. Its value reference is
+# kept free in every model.
+TIME_VALUE_REFERENCE = 0
 VARIABILITIES = ("fixed", "tunable", "continuous", "discrete")
 
 
@@ -106,6 +110,37 @@ def angle_display(unit: str) -> str | None:
     return {"rad": "deg", "rad/s": "deg/s"}.get(unit)
 
 
+ACCELERATION_UNITS = {"rad": "rad/s2", "m": "m/s2"}
+
+
+def mechanical_states(coordinates, first_vr: int) -> tuple[tuple[ContinuousState, ...],
+                                                                tuple[Variable, ...]]:
+    """The state vector (q, q_dot) of second-order coordinates, and their accelerations as
+    new local variables with value references from `first_vr` on.
+
+    `coordinates` are (name, unit, nominal of q, nominal of q_dot); each coordinate's rate
+    is the existing variable `<name>_dot`, its acceleration the new `<name>_ddot`."""
+    positions = tuple(ContinuousState(name, f"{name}_dot", nominal)
+                      for name, _, nominal, _ in coordinates)
+    rates = tuple(ContinuousState(f"{name}_dot", f"{name}_ddot", rate_nominal)
+                  for name, _, _, rate_nominal in coordinates)
+    accelerations = tuple(local(f"{name}_ddot", first_vr + k, ACCELERATION_UNITS[unit],
+                                f"Time derivative of {name}_dot")
+                          for k, (name, unit, _, _) in enumerate(coordinates))
+    return positions + rates, accelerations
+
+
+@dataclass(frozen=True)
+class ContinuousState:
+    """One entry of the Model Exchange state vector: the variable that holds the state, the
+    variable that holds its time derivative, and the state's nominal magnitude (SI), which
+    an importing solver scales its absolute tolerance by."""
+
+    name: str
+    derivative: str
+    nominal: float = 1.0
+
+
 @dataclass(frozen=True)
 class ModelInterface:
     """Everything a tool sees of one model: identity, variables and default experiment."""
@@ -118,16 +153,45 @@ class ModelInterface:
     default_step_size: float = 1e-3
     default_tolerance: float | None = None
     needs_tolerance: bool = False  # True for models that integrate with error control
+    # Model Exchange: the state vector in order, and the derivatives that are no other
+    # variable (the accelerations). Only variants that offer Model Exchange expose these.
+    continuous_states: tuple[ContinuousState, ...] = ()
+    derivative_variables: tuple[Variable, ...] = ()
     _by_name: dict = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self):
-        names = [v.name for v in self.variables]
-        refs = [v.value_reference for v in self.variables]
+        every = self.variables + self.derivative_variables
+        names = [v.name for v in every]
+        refs = [v.value_reference for v in every]
         if len(set(names)) != len(names):
             raise ValueError(f"{self.model_identifier}: duplicate variable names")
         if len(set(refs)) != len(refs):
             raise ValueError(f"{self.model_identifier}: duplicate value references")
+        if TIME_VALUE_REFERENCE in refs:
+            raise ValueError(f"{self.model_identifier}: value reference {TIME_VALUE_REFERENCE} "
+                             "is FMI 3.0's time")
         object.__setattr__(self, "_by_name", {v.name: v for v in self.variables})
+        self._check_states({v.name: v for v in every})
+
+    def _check_states(self, every: dict[str, Variable]) -> None:
+        for state in self.continuous_states:
+            for name in (state.name, state.derivative):
+                if name not in every or every[name].type != "Real" or every[name].causality not in (
+                        "output", "local"):
+                    raise ValueError(f"{self.model_identifier}: state {state.name}: {name} is not "
+                                     "an output or local Real variable")
+            if not (math.isfinite(state.nominal) and state.nominal > 0):
+                raise ValueError(f"{self.model_identifier}: state {state.name}: nominal "
+                                 f"{state.nominal!r} must be positive")
+        derivatives = {s.derivative for s in self.continuous_states}
+        for variable in self.derivative_variables:
+            if variable.name not in derivatives:
+                raise ValueError(f"{self.model_identifier}: {variable.name} is no state's "
+                                 "derivative")
+
+    def model_exchange_variables(self) -> tuple[Variable, ...]:
+        """Every variable of a variant that offers Model Exchange."""
+        return self.variables + self.derivative_variables
 
     def __getitem__(self, name: str) -> Variable:
         return self._by_name[name]

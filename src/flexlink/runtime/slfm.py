@@ -12,10 +12,14 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import require_efficiency, require_finite, require_non_negative, require_positive
-from .interface import ModelInterface, input_, output, parameter
+from .interface import ModelInterface, input_, mechanical_states, output, parameter
 from .model import LinearModel
 
 TABLE = "seed Table 2.1"
+# Model Exchange: x = (theta, alpha, theta_dot, alpha_dot), the order of A; nominals of a
+# 1 V pulse's response (a few rad, tenths of a rad of deflection).
+STATES, ACCELERATIONS = mechanical_states((("theta", "rad", 1.0, 1.0),
+                                           ("alpha", "rad", 0.1, 1.0)), first_vr=300)
 
 INTERFACE = ModelInterface(
     model_identifier="flexlink_slfm",
@@ -60,6 +64,8 @@ INTERFACE = ModelInterface(
         parameter("alpha_dot_start", 203, "rad/s", "Initial deflection rate", 0.0,
                   display_unit="deg/s"),
     ),
+    continuous_states=STATES,
+    derivative_variables=ACCELERATIONS,
 )
 
 

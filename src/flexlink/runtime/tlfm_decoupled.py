@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import ParameterError, require_finite
-from .interface import ModelInterface, angle_display, input_, output, parameter
+from .interface import ModelInterface, angle_display, input_, mechanical_states, output, parameter
 from .model import LinearModel
 
 STAGES = ("shoulder", "elbow")
@@ -63,6 +63,10 @@ def _stage_variables(i: int, stage: str) -> list:
     return variables
 
 
+# Model Exchange: the shoulder's (theta1, alpha1, theta1_dot, alpha1_dot), then the elbow's.
+STAGE_STATES = [mechanical_states(((f"theta{i}", "rad", 1.0, 1.0), (f"alpha{i}", "rad", 0.1, 1.0)),
+                                  first_vr=300 + 2 * (i - 1)) for i in (1, 2)]
+
 INTERFACE = ModelInterface(
     model_identifier="flexlink_tlfm_decoupled",
     model_name="TLFM, decoupled: two independent single flexible links",
@@ -70,6 +74,8 @@ INTERFACE = ModelInterface(
                 "section 2.4.1: shoulder and elbow as independent linear 4-state models. "
                 "Inputs: motor voltages.",
     variables=tuple(_stage_variables(1, "shoulder") + _stage_variables(2, "elbow")),
+    continuous_states=STAGE_STATES[0][0] + STAGE_STATES[1][0],
+    derivative_variables=STAGE_STATES[0][1] + STAGE_STATES[1][1],
 )
 
 
