@@ -8,7 +8,7 @@ import pytest
 
 from flexlink.build import build_python_fmu
 from flexlink.catalog import MODELS
-from flexlink.native import build_native_fmu
+from flexlink.native import build_native_fmu, build_native_fmu_fmi3
 
 
 @pytest.fixture(scope="session")
@@ -23,6 +23,13 @@ def native_fmus(tmp_path_factory) -> dict[str, Path]:
     """model identifier -> path of a freshly built native (C) FMU."""
     out = tmp_path_factory.mktemp("dist") / "native"
     return {model: build_native_fmu(model, out) for model in MODELS}
+
+
+@pytest.fixture(scope="session")
+def fmi3_fmus(tmp_path_factory) -> dict[str, Path]:
+    """model identifier -> path of a freshly built FMI 3.0 native FMU."""
+    out = tmp_path_factory.mktemp("dist") / "fmi3"
+    return {model: build_native_fmu_fmi3(model, out) for model in MODELS}
 
 
 @pytest.fixture

@@ -41,8 +41,10 @@ def full_run(python_fmus, native_fmus, tmp_path_factory):
 
 
 def expected_cases(python_fmus, native_fmus):
-    return {(s.name, variants[m].stem) for s in SCENARIOS for m in s.models
-            for variants in (python_fmus, native_fmus) if m in variants}
+    """(scenario, FMU, interface): the native FMUs run as co-simulation and Model Exchange."""
+    return {(s.name, variants[m].stem, interface) for s in SCENARIOS for m in s.models
+            for variants, interfaces in ((python_fmus, ("CS",)), (native_fmus, ("CS", "ME")))
+            if m in variants for interface in interfaces}
 
 
 def test_committed_reference_passes_for_every_fmu(full_run):
@@ -51,15 +53,17 @@ def test_committed_reference_passes_for_every_fmu(full_run):
 
 def test_every_scenario_ran_on_both_variants(full_run, python_fmus, native_fmus):
     index = (full_run["root"] / "report" / "index.html").read_text()
-    ran = set(re.findall(r'<td><a href="#[^"]+">(\w+)\[\w+/(\w+)\]</a></td><td class="pass">', index))
+    ran = set(re.findall(r'<td><a href="#[^"]+">(\w+)\[\w+/(\w+) FMI 2\.0 (CS|ME)\]</a></td><td class="pass">',
+                         index))
     assert ran == expected_cases(python_fmus, native_fmus)
 
 
 def test_junit_has_one_testcase_per_scenario_fmu_and_output(full_run, python_fmus, native_fmus):
     suites = ET.parse(full_run["root"] / "junit.xml").getroot()
     cases = suites.findall("./testsuite/testcase")
+    # the native FMUs run twice, as co-simulation and as Model Exchange
     expected = sum(len(s.tolerances) for s in SCENARIOS for m in s.models
-                   for variants in (python_fmus, native_fmus) if m in variants)
+                   for variants in (python_fmus, native_fmus, native_fmus) if m in variants)
     assert len(cases) == expected
     assert not suites.findall(".//failure") and not suites.findall(".//error")
     assert {c.get("name") for c in cases} == {n for s in SCENARIOS for n in s.tolerances}

@@ -17,7 +17,7 @@ from pythonfmu import FmuBuilder
 
 from .catalog import MODELS
 from .model_description import deterministic_guid, model_description
-from .native import build_native_fmu
+from .native import build_native_fmu, build_native_fmu_fmi3
 
 REPO = Path(__file__).resolve().parents[2]
 RUNTIME = Path(__file__).resolve().parent / "runtime"
@@ -94,7 +94,10 @@ def build_python_fmu(model_identifier: str, out_dir: Path, model=None,
 
 
 def build_all(out_dir: Path, models: list[str] | None = None) -> list[Path]:
-    """Both variants of every model: dist/python/<id>.fmu and dist/native/<id>_native.fmu."""
+    """Every variant of every model: dist/python/<id>.fmu (FMI 2.0 CS),
+    dist/native/<id>_native.fmu (FMI 2.0 ME and CS), dist/fmi3/<id>_native.fmu (FMI 3.0 ME
+    and CS)."""
     models = models or list(MODELS)
     return ([build_python_fmu(m, Path(out_dir) / "python") for m in models]
-            + [build_native_fmu(m, Path(out_dir) / "native") for m in models])
+            + [build_native_fmu(m, Path(out_dir) / "native") for m in models]
+            + [build_native_fmu_fmi3(m, Path(out_dir) / "fmi3") for m in models])

@@ -1,14 +1,15 @@
-"""modelDescription.xml from a model's interface, for every backend.
+"""modelDescription.xml from a model's interface, for every backend and both standards.
 
 pythonfmu writes no units, no InitialUnknowns and a random GUID; we write the whole file
-ourselves so that the pythonfmu and native variants describe the same interface.
+ourselves so that the pythonfmu and native variants describe the same interface. The FMI 3.0
+description (model_description_fmi3) has the same variables, names and value references.
 """
 from __future__ import annotations
 
 import hashlib
 from xml.etree.ElementTree import Element, SubElement, indent, tostring
 
-from .runtime.interface import DISPLAY_UNITS, UNITS, ModelInterface, Variable
+from .runtime.interface import DISPLAY_UNITS, TIME_VALUE_REFERENCE, UNITS, ModelInterface, Variable
 
 FMI_BOOLEAN = {True: "true", False: "false"}
 LOG_CATEGORIES = {
@@ -38,8 +39,8 @@ def _initial(variable: Variable) -> str | None:
     return None
 
 
-def _unit_definitions(root: Element, variables) -> None:
-    used = sorted({v.unit for v in variables})
+def _unit_definitions(root: Element, variables, extra_units=()) -> None:
+    used = sorted({v.unit for v in variables} | set(extra_units))
     units = SubElement(root, "UnitDefinitions")
     for name in used:
         unit = SubElement(units, "Unit", name=name)
@@ -78,6 +79,18 @@ def _scalar_variable(parent: Element, variable: Variable, derivative_of: int | N
     if variable.start is not None and variable.causality in ("parameter", "input"):
         typed["start"] = _number(variable.start) if variable.type == "Real" else str(int(variable.start))
     SubElement(scalar, variable.type, typed)
+
+
+def _categories_and_experiment(root: Element, interface: ModelInterface) -> None:
+    """<LogCategories> and <DefaultExperiment>, the same in FMI 2.0 and 3.0."""
+    categories = SubElement(root, "LogCategories")
+    for name, text in LOG_CATEGORIES.items():
+        SubElement(categories, "Category", name=name, description=text)
+    experiment = {"startTime": "0.0", "stopTime": _number(interface.default_stop_time),
+                  "stepSize": _number(interface.default_step_size)}
+    if interface.default_tolerance is not None:
+        experiment["tolerance"] = _number(interface.default_tolerance)
+    SubElement(root, "DefaultExperiment", experiment)
 
 
 def _common_capabilities(needs_execution_tool: bool) -> dict[str, str]:
@@ -130,14 +143,7 @@ def model_description(interface: ModelInterface, *, guid: str, model_identifier:
     })
     _source_files(cosim, source_files)
     _unit_definitions(root, variables)
-    categories = SubElement(root, "LogCategories")
-    for name, text in LOG_CATEGORIES.items():
-        SubElement(categories, "Category", name=name, description=text)
-    experiment = {"startTime": "0.0", "stopTime": _number(interface.default_stop_time),
-                  "stepSize": _number(interface.default_step_size)}
-    if interface.default_tolerance is not None:
-        experiment["tolerance"] = _number(interface.default_tolerance)
-    SubElement(root, "DefaultExperiment", experiment)
+    _categories_and_experiment(root, interface)
 
     ordered = sorted(variables, key=lambda v: v.value_reference)
     index = {v.name: i + 1 for i, v in enumerate(ordered)}
@@ -177,3 +183,91 @@ def _model_structure(root: Element, ordered: list[Variable], index: dict[str, in
     for variable in ordered:
         if variable.name in unknowns:
             SubElement(initial_unknowns, "Unknown", index=str(index[variable.name]))
+
+
+# --- FMI 3.0 ------------------------------------------------------------------------------
+
+FMI3_TYPES = {"Real": "Float64", "Integer": "Int32"}
+
+
+def _variable_fmi3(parent: Element, variable: Variable, derivative_of: int | None,
+                   nominal: float | None) -> None:
+    """One FMI 3.0 variable: the attributes of FMI 2.0's ScalarVariable and its typed child
+    in one element; `derivative` names the state by value reference."""
+    attributes = {"name": variable.name, "valueReference": str(variable.value_reference),
+                  "description": variable.description, "causality": variable.causality,
+                  "variability": variable.variability}
+    initial = _initial(variable)
+    if initial:
+        attributes["initial"] = initial
+    real = variable.type == "Real"
+    if real:
+        attributes["unit"] = variable.unit
+        if variable.display_unit:
+            attributes["displayUnit"] = variable.display_unit
+    for key, value in (("min", variable.min), ("max", variable.max)):
+        if value is not None:
+            attributes[key] = _number(value) if real else str(int(value))
+    if nominal is not None:
+        attributes["nominal"] = _number(nominal)
+    if derivative_of is not None:
+        attributes["derivative"] = str(derivative_of)
+    if variable.start is not None and variable.causality in ("parameter", "input"):
+        attributes["start"] = _number(variable.start) if real else str(int(variable.start))
+    SubElement(parent, FMI3_TYPES[variable.type], attributes)
+
+
+def model_description_fmi3(interface: ModelInterface, *, token: str, model_identifier: str,
+                           generation_tool: str) -> bytes:
+    """The FMI 3.0 modelDescription.xml of a native FMU: Model Exchange and co-simulation
+    (without event mode or early return)."""
+    root = Element("fmiModelDescription", {
+        "fmiVersion": "3.0",
+        "modelName": interface.model_name,
+        "instantiationToken": token,
+        "description": interface.description,
+        "generationTool": generation_tool,
+        "variableNamingConvention": "flat",
+    })
+    state_capabilities = {"canGetAndSetFMUState": "true", "canSerializeFMUState": "true",
+                          "canBeInstantiatedOnlyOncePerProcess": "false"}
+    SubElement(root, "ModelExchange", {"modelIdentifier": model_identifier,
+                                       "needsCompletedIntegratorStep": "false",
+                                       **state_capabilities})
+    SubElement(root, "CoSimulation", {"modelIdentifier": model_identifier,
+                                      "canHandleVariableCommunicationStepSize": "true",
+                                      "hasEventMode": "false", "providesIntermediateUpdate": "false",
+                                      "maxOutputDerivativeOrder": "0", **state_capabilities})
+    variables = sorted(interface.model_exchange_variables(), key=lambda v: v.value_reference)
+    _unit_definitions(root, variables, extra_units=("s",))
+    _categories_and_experiment(root, interface)
+
+    states = interface.continuous_states
+    vr = {v.name: v.value_reference for v in variables}
+    state_of = {s.derivative: s.name for s in states}
+    nominal = {s.name: s.nominal for s in states}
+    model_variables = SubElement(root, "ModelVariables")
+    SubElement(model_variables, "Float64", name="time", valueReference=str(TIME_VALUE_REFERENCE),
+               causality="independent", variability="continuous", unit="s",
+               description="Simulation time")
+    for variable in variables:
+        state = state_of.get(variable.name)
+        _variable_fmi3(model_variables, variable, vr[state] if state else None,
+                       nominal.get(variable.name))
+
+    structure = SubElement(root, "ModelStructure")
+    # as in FMI 2.0: the outputs depend on the state alone, not on the inputs
+    dependencies = " ".join(str(vr[s.name]) for s in states)
+    for variable in variables:
+        if variable.causality == "output":
+            SubElement(structure, "Output", valueReference=str(variable.value_reference),
+                       dependencies=dependencies)
+    for state in states:
+        SubElement(structure, "ContinuousStateDerivative", valueReference=str(vr[state.derivative]))
+    unknowns = {v.name for v in variables if v.causality == "output"}
+    unknowns |= {s.name for s in states} | {s.derivative for s in states}
+    for variable in variables:
+        if variable.name in unknowns:
+            SubElement(structure, "InitialUnknown", valueReference=str(variable.value_reference))
+    indent(root)
+    return tostring(root, encoding="UTF-8", xml_declaration=True)

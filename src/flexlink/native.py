@@ -24,7 +24,7 @@ from pathlib import Path
 import fmpy
 
 from .catalog import MODELS
-from .model_description import deterministic_guid, model_description
+from .model_description import deterministic_guid, model_description, model_description_fmi3
 from .runtime.interface import TIME_VALUE_REFERENCE, ModelInterface, Variable
 
 REPO = Path(__file__).resolve().parents[2]
@@ -143,12 +143,9 @@ def compile_binary(sources: Path, c_files: list[str], binary: Path) -> Path:
 
 
 def build_native_fmu(model_identifier: str, out_dir: Path) -> Path:
-    """Generate, compile and zip one native FMU; returns its path."""
+    """Generate, compile and zip one native FMI 2.0 FMU (ME and CS); returns its path."""
     interface = MODELS[model_identifier].interface
     identifier = native_identifier(model_identifier)
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    fmu = out_dir / f"{identifier}.fmu"
     with tempfile.TemporaryDirectory(prefix="flexlink_native_") as tmp:
         sources = Path(tmp) / "sources"
         guid, c_files = stage_sources(model_identifier, sources)
@@ -159,18 +156,50 @@ def build_native_fmu(model_identifier: str, out_dir: Path) -> Path:
         entries = {"modelDescription.xml": xml,
                    f"binaries/linux64/{identifier}.so": binary.read_bytes()}
         entries.update({f"sources/{p.name}": p.read_bytes() for p in sorted(sources.iterdir())})
-    _write_zip(fmu, entries)
-    return fmu
+    return _write_zip(Path(out_dir) / f"{identifier}.fmu", entries)
 
 
-def _write_zip(path: Path, entries: dict[str, bytes]) -> None:
+def build_description(identifier: str, c_files: list[str]) -> bytes:
+    """sources/buildDescription.xml: how an FMI 3.0 importer compiles the sources."""
+    files = "".join(f'      <SourceFile name="{name}"/>\n' for name in c_files)
+    return ('<?xml version="1.0" encoding="UTF-8"?>\n<fmiBuildDescription fmiVersion="3.0">\n'
+            f'  <BuildConfiguration modelIdentifier="{identifier}">\n'
+            f'    <SourceFileSet language="C99">\n{files}    </SourceFileSet>\n'
+            "  </BuildConfiguration>\n</fmiBuildDescription>\n").encode()
+
+
+def build_native_fmu_fmi3(model_identifier: str, out_dir: Path) -> Path:
+    """The same model as an FMI 3.0 FMU (ME and CS), dist/fmi3/<id>_native.fmu. The binary
+    is the FMI 2.0 one's (it exports both APIs) and the token its GUID; the sources carry
+    the FMI 2.0 headers that fmi3.c builds on."""
+    interface = MODELS[model_identifier].interface
+    identifier = native_identifier(model_identifier)
+    with tempfile.TemporaryDirectory(prefix="flexlink_native3_") as tmp:
+        sources = Path(tmp) / "sources"
+        token, c_files = stage_sources(model_identifier, sources)
+        for header in sorted(FMI_HEADERS.glob("fmi2*.h")):
+            shutil.copy2(header, sources / header.name)
+        (sources / "buildDescription.xml").write_bytes(build_description(identifier, c_files))
+        platform = "x86_64-linux"
+        binary = compile_binary(sources, c_files, Path(tmp) / "binaries" / platform / f"{identifier}.so")
+        xml = model_description_fmi3(interface, token=token, model_identifier=identifier,
+                                     generation_tool=GENERATION_TOOL)
+        entries = {"modelDescription.xml": xml,
+                   f"binaries/{platform}/{identifier}.so": binary.read_bytes()}
+        entries.update({f"sources/{p.name}": p.read_bytes() for p in sorted(sources.iterdir())})
+    return _write_zip(Path(out_dir) / f"{identifier}.fmu", entries)
+
+
+def _write_zip(path: Path, entries: dict[str, bytes]) -> Path:
     """A zip with fixed time stamps: the same sources give the same bytes."""
+    path.parent.mkdir(parents=True, exist_ok=True)
     with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as archive:
         for name, content in entries.items():
             info = zipfile.ZipInfo(name, date_time=(1980, 1, 1, 0, 0, 0))
             info.compress_type = zipfile.ZIP_DEFLATED
             info.external_attr = 0o644 << 16
             archive.writestr(info, content)
+    return path
 
 
 # --- the C test host (native/host/host.c): tests and benchmark drive FMUs through it ----

@@ -7,7 +7,7 @@ with a variant suffix (`flexlink_slfm_native` for `flexlink_slfm`). A foreign FM
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from .errors import HarnessInputError, at_key
@@ -24,6 +24,9 @@ class FmuInfo:
     outputs: frozenset[str] = frozenset()
     parameters: frozenset[str] = frozenset()
     load_error: str | None = None    # why its modelDescription could not be read
+    interface: str = "CoSimulation"  # what the case runs: fmpy's fmi_type
+    fmi_version: str = ""
+    interfaces: tuple[str, ...] = ()  # every interface the FMU offers
 
 
 @dataclass(frozen=True)
@@ -52,14 +55,27 @@ def fmu_info(path: Path, label: str | None = None) -> FmuInfo:
     except Exception as error:  # fmpy raises many kinds; the case reports the message
         return FmuInfo(path, label, load_error=f"{type(error).__name__}: {error}")
     by = lambda c: frozenset(v.name for v in description.modelVariables if v.causality == c)
-    identifier = description.coSimulation.modelIdentifier if description.coSimulation else None
-    return FmuInfo(path, label, identifier, by("input"), by("output"), by("parameter"))
+    offered = {"CoSimulation": description.coSimulation, "ModelExchange": description.modelExchange}
+    interfaces = tuple(name for name, offer in offered.items() if offer is not None)
+    first = next((offer for offer in offered.values() if offer is not None), None)
+    return FmuInfo(path, label, first.modelIdentifier if first else None, by("input"), by("output"),
+                   by("parameter"), interface=interfaces[0] if interfaces else "CoSimulation",
+                   fmi_version=description.fmiVersion, interfaces=interfaces)
+
+
+INTERFACE_NAMES = {"CoSimulation": "CS", "ModelExchange": "ME"}
 
 
 def dist_fmus(dist: Path) -> list[FmuInfo]:
-    """Every FMU under dist/, labelled by its variant folder (python/, native/)."""
-    paths = sorted(Path(dist).rglob("*.fmu"))
-    return [fmu_info(p, str(p.relative_to(dist).with_suffix(""))) for p in paths]
+    """Every FMU under dist/ in every interface it offers, labelled by its variant folder
+    (python/, native/, fmi3/), FMI version and interface: "fmi3/flexlink_slfm_native FMI 3.0 ME"."""
+    fmus = []
+    for path in sorted(Path(dist).rglob("*.fmu")):
+        info = fmu_info(path, str(path.relative_to(dist).with_suffix("")))
+        fmus += [replace(info, interface=interface,
+                         label=f"{info.label} FMI {info.fmi_version} {INTERFACE_NAMES[interface]}")
+                 for interface in info.interfaces] or [info]
+    return fmus
 
 
 def identifier_matches(identifier: str | None, model: str) -> bool:

@@ -48,6 +48,9 @@ class CaseResult:
         return max(self.outputs, key=lambda m: m.max_abs / bound[m.name].max_abs)
 
 
+MODEL_EXCHANGE_TOLERANCE = 1e-10
+
+
 def simulate(case: Case, log) -> np.ndarray:
     from fmpy import simulate_fmu
     from .signals import input_table
@@ -59,10 +62,14 @@ def simulate(case: Case, log) -> np.ndarray:
         log.write(f"[{category}] status {status}: {text}\n")
         log.flush()
 
-    return simulate_fmu(str(case.fmu.path), start_time=grid.start, stop_time=grid.stop,
+    # Model Exchange: fmpy's CVode, tight enough for the co-simulation bounds; one sample per
+    # communication point, as in co-simulation
+    solver = ({"solver": "CVode", "relative_tolerance": MODEL_EXCHANGE_TOLERANCE, "record_events": False}
+              if case.fmu.interface == "ModelExchange" else {})
+    return simulate_fmu(str(case.fmu.path), fmi_type=case.fmu.interface, start_time=grid.start, stop_time=grid.stop,
                         output_interval=grid.step, input=input_table(case.scenario.inputs_of(case.model), grid),
                         start_values=dict(case.scenario.start_values), output=list(case.scenario.tolerances),
-                        debug_logging=True, logger=logger)
+                        debug_logging=True, logger=logger, **solver)
 
 
 def evaluate(case: Case, result: np.ndarray) -> tuple[str, str, list]:
