@@ -16,7 +16,7 @@
  * (comp->data still holds the defaults then). NULL after logging when they are invalid. */
 static void *current_data(ModelInstance *comp) {
     if (comp->s.phase != PHASE_INITIALIZATION) return comp->data;
-    return model_initialize(comp, comp->scratch) == fmi2OK ? comp->scratch : NULL;
+    return prepare_model(comp, comp->scratch) == fmi2OK ? comp->scratch : NULL;
 }
 
 /* A Model Exchange instance in one of `phases`, with a vector of N_STATES at `vector`. */
@@ -42,7 +42,7 @@ static fmi2Status derivatives_of(ModelInstance *comp, void *data, double *dx, co
     for (i = 0; i < N_STATES; i++)
         if (!isfinite(dx[i])) {
             log_message(comp, fmi2Error, "%s: the derivative of %s is not finite at t = %.17g", function,
-                        model_variables[model_states[i].state].name, comp->s.time);
+                        model_variables[state_value[i]].name, comp->s.time);
             return fmi2Error;
         }
     return fmi2OK;
@@ -53,7 +53,7 @@ fmi2Status publish_derivatives(ModelInstance *comp, const char *function) {
     void *data = current_data(comp);
     int i;
     if (data == NULL || derivatives_of(comp, data, dx, function) != fmi2OK) return fmi2Error;
-    for (i = 0; i < N_STATES; i++) comp->s.values[model_states[i].derivative] = dx[i];
+    for (i = 0; i < N_STATES; i++) comp->s.values[state_derivative[i]] = dx[i];
     return fmi2OK;
 }
 
@@ -117,7 +117,7 @@ fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t n
     for (i = 0; i < nx; i++)
         if (!isfinite(x[i])) {
             log_message(comp, fmi2Error, "fmi2SetContinuousStates: %s = %g is not finite; the state is kept",
-                        model_variables[model_states[i].state].name, x[i]);
+                        model_variables[state_value[i]].name, x[i]);
             return fmi2Error;
         }
     model_set_states(comp->data, x);
@@ -147,7 +147,7 @@ fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal
                                      "fmi2GetNominalsOfContinuousStates");
     size_t i;
     if (comp == NULL) return fmi2Error;
-    for (i = 0; i < nx; i++) x_nominal[i] = model_states[i].nominal;
+    for (i = 0; i < nx; i++) x_nominal[i] = state_nominal[i];
     return fmi2OK;
 }
 
