@@ -2,18 +2,26 @@
 references as FMI 2.0, as co-simulation and as Model Exchange."""
 from __future__ import annotations
 
+import re
+import zipfile
+from ctypes import POINTER, c_double
+
 import numpy as np
 import pytest
-from ctypes import POINTER, c_double
 
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi3 import FMU3Model, FMU3Slave
 from fmpy.validation import validate_fmu
+from native_support import assert_matches_reference, pulse_scenario
 from test_model_exchange import CASES, case, cvode_errors, input_table
+from test_platforms import (AARCH64_SYSROOT, MACHO_LINKER_SYMBOLS, aarch64_host, exports,  # noqa: F401
+                            header_functions, llvm, mach_header, run, table, windows_host, windows_path, wine)
 
 from flexlink.catalog import MODELS
 from flexlink.harness.cases import dist_fmus
+from flexlink.native import FMI_HEADERS, native_identifier, unpack
+from flexlink.toolchain import TARGETS
 
 
 @pytest.mark.parametrize("model", sorted(MODELS))
@@ -28,7 +36,6 @@ def test_same_variables_as_fmi2_and_the_declared_capabilities(model, fmi3_fmus, 
     names = lambda d: {v.name: (v.valueReference, v.causality, v.variability, v.unit, v.start)  # noqa: E731
                        for v in d.modelVariables}
     assert names(fmi3) == names(fmi2) | {"time": (0, "independent", "continuous", "s", None)}
-    assert fmi3.instantiationToken == fmi2.guid
     assert fmi3.coSimulation.canHandleVariableCommunicationStepSize and not fmi3.coSimulation.hasEventMode
     for interface in (fmi3.coSimulation, fmi3.modelExchange):
         assert interface.canGetAndSetFMUstate and interface.canSerializeFMUstate  # fmpy keeps the FMI 2.0 names
@@ -141,3 +148,65 @@ def test_the_harness_runs_fmi3_in_both_interfaces(fmi3_fmus, tmp_path):
     assert [(f.label, f.interface) for f in fmus] == [
         ("fmi3/flexlink_slfm_native FMI 3.0 CS", "CoSimulation"),
         ("fmi3/flexlink_slfm_native FMI 3.0 ME", "ModelExchange")]
+
+
+# --- every FMI 3.0 platform tuple (the fixtures and checks of test_platforms.py) -----------
+
+def fmi3_functions() -> set[str]:
+    """Every function fmi3Functions.h declares: the standard's list."""
+    return set(re.findall(r"FMI3_Export\s+fmi3\w+TYPE\s+(fmi3\w+);", (FMI_HEADERS / "fmi3Functions.h").read_text()))
+
+
+def expected_fmi3_exports() -> set[str]:
+    """The FMI 3.0 functions, and the FMI 2.0 ones that fmi3.c is built on."""
+    fmi2 = {name for section in ("Common", "Model Exchange", "Co-Simulation") for name in header_functions(section)}
+    return fmi3_functions() | fmi2
+
+
+def test_every_fmi3_fmu_carries_every_platform_tuple(fmi3_fmus):
+    for model, fmu in fmi3_fmus.items():
+        identifier = native_identifier(model)
+        with zipfile.ZipFile(fmu) as archive:
+            binaries = {n for n in archive.namelist() if n.startswith("binaries/")}
+        assert binaries == {f"binaries/{t}/{identifier}{TARGETS[t].library_suffix}" for t in TARGETS}
+        assert set(TARGETS) == {"x86_64-linux", "aarch64-linux", "x86_64-windows", "x86_64-darwin", "aarch64-darwin"}
+
+
+@pytest.mark.parametrize("target, kind", [("x86_64-linux", "linux64"), ("aarch64-linux", "linux64"),
+                                          ("x86_64-windows", "win64")])
+def test_elf_and_pe_binaries_export_the_fmi_functions(target, kind, fmi3_fmus, tmp_path):
+    binary = unpack(fmi3_fmus["flexlink_tlfm_amm"], tmp_path, target)[0]
+    assert exports(binary, kind) == expected_fmi3_exports()
+
+
+@pytest.mark.parametrize("target, arch, cputype", [("x86_64-darwin", "x86_64", "X86_64"),
+                                                   ("aarch64-darwin", "arm64", "ARM64")])
+def test_darwin_dylibs_export_the_fmi_functions_and_use_only_libsystem(target, arch, cputype, fmi3_fmus, tmp_path):
+    dylib = unpack(fmi3_fmus["flexlink_tlfm_amm"], tmp_path, target)[0]
+    assert run(["file", "-b", str(dylib)]).startswith(f"Mach-O 64-bit {arch} dynamically linked shared library")
+    cpu, filetype, *flags = mach_header(dylib, arch)
+    assert (cpu, filetype) == (cputype, "DYLIB") and "TWOLEVEL" in flags
+    trie = llvm("objdump", "--macho", "--exports-trie", f"--arch={arch}", str(dylib))
+    exported = {line.split()[-1] for line in trie.splitlines() if line.startswith("0x")}
+    assert {name.removeprefix("_") for name in exported - MACHO_LINKER_SYMBOLS} == expected_fmi3_exports()
+    used = llvm("objdump", "--macho", "--dylibs-used", f"--arch={arch}", str(dylib)).splitlines()
+    assert [line.split()[0] for line in used[1:]] == [dylib.name, "/usr/lib/libSystem.B.dylib"]
+
+
+def test_windows_dll_in_the_windows_host_under_wine(fmi3_fmus, wine, windows_host, tmp_path):
+    """The AMM, the most numerics: the host drives the binary through its FMI 2.0 functions."""
+    model = "flexlink_tlfm_amm"
+    dll, token, _ = unpack(fmi3_fmus[model], tmp_path / "fmu", "x86_64-windows")
+    scenario = pulse_scenario(model, windows_path(dll), token).write(tmp_path / "run.txt")
+    times, outputs = table(run(["wine", str(windows_host), windows_path(scenario), "run"], env=wine), model)
+    assert_matches_reference(model, times, outputs)
+
+
+def test_aarch64_binary_in_the_aarch64_host_under_qemu(fmi3_fmus, aarch64_host, tmp_path):
+    model = "flexlink_tlfm_amm"
+    library, token, _ = unpack(fmi3_fmus[model], tmp_path / "fmu", "aarch64-linux")
+    assert run(["file", "-b", str(library)]).startswith("ELF 64-bit LSB shared object, ARM aarch64")
+    scenario = pulse_scenario(model, library, token).write(tmp_path / "run.txt")
+    times, outputs = table(run(["qemu-aarch64", "-L", AARCH64_SYSROOT, str(aarch64_host), str(scenario), "run"]),
+                           model)
+    assert_matches_reference(model, times, outputs)

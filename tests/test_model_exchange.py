@@ -18,9 +18,8 @@ from test_native_host import FMI_ERROR, FMI_OK, host, run_host, unpacked  # noqa
 from flexlink.catalog import MODELS
 from flexlink.harness.refdata import load_reference
 from flexlink.harness.scenario import load_scenario
-from flexlink.native import REPO
+from flexlink.paths import HARNESS
 
-HARNESS = REPO / "harness"
 CASES = [(model, f"{model.removeprefix('flexlink_')}_{shape}") for model in sorted(MODELS)
          for shape in ("pulse", "square")]
 

@@ -11,7 +11,15 @@
 #include <stdio.h>
 #include <stdlib.h>
 
+/* fmi3FunctionTypes.h declares the preemption callbacks as `void f()`, which clang flags */
+#if defined(__GNUC__)
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wstrict-prototypes"
+#endif
 #include "fmi3Functions.h"
+#if defined(__GNUC__)
+#pragma GCC diagnostic pop
+#endif
 #include "fmu.h"
 
 #define MESSAGE_SIZE 1024

@@ -12,6 +12,7 @@ from xml.etree.ElementTree import Element, SubElement, indent, tostring
 from .runtime.interface import DISPLAY_UNITS, TIME_VALUE_REFERENCE, UNITS, ModelInterface, Variable
 
 FMI_BOOLEAN = {True: "true", False: "false"}
+# The native variant's categories; the pythonfmu variant declares its own (runtime/slave.py).
 LOG_CATEGORIES = {
     "logStatusError": "Errors: rejected inputs, parameters, steps and calls.",
     "logAll": "All messages.",
@@ -81,10 +82,11 @@ def _scalar_variable(parent: Element, variable: Variable, derivative_of: int | N
     SubElement(scalar, variable.type, typed)
 
 
-def _categories_and_experiment(root: Element, interface: ModelInterface) -> None:
+def _categories_and_experiment(root: Element, interface: ModelInterface,
+                               log_categories: dict[str, str]) -> None:
     """<LogCategories> and <DefaultExperiment>, the same in FMI 2.0 and 3.0."""
     categories = SubElement(root, "LogCategories")
-    for name, text in LOG_CATEGORIES.items():
+    for name, text in log_categories.items():
         SubElement(categories, "Category", name=name, description=text)
     experiment = {"startTime": "0.0", "stopTime": _number(interface.default_stop_time),
                   "stepSize": _number(interface.default_step_size)}
@@ -114,7 +116,8 @@ def _source_files(parent: Element, source_files) -> None:
 
 def model_description(interface: ModelInterface, *, guid: str, model_identifier: str,
                       generation_tool: str, needs_execution_tool: bool,
-                      source_files: list[str] = (), model_exchange: bool = False) -> bytes:
+                      source_files: list[str] = (), model_exchange: bool = False,
+                      log_categories: dict[str, str] = LOG_CATEGORIES) -> bytes:
     """The complete FMI 2.0 modelDescription.xml of one FMU variant: co-simulation, and
     with `model_exchange` also Model Exchange (its continuous states and derivatives)."""
     root = Element("fmiModelDescription", {
@@ -143,7 +146,7 @@ def model_description(interface: ModelInterface, *, guid: str, model_identifier:
     })
     _source_files(cosim, source_files)
     _unit_definitions(root, variables)
-    _categories_and_experiment(root, interface)
+    _categories_and_experiment(root, interface, log_categories)
 
     ordered = sorted(variables, key=lambda v: v.value_reference)
     index = {v.name: i + 1 for i, v in enumerate(ordered)}
@@ -240,7 +243,7 @@ def model_description_fmi3(interface: ModelInterface, *, token: str, model_ident
                                       "maxOutputDerivativeOrder": "0", **state_capabilities})
     variables = sorted(interface.model_exchange_variables(), key=lambda v: v.value_reference)
     _unit_definitions(root, variables, extra_units=("s",))
-    _categories_and_experiment(root, interface)
+    _categories_and_experiment(root, interface, LOG_CATEGORIES)
 
     states = interface.continuous_states
     vr = {v.name: v.value_reference for v in variables}

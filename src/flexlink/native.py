@@ -11,15 +11,16 @@ names, value references and parameter checks: a user swaps one for the other wit
 rewiring. Only the model identifier differs (`<id>_native`), because two FMUs
 with one identifier could not be told apart in one process or one folder.
 
-The zip holds the linux64 binary, all sources under sources/ and a modelDescription with
-<SourceFiles>, so `fmpy compile` rebuilds it on another platform.
+The zip holds binaries for linux64, win64 and darwin64 (universal: x86_64 and arm64), all
+sources under sources/ and a modelDescription with <SourceFiles>, so `fmpy compile` rebuilds
+it on any other platform. The compilers are in flexlink.toolchain.
 """
 from __future__ import annotations
 
 import math
 import shutil
-import subprocess
 import tempfile
+from concurrent.futures import ThreadPoolExecutor
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,17 +29,19 @@ import fmpy
 
 from .catalog import MODELS
 from .model_description import deterministic_guid, model_description, model_description_fmi3
+from .paths import NATIVE
 from .runtime.interface import TIME_VALUE_REFERENCE, ModelInterface, Variable
+from .toolchain import TARGETS, compile_native, compile_universal_darwin
 
-REPO = Path(__file__).resolve().parents[2]
-NATIVE = REPO / "native"
 FRAMEWORK = NATIVE / "framework"
 MODELS_DIR = NATIVE / "models"
 FMI_HEADERS = Path(fmpy.__file__).parent / "c-code"
 GENERATION_TOOL = "flexlink-fmu (native C99 backend)"
-CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-fPIC", "-shared",
-          "-fvisibility=hidden"]
+# FMI 2.0 platform folder -> the targets of its binary (two: a universal macOS binary)
+FMI2_PLATFORMS = {"linux64": ("x86_64-linux",), "win64": ("x86_64-windows",),
+                  "darwin64": ("x86_64-darwin", "aarch64-darwin")}
 PLACEHOLDER_GUID = "{00000000-0000-0000-0000-000000000000}"
+FMI3_LAYER = "fmi3.c"  # only in the FMI 3.0 FMUs
 
 _C_ENUMS = {
     "type": {"Real": "TYPE_REAL", "Integer": "TYPE_INTEGER"},
@@ -104,6 +107,7 @@ def interface_header(interface: ModelInterface, identifier: str, guid: str) -> s
             f"#define N_STATES {len(interface.states)}\n"
             f"#define N_INPUTS {len(interface.inputs)}\n"
             f"#define TIME_VALUE_REFERENCE {TIME_VALUE_REFERENCE}u /* FMI 3.0's independent variable */\n\n"
+            f"#define DEFAULT_STEP_SIZE {interface.default_step_size!r}\n\n"
             "/* Position of each variable in model_variables and values[] (by value reference). */\n"
             f"enum {{\n{indices}\n}};\n\n"
             "/* Whether values[idx] is a derivative that is no state (computed on demand). */\n"
@@ -137,38 +141,51 @@ def interface_table(interface: ModelInterface) -> str:
             f"const int input_index[N_INPUTS] = {_index_list(v.name for v in interface.inputs)};\n")
 
 
-def _hand_written_sources(model_identifier: str) -> list[Path]:
+def _hand_written_sources(model_identifier: str, fmi3: bool) -> list[Path]:
     source = model_source(model_identifier)
     if not source.exists():
         raise FileNotFoundError(f"{model_identifier} has no native model file {source}")
-    return sorted(FRAMEWORK.glob("*.[ch]")) + [source]
+    framework = [p for p in sorted(FRAMEWORK.glob("*.[ch]")) if fmi3 or p.name != FMI3_LAYER]
+    return framework + [source]
 
 
-def stage_sources(model_identifier: str, sources: Path) -> tuple[str, list[str]]:
-    """Write every C source of one FMU flat into `sources`; returns (GUID, .c file names)."""
+def stage_sources(model_identifier: str, sources: Path, fmi3: bool = False) -> tuple[str, list[str]]:
+    """Write every C source of one FMU flat into `sources`; returns (GUID, .c file names).
+    An FMI 2.0 FMU's sources leave out the FMI 3.0 layer; an FMI 3.0 FMU's carry it and the
+    FMI 2.0 headers it is built on."""
     interface = MODELS[model_identifier].interface
     identifier = native_identifier(model_identifier)
     sources.mkdir(parents=True, exist_ok=True)
-    for path in _hand_written_sources(model_identifier):
+    for path in _hand_written_sources(model_identifier, fmi3) + (
+            sorted(FMI_HEADERS.glob("fmi2*.h")) if fmi3 else []):
         shutil.copy2(path, sources / path.name)
     (sources / "interface.c").write_text(interface_table(interface))
     c_files = sorted(p.name for p in sources.glob("*.c"))
-    description = model_description(interface, guid=PLACEHOLDER_GUID, model_identifier=identifier,
-                                     generation_tool=GENERATION_TOOL, needs_execution_tool=False,
-                                     source_files=c_files, model_exchange=True)
+    if fmi3:
+        (sources / "buildDescription.xml").write_bytes(build_description(identifier, c_files))
+        description = model_description_fmi3(interface, token=PLACEHOLDER_GUID, model_identifier=identifier,
+                                             generation_tool=GENERATION_TOOL)
+    else:
+        description = model_description(interface, guid=PLACEHOLDER_GUID, model_identifier=identifier,
+                                         generation_tool=GENERATION_TOOL, needs_execution_tool=False,
+                                         source_files=c_files, model_exchange=True)
     guid = deterministic_guid(*[(sources / name).read_bytes()
                                 for name in sorted(p.name for p in sources.iterdir())], description)
     (sources / "interface.h").write_text(interface_header(interface, identifier, guid))
     return guid, c_files
 
 
-def compile_binary(sources: Path, c_files: list[str], binary: Path) -> Path:
-    """gcc with every warning an error; the binary needs only libc and libm."""
-    binary.parent.mkdir(parents=True, exist_ok=True)
-    command = (["gcc", *CFLAGS, f"-I{sources}", f"-I{FMI_HEADERS}", "-o", str(binary)]
-               + [str(sources / name) for name in c_files] + ["-lm"])
-    subprocess.run(command, check=True, capture_output=True, text=True)
-    return binary
+def platform_binary(platform: str, identifier: str) -> str:
+    """The zip entry of one FMI 2.0 platform's binary."""
+    return f"binaries/{platform}/{identifier}{TARGETS[FMI2_PLATFORMS[platform][0]].library_suffix}"
+
+
+def compile_binary(sources: Path, c_files: list[str], binary: Path, platform: str = "linux64") -> Path:
+    """One FMI 2.0 platform's binary, every warning an error; it needs only the C library."""
+    files, include = [sources / name for name in c_files], (sources, FMI_HEADERS)
+    if platform == "darwin64":
+        return compile_universal_darwin(files, binary, include)
+    return compile_native(FMI2_PLATFORMS[platform][0], files, binary, include)
 
 
 def build_native_fmu(model_identifier: str, out_dir: Path) -> Path:
@@ -178,12 +195,15 @@ def build_native_fmu(model_identifier: str, out_dir: Path) -> Path:
     with tempfile.TemporaryDirectory(prefix="flexlink_native_") as tmp:
         sources = Path(tmp) / "sources"
         guid, c_files = stage_sources(model_identifier, sources)
-        binary = compile_binary(sources, c_files, Path(tmp) / "binaries" / "linux64" / f"{identifier}.so")
         xml = model_description(interface, guid=guid, model_identifier=identifier,
                                 generation_tool=GENERATION_TOOL, needs_execution_tool=False,
                                 source_files=c_files, model_exchange=True)
-        entries = {"modelDescription.xml": xml,
-                   f"binaries/linux64/{identifier}.so": binary.read_bytes()}
+        entries = {"modelDescription.xml": xml}
+        binaries = {platform: Path(tmp) / platform_binary(platform, identifier)
+                    for platform in FMI2_PLATFORMS}
+        with ThreadPoolExecutor() as pool:  # the compilers run as processes, side by side
+            list(pool.map(lambda p: compile_binary(sources, c_files, binaries[p], p), binaries))
+        entries.update({platform_binary(p, identifier): binaries[p].read_bytes() for p in binaries})
         entries.update({f"sources/{p.name}": p.read_bytes() for p in sorted(sources.iterdir())})
     return _write_zip(Path(out_dir) / f"{identifier}.fmu", entries)
 
@@ -198,25 +218,28 @@ def build_description(identifier: str, c_files: list[str]) -> bytes:
 
 
 def build_native_fmu_fmi3(model_identifier: str, out_dir: Path) -> Path:
-    """The same model as an FMI 3.0 FMU (ME and CS), dist/fmi3/<id>_native.fmu. The binary
-    is the FMI 2.0 one's (it exports both APIs) and the token its GUID; the sources carry
-    the FMI 2.0 headers that fmi3.c builds on."""
+    """The same model as an FMI 3.0 FMU (ME and CS), dist/fmi3/<id>_native.fmu, with a
+    binary for every FMI 3.0 platform tuple of TARGETS. The binaries also export the FMI 2.0
+    functions that fmi3.c is built on."""
     interface = MODELS[model_identifier].interface
     identifier = native_identifier(model_identifier)
     with tempfile.TemporaryDirectory(prefix="flexlink_native3_") as tmp:
         sources = Path(tmp) / "sources"
-        token, c_files = stage_sources(model_identifier, sources)
-        for header in sorted(FMI_HEADERS.glob("fmi2*.h")):
-            shutil.copy2(header, sources / header.name)
-        (sources / "buildDescription.xml").write_bytes(build_description(identifier, c_files))
-        platform = "x86_64-linux"
-        binary = compile_binary(sources, c_files, Path(tmp) / "binaries" / platform / f"{identifier}.so")
-        xml = model_description_fmi3(interface, token=token, model_identifier=identifier,
-                                     generation_tool=GENERATION_TOOL)
-        entries = {"modelDescription.xml": xml,
-                   f"binaries/{platform}/{identifier}.so": binary.read_bytes()}
+        token, c_files = stage_sources(model_identifier, sources, fmi3=True)
+        files, include = [sources / name for name in c_files], (sources, FMI_HEADERS)
+        binaries = {target: Path(tmp) / fmi3_binary(target, identifier) for target in TARGETS}
+        with ThreadPoolExecutor() as pool:  # the compilers run as processes, side by side
+            list(pool.map(lambda t: compile_native(t, files, binaries[t], include), binaries))
+        entries = {"modelDescription.xml": model_description_fmi3(
+            interface, token=token, model_identifier=identifier, generation_tool=GENERATION_TOOL)}
+        entries.update({fmi3_binary(t, identifier): binaries[t].read_bytes() for t in binaries})
         entries.update({f"sources/{p.name}": p.read_bytes() for p in sorted(sources.iterdir())})
     return _write_zip(Path(out_dir) / f"{identifier}.fmu", entries)
+
+
+def fmi3_binary(target: str, identifier: str) -> str:
+    """The zip entry of one FMI 3.0 platform tuple's binary."""
+    return f"binaries/{target}/{identifier}{TARGETS[target].library_suffix}"
 
 
 def _write_zip(path: Path, entries: dict[str, bytes]) -> Path:
@@ -236,22 +259,24 @@ def _write_zip(path: Path, entries: dict[str, bytes]) -> Path:
 HOST_SOURCE = NATIVE / "host" / "host.c"
 
 
-def compile_host(binary: Path) -> Path:
-    """The C host, with the same warnings-as-errors flags as the FMUs."""
-    binary.parent.mkdir(parents=True, exist_ok=True)
-    command = ["gcc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
-               f"-I{FMI_HEADERS}", "-o", str(binary), str(HOST_SOURCE), "-ldl", "-lm"]
-    subprocess.run(command, check=True, capture_output=True, text=True)
-    return binary
+def compile_host(binary: Path, target: str = "x86_64-linux") -> Path:
+    """The C host for `target`, with the same warnings-as-errors flags as the FMUs."""
+    return compile_native(target, [HOST_SOURCE], binary, [FMI_HEADERS], shared=False,
+                          libraries=("dl", "m"))
 
 
-def unpack(fmu: Path, folder: Path) -> tuple[Path, str, str]:
-    """Extract an FMU; returns (linux64 binary, GUID, model identifier)."""
+def unpack(fmu: Path, folder: Path, platform: str | None = None) -> tuple[Path, str, str]:
+    """Extract an FMU; returns (that platform's binary, GUID or instantiation token, model
+    identifier). `platform` is an FMI 2.0 folder (default linux64) or, for an FMI 3.0 FMU,
+    a platform tuple (default x86_64-linux)."""
     with zipfile.ZipFile(fmu) as archive:
         archive.extractall(folder)
     description = fmpy.read_model_description(str(folder))
     identifier = description.coSimulation.modelIdentifier
-    return folder / "binaries" / "linux64" / f"{identifier}.so", description.guid, identifier
+    if description.fmiVersion.startswith("3"):
+        binary = fmi3_binary(platform or "x86_64-linux", identifier)
+        return folder / binary, description.instantiationToken, identifier
+    return folder / platform_binary(platform or "linux64", identifier), description.guid, identifier
 
 
 @dataclass
