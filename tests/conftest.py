@@ -25,11 +25,17 @@ def native_fmus(tmp_path_factory) -> dict[str, Path]:
     return {model: build_native_fmu(model, out) for model in MODELS}
 
 
+CROSS_COMPILED = "flexlink_tlfm_amm"
+
+
 @pytest.fixture(scope="session")
 def fmi3_fmus(tmp_path_factory) -> dict[str, Path]:
-    """model identifier -> path of a freshly built FMI 3.0 native FMU."""
+    """model identifier -> path of a freshly built FMI 3.0 native FMU. Only the AMM's carries
+    every platform tuple (test_fmi3.py runs it on each); the others only x86_64-linux, which
+    saves the test session about 50 s of cross-compiling."""
     out = tmp_path_factory.mktemp("dist") / "fmi3"
-    return {model: build_native_fmu_fmi3(model, out) for model in MODELS}
+    return {model: build_native_fmu_fmi3(model, out, None if model == CROSS_COMPILED else ("x86_64-linux",))
+            for model in MODELS}
 
 
 @pytest.fixture

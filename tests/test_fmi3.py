@@ -163,13 +163,14 @@ def expected_fmi3_exports() -> set[str]:
     return fmi3_functions() | fmi2
 
 
-def test_every_fmi3_fmu_carries_every_platform_tuple(fmi3_fmus):
-    for model, fmu in fmi3_fmus.items():
-        identifier = native_identifier(model)
-        with zipfile.ZipFile(fmu) as archive:
-            binaries = {n for n in archive.namelist() if n.startswith("binaries/")}
-        assert binaries == {f"binaries/{t}/{identifier}{TARGETS[t].library_suffix}" for t in TARGETS}
-        assert set(TARGETS) == {"x86_64-linux", "aarch64-linux", "x86_64-windows", "x86_64-darwin", "aarch64-darwin"}
+def test_an_fmi3_fmu_carries_every_platform_tuple(fmi3_fmus):
+    """`flexlink build` builds every model so; the test session only the AMM."""
+    model = "flexlink_tlfm_amm"
+    identifier = native_identifier(model)
+    with zipfile.ZipFile(fmi3_fmus[model]) as archive:
+        binaries = {n for n in archive.namelist() if n.startswith("binaries/")}
+    assert binaries == {f"binaries/{t}/{identifier}{TARGETS[t].library_suffix}" for t in TARGETS}
+    assert set(TARGETS) == {"x86_64-linux", "aarch64-linux", "x86_64-windows", "x86_64-darwin", "aarch64-darwin"}
 
 
 @pytest.mark.parametrize("target, kind", [("x86_64-linux", "linux64"), ("aarch64-linux", "linux64"),

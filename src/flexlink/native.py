@@ -217,9 +217,10 @@ def build_description(identifier: str, c_files: list[str]) -> bytes:
             "  </BuildConfiguration>\n</fmiBuildDescription>\n").encode()
 
 
-def build_native_fmu_fmi3(model_identifier: str, out_dir: Path) -> Path:
+def build_native_fmu_fmi3(model_identifier: str, out_dir: Path, targets=None) -> Path:
     """The same model as an FMI 3.0 FMU (ME and CS), dist/fmi3/<id>_native.fmu, with a
-    binary for every FMI 3.0 platform tuple of TARGETS. The binaries also export the FMI 2.0
+    binary for every FMI 3.0 platform tuple of TARGETS (or only `targets`: the tests build
+    the cross-compiled binaries of one model). The binaries also export the FMI 2.0
     functions that fmi3.c is built on."""
     interface = MODELS[model_identifier].interface
     identifier = native_identifier(model_identifier)
@@ -227,7 +228,7 @@ def build_native_fmu_fmi3(model_identifier: str, out_dir: Path) -> Path:
         sources = Path(tmp) / "sources"
         token, c_files = stage_sources(model_identifier, sources, fmi3=True)
         files, include = [sources / name for name in c_files], (sources, FMI_HEADERS)
-        binaries = {target: Path(tmp) / fmi3_binary(target, identifier) for target in TARGETS}
+        binaries = {target: Path(tmp) / fmi3_binary(target, identifier) for target in targets or TARGETS}
         with ThreadPoolExecutor() as pool:  # the compilers run as processes, side by side
             list(pool.map(lambda t: compile_native(t, files, binaries[t], include), binaries))
         entries = {"modelDescription.xml": model_description_fmi3(
