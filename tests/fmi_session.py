@@ -5,15 +5,14 @@ modelDescription, so tests address variables as a user's tool would.
 """
 from __future__ import annotations
 
-from ctypes import byref
 from pathlib import Path
 
 import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free)
-from fmpy.logging import addLoggerProxy
+from fmpy.fmi2 import FMU2Slave
+
+from flexlink.fmilog import callbacks_for, point_proxy_at
 
 STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
 
@@ -33,11 +32,7 @@ def _route_log(component, instance, status, category, message):
         session.log.append((STATUS[status], message.decode("utf-8", "replace")))
 
 
-_CALLBACKS = fmi2CallbackFunctions()
-_CALLBACKS.logger = fmi2CallbackLoggerTYPE(_route_log)
-_CALLBACKS.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-_CALLBACKS.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-addLoggerProxy(byref(_CALLBACKS))
+_CALLBACKS, _LOGGER = callbacks_for(_route_log)
 
 
 def extracted(fmu: Path) -> str:
@@ -60,6 +55,7 @@ class FmuSession:
         self.slave = FMU2Slave(guid=self.description.guid, unzipDirectory=self._unzip_dir,
                                modelIdentifier=self.description.coSimulation.modelIdentifier,
                                instanceName=instance_name)
+        point_proxy_at(_LOGGER)  # other code in this process (a sweep) may have pointed it elsewhere
         self.slave.instantiate(callbacks=_CALLBACKS, loggingOn=True)
         self.time = 0.0
 

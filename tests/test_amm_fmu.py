@@ -183,7 +183,8 @@ def test_start_whose_energy_overflows_is_refused_at_initialisation(session):
 
 def test_step_size_underflow_is_a_discard_with_the_state_kept(session):
     fmu = session()
-    fmu.initialize({"theta1_dot_start": 1e100})  # finite energy, but no step is small enough
+    # bent at the elbow, no internal step resolves this rate (finite energy, 1e200 J)
+    fmu.initialize({"theta1_dot_start": 1e100, "theta2_start": 0.5})
     before = fmu.get(*OUTPUTS)
     assert fmu.step_status(1e-3) == "discard"
     assert any("fell below the minimum" in m for m in fmu.errors()), fmu.errors()
@@ -200,7 +201,7 @@ def test_non_finite_state_is_refused_and_the_state_kept(session):
     fmu.slave.setFMUstate(fmu.slave.deSerializeFMUstate(json.dumps(saved).encode()))
     np.testing.assert_array_equal(fmu.get(*OUTPUTS), before)
     assert fmu.step_status(1e-3) == "discard"  # reports the refused restore
-    assert any("its state is not a list of finite numbers" in m for m in fmu.errors()), fmu.errors()
+    assert any("field delta12 = nan is invalid: must be a finite number" in m for m in fmu.errors()), fmu.errors()
     np.testing.assert_array_equal(fmu.get(*OUTPUTS), before)
     assert fmu.step_status(1e-3) == "ok"  # from the kept state
 

@@ -177,8 +177,8 @@ void model_get_states(const void *data, double *x);
 void model_set_states(void *data, const double *x);
 
 /* dx/dt of the state in `data` with the inputs in comp->s.values; on failure it logs and
- * returns fmi2Error. `data` is non-const only for the model's scratch use. */
-fmi2Status model_derivatives(const ModelInstance *comp, void *data, double *dx);
+ * returns fmi2Error. */
+fmi2Status model_derivatives(const ModelInstance *comp, const void *data, double *dx);
 
 #if defined(__GNUC__)
 #pragma GCC visibility pop

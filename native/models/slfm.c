@@ -74,7 +74,7 @@ void model_set_states(void *data, const double *x) {
     (void)linear_load(data, 1, x, &entry); /* the framework has checked x finite */
 }
 
-fmi2Status model_derivatives(const ModelInstance *comp, void *data, double *dx) {
+fmi2Status model_derivatives(const ModelInstance *comp, const void *data, double *dx) {
     linear_derivative(data, comp->s.values[input_index[0]], dx);
     return fmi2OK;
 }

@@ -101,7 +101,7 @@ void model_set_states(void *data, const double *x) {
     (void)linear_load(((Data *)data)->stage, STAGES, x, &entry); /* the framework has checked x finite */
 }
 
-fmi2Status model_derivatives(const ModelInstance *comp, void *data, double *dx) {
+fmi2Status model_derivatives(const ModelInstance *comp, const void *data, double *dx) {
     const Data *d = data;
     int k;
     for (k = 0; k < STAGES; k++) linear_derivative(&d->stage[k], comp->s.values[input_index[k]], dx + k * LINEAR_STATES);

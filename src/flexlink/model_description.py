@@ -82,6 +82,15 @@ def _scalar_variable(parent: Element, variable: Variable, derivative_of: int | N
     SubElement(scalar, variable.type, typed)
 
 
+def package_attributes() -> dict[str, str]:
+    """author, version, copyright and license: what FMI tools show about an FMU's origin."""
+    from importlib.metadata import metadata
+    from . import COPYRIGHT, __version__
+    package = metadata("flexlink-fmu")
+    return {"author": package["Author"], "version": __version__, "copyright": COPYRIGHT,
+            "license": f"{package['License-Expression']} (the LICENSE file of flexlink-fmu)"}
+
+
 def _categories_and_experiment(root: Element, interface: ModelInterface,
                                log_categories: dict[str, str]) -> None:
     """<LogCategories> and <DefaultExperiment>, the same in FMI 2.0 and 3.0."""
@@ -125,6 +134,7 @@ def model_description(interface: ModelInterface, *, guid: str, model_identifier:
         "modelName": interface.model_name,
         "guid": guid,
         "description": interface.description,
+        **package_attributes(),
         "generationTool": generation_tool,
         "variableNamingConvention": "flat",
         "numberOfEventIndicators": "0",
@@ -229,6 +239,7 @@ def model_description_fmi3(interface: ModelInterface, *, token: str, model_ident
         "modelName": interface.model_name,
         "instantiationToken": token,
         "description": interface.description,
+        **package_attributes(),
         "generationTool": generation_tool,
         "variableNamingConvention": "flat",
     })

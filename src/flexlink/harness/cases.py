@@ -15,6 +15,15 @@ from .refdata import ReferenceSet
 from .scenario import Scenario
 
 
+GENERATION_TOOL_PREFIX = "flexlink-fmu"  # the generationTool of both of our backends
+
+
+def default_profile(fmu: "FmuInfo") -> str:
+    """Our FMUs are exact to rounding: strict. Anyone else's FMU of the same plant is held to
+    what the printed data can resolve: engineering."""
+    return "strict" if fmu.ours else "engineering"
+
+
 @dataclass(frozen=True)
 class FmuInfo:
     path: Path
@@ -27,6 +36,7 @@ class FmuInfo:
     interface: str = "CoSimulation"  # what the case runs: fmpy's fmi_type
     fmi_version: str = ""
     interfaces: tuple[str, ...] = ()  # every interface the FMU offers
+    ours: bool = False               # built by this project (its generationTool says so)
 
 
 @dataclass(frozen=True)
@@ -35,6 +45,11 @@ class Case:
     model: str
     fmu: FmuInfo
     reference: ReferenceSet | None = None
+    profile: str = "strict"          # which bound set of the scenario applies
+
+    @property
+    def bounds(self):
+        return self.scenario.bounds(self.profile)
 
     @property
     def id(self) -> str:
@@ -58,8 +73,9 @@ def fmu_info(path: Path, label: str | None = None) -> FmuInfo:
     offered = {"CoSimulation": description.coSimulation, "ModelExchange": description.modelExchange}
     interfaces = tuple(name for name, offer in offered.items() if offer is not None)
     first = next((offer for offer in offered.values() if offer is not None), None)
+    ours = (description.generationTool or "").startswith(GENERATION_TOOL_PREFIX)
     return FmuInfo(path, label, first.modelIdentifier if first else None, by("input"), by("output"),
-                   by("parameter"), interface=interfaces[0] if interfaces else "CoSimulation",
+                   by("parameter"), ours=ours, interface=interfaces[0] if interfaces else "CoSimulation",
                    fmi_version=description.fmiVersion, interfaces=interfaces)
 
 
