@@ -28,7 +28,8 @@ def amm_probe(folder: Path):
     lib.probe_create.argtypes = [np.ctypeslib.ndpointer(float), ctypes.c_int]
     lib.probe_derivative.argtypes = [ctypes.c_void_p] + [np.ctypeslib.ndpointer(float)] * 3
     lib.probe_free.argtypes = [ctypes.c_void_p]
-    variables = sorted(MODELS[MODEL].interface.variables, key=lambda v: v.value_reference)
+    # the native variable table: every variable, the Model Exchange accelerations included
+    variables = sorted(MODELS[MODEL].interface.model_exchange_variables(), key=lambda v: v.value_reference)
 
     def derivative_for(parameters: dict[str, float]):
         values = np.array([float(parameters.get(v.name, v.start or 0.0)) for v in variables])

@@ -21,7 +21,7 @@ def test_version_is_the_installed_distributions(capsys):
 
 def test_unknown_model_lists_the_valid_names(tmp_path, capsys):
     code, out, err = run_cli(capsys, "build", "--model", "bogus", "--out", tmp_path / "dist")
-    names = [*MODELS, *(f"{m}_native" for m in MODELS)]
+    names = [*MODELS, *(f"{m}_native" for m in MODELS), *(f"fmi3/{m}_native" for m in MODELS)]
     assert code == 2 and err == f"error: unknown model 'bogus'; valid: {', '.join(names)}\n"
     assert "Traceback" not in out + err and not (tmp_path / "dist").exists()
 

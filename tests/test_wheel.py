@@ -64,11 +64,13 @@ def test_installed_wheel_builds_validates_and_writes_references_outside_the_chec
     assert run([flexlink, "--version"], work, env).stdout == f"flexlink-fmu {__version__}\n"
     run([flexlink, "build", "--out", "X"], work, env)
     built = sorted(p.relative_to(work / "X").as_posix() for p in (work / "X").rglob("*.fmu"))
-    assert built == sorted([f"python/{m}.fmu" for m in MODELS] + [f"native/{m}_native.fmu" for m in MODELS])
+    assert built == sorted([f"python/{m}.fmu" for m in MODELS] + [f"native/{m}_native.fmu" for m in MODELS]
+                           + [f"fmi3/{m}_native.fmu" for m in MODELS])
 
     validated = run([flexlink, "validate", "--dist", "X", "--report", "report"], work, env).stdout
     cases = len(find_scenarios(CHECKOUT / "harness"))
-    assert f"{2 * cases} passed, 0 failed" in validated
+    # pythonfmu CS; native FMI 2.0 CS and ME; native FMI 3.0 CS and ME
+    assert f"{5 * cases} passed, 0 failed" in validated
 
     references = run([flexlink, "reference"], work, env).stdout
     for case in find_scenarios(CHECKOUT / "harness"):

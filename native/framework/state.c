@@ -14,7 +14,8 @@
  *     8  u32       length of the whole state in bytes, CRC included
  *    12  char[64]  model identifier, NUL-padded
  *    76  char[48]  GUID, NUL-padded
- *   124  u32       phase (1 instantiated, 2 initialization mode, 4 stepping, 8 terminated)
+ *   124  u32       phase (1 instantiated, 2 initialization mode, 4 stepping, 8 terminated,
+ *                  16 event mode, 32 continuous-time mode; the last two Model Exchange only)
  *   128  f64       time (s)
  *   136  f64       tolerance (0: none defined by the master)
  *   144  u32       count of saved variables (the parameters and inputs)
@@ -41,7 +42,7 @@ typedef char doubles_are_ieee754_binary64[sizeof(double) == 8 ? 1 : -1];
 /* everything but the model's entries: header, common part, variables, model count, CRC */
 #define FIXED_SIZE (HEADER_SIZE + 4 + 8 + 8 + 4 + 12 * N_SAVED + 4 + 4)
 
-static const char *const PHASE_LIST = "1, 2, 4 or 8";
+static const char *const PHASE_LIST = "1, 2, 4 or 8 for co-simulation, 1, 2, 8, 16 or 32 for Model Exchange";
 
 /* --- bytes ---------------------------------------------------------------------------- */
 
@@ -192,16 +193,23 @@ static int state_whole(const ModelInstance *comp, const unsigned char *blob, siz
     return 1;
 }
 
-static int known_phase(uint32_t phase) {
-    return phase == PHASE_INSTANTIATED || phase == PHASE_INITIALIZATION || phase == PHASE_STEPPING ||
-           phase == PHASE_TERMINATED;
+/* A phase of this instance's interface: a co-simulation state does not fit a Model Exchange
+ * instance, nor the reverse. */
+static int known_phase(const ModelInstance *comp, uint32_t phase) {
+    if (phase == PHASE_INSTANTIATED || phase == PHASE_INITIALIZATION || phase == PHASE_TERMINATED) return 1;
+    if (comp->type == fmi2ModelExchange) return phase == PHASE_EVENT || phase == PHASE_CONTINUOUS;
+    return phase == PHASE_STEPPING;
+}
+
+static int initialised(Phase phase) {
+    return (phase & INITIALIZED_PHASES) || phase == PHASE_TERMINATED;
 }
 
 /* Phase, time, tolerance and the saved variables into `s`; the outputs are left to the model. */
 static int read_common(const ModelInstance *comp, const unsigned char *p, const char *function, CommonState *s) {
     uint32_t phase = get_u32(p), count = get_u32(p + 20);
-    int i, initialised;
-    if (!known_phase(phase)) return refuse(comp, function, "phase", phase, PHASE_LIST);
+    int i, after_initialisation;
+    if (!known_phase(comp, phase)) return refuse(comp, function, "phase", phase, PHASE_LIST);
     s->phase = (Phase)phase;
     s->time = get_f64(p + 4);
     s->tolerance = get_f64(p + 12);
@@ -210,7 +218,7 @@ static int read_common(const ModelInstance *comp, const unsigned char *p, const 
         return refuse(comp, function, "tolerance", s->tolerance, "must be 0 (none) or positive and finite");
     if (count != N_SAVED) return refuse(comp, function, "variable count", count, "does not match this model");
     /* after initialisation the parameters passed their rules; before, they need not yet */
-    initialised = s->phase == PHASE_STEPPING || s->phase == PHASE_TERMINATED;
+    after_initialisation = initialised(s->phase);
     p += 24;
     for (i = 0; i < N_VARIABLES; i++) {
         const VariableInfo *v = &model_variables[i];
@@ -221,7 +229,7 @@ static int read_common(const ModelInstance *comp, const unsigned char *p, const 
             return refuse(comp, function, "value reference", get_u32(p), "is not the next saved variable's");
         s->values[i] = get_f64(p + 4);
         p += 12;
-        problem = v->causality == CAUSALITY_PARAMETER && initialised ? parameter_problem(i, s->values[i])
+        problem = v->causality == CAUSALITY_PARAMETER && after_initialisation ? parameter_problem(i, s->values[i])
                   : !isfinite(s->values[i])                         ? "must be a finite number"
                   : v->type == TYPE_INTEGER && !integer_value(s->values[i]) ? "must be a whole 32-bit number"
                                                                             : NULL;
@@ -243,7 +251,7 @@ int state_decode(const ModelInstance *comp, const unsigned char *blob, size_t si
     /* The model data is rebuilt from the parameters it was built from: the saved ones after
      * initialisation, the start values before (as after instantiation). */
     basis.s = *s;
-    if (s->phase != PHASE_STEPPING && s->phase != PHASE_TERMINATED) {
+    if (!initialised(s->phase)) {
         basis.s.tolerance = 0.0;
         for (i = 0; i < N_VARIABLES; i++) basis.s.values[i] = model_variables[i].start;
     }

@@ -65,3 +65,16 @@ void model_state_name(const void *data, size_t entry, char field[MODEL_FIELD_SIZ
     (void)data;
     linear_state_name(entry, field);
 }
+
+/* Model Exchange: the state vector is the saved state, x = (theta, alpha, theta_dot, alpha_dot). */
+void model_get_states(const void *data, double *x) { linear_save(data, 1, x); }
+
+void model_set_states(void *data, const double *x) {
+    size_t entry;
+    (void)linear_load(data, 1, x, &entry); /* the framework has checked x finite */
+}
+
+fmi2Status model_derivatives(const ModelInstance *comp, const void *data, double *dx) {
+    linear_derivative(data, comp->s.values[input_index[0]], dx);
+    return fmi2OK;
+}

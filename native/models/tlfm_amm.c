@@ -751,3 +751,61 @@ void model_state_name(const void *data, size_t entry, char field[MODEL_FIELD_SIZ
     if (entry >= 2 * n) snprintf(field, MODEL_FIELD_SIZE, "next_internal_step (the integrator's memory)");
     else snprintf(field, MODEL_FIELD_SIZE, "%s", model_variables[state_value[entry < n ? slot : MAX_Q + slot]].name);
 }
+
+/* --- Model Exchange ----------------------------------------------------------------------- */
+
+/* The state vector has every mode slot (MODE_SLOT): x = (theta1, theta2, delta11..delta13,
+ * delta21..delta23, then their rates), whatever the modes used; y packs only those. */
+typedef char state_vector_has_every_slot[N_STATES == 2 * MAX_Q ? 1 : -1];
+
+/* Where slot `slot` of q lies in y, or -1 for an unused mode. */
+static int packed_index(const Data *m, int slot) {
+    int link, j;
+    if (slot < 2) return slot;
+    link = (slot - 2) / MAX_MODES, j = (slot - 2) % MAX_MODES;
+    if (j >= m->link[link].count) return -1;
+    return 2 + (link == 1 ? m->link[0].count : 0) + j;
+}
+
+/* x from y (or from a derivative dy), zero in the unused slots. */
+static void unpack(const Data *m, const double *y, double *x) {
+    int slot;
+    for (slot = 0; slot < MAX_Q; slot++) {
+        int k = packed_index(m, slot);
+        x[slot] = k < 0 ? 0.0 : y[k];
+        x[MAX_Q + slot] = k < 0 ? 0.0 : y[m->dyn.n + k];
+    }
+}
+
+void model_get_states(const void *data, double *x) {
+    const Data *m = data;
+    unpack(m, m->y, x);
+}
+
+/* An unused slot is ignored: its derivative is zero whatever it holds (a solver that
+ * perturbs it to estimate a Jacobian sees no effect). */
+void model_set_states(void *data, const double *x) {
+    Data *m = data;
+    int slot;
+    for (slot = 0; slot < MAX_Q; slot++) {
+        int k = packed_index(m, slot);
+        if (k < 0) continue;
+        m->y[k] = x[slot];
+        m->y[m->dyn.n + k] = x[MAX_Q + slot];
+    }
+    m->fsal_valid = 0;
+}
+
+fmi2Status model_derivatives(const ModelInstance *comp, const void *data, double *dx) {
+    const Data *m = data;
+    const double u[2] = {comp->s.values[IDX_tau1], comp->s.values[IDX_tau2]};
+    double dy[MAX_Y];
+    if (!amm_derivative(m, m->y, u, dy)) {
+        log_message(comp, fmi2Error, "the derivatives at t = %.17g cannot be computed: the inertia matrix B(q) is not "
+                    "positive definite at this state%s", comp->s.time,
+                    m->dyn.untruncated ? "" : " (too large deflections for the first-order inertia model)");
+        return fmi2Error;
+    }
+    unpack(m, dy, dx);
+    return fmi2OK;
+}

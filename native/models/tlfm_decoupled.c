@@ -92,3 +92,18 @@ void model_state_name(const void *data, size_t entry, char field[MODEL_FIELD_SIZ
     (void)data;
     linear_state_name(entry, field);
 }
+
+/* Model Exchange: the state vector is the saved state, the shoulder's four, then the elbow's. */
+void model_get_states(const void *data, double *x) { linear_save(((const Data *)data)->stage, STAGES, x); }
+
+void model_set_states(void *data, const double *x) {
+    size_t entry;
+    (void)linear_load(((Data *)data)->stage, STAGES, x, &entry); /* the framework has checked x finite */
+}
+
+fmi2Status model_derivatives(const ModelInstance *comp, const void *data, double *dx) {
+    const Data *d = data;
+    int k;
+    for (k = 0; k < STAGES; k++) linear_derivative(&d->stage[k], comp->s.values[input_index[k]], dx + k * LINEAR_STATES);
+    return fmi2OK;
+}

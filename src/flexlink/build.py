@@ -19,7 +19,7 @@ from pythonfmu import FmuBuilder
 
 from .catalog import MODELS
 from .model_description import deterministic_guid, model_description
-from .native import build_native_fmu, native_identifier
+from .native import build_native_fmu, build_native_fmu_fmi3, native_identifier
 from .paths import SLAVE_TEMPLATE
 from .runtime.slave import LOG_CATEGORIES
 
@@ -96,16 +96,20 @@ def build_python_fmu(model_identifier: str, out_dir: Path, model=None,
 
 
 def fmu_builders(out_dir: Path) -> dict[str, Callable[[], Path]]:
-    """FMU model identifier -> a function that builds that FMU into out_dir: the pythonfmu
-    variant of every model into out_dir/python/, the native one into out_dir/native/."""
+    """FMU name -> a function that builds that FMU into out_dir: the pythonfmu variant of
+    every model into out_dir/python/ (FMI 2.0 CS), the native one into out_dir/native/
+    (FMI 2.0 ME and CS), and the native FMI 3.0 one (ME and CS) into out_dir/fmi3/, named
+    fmi3/<model identifier>."""
     out_dir = Path(out_dir)
     builders = {m: partial(build_python_fmu, m, out_dir / "python") for m in MODELS}
     builders |= {native_identifier(m): partial(build_native_fmu, m, out_dir / "native") for m in MODELS}
+    builders |= {f"fmi3/{native_identifier(m)}": partial(build_native_fmu_fmi3, m, out_dir / "fmi3")
+                 for m in MODELS}
     return builders
 
 
 def build_all(out_dir: Path, identifiers: list[str] | None = None) -> list[Path]:
-    """The named FMUs (all six by default); an unknown name raises UnknownModel first."""
+    """The named FMUs (all nine by default); an unknown name raises UnknownModel first."""
     builders = fmu_builders(out_dir)
     unknown = [name for name in identifiers or [] if name not in builders]
     if unknown:

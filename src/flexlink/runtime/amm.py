@@ -26,8 +26,8 @@ from .amm_dynamics import Dynamics, constant_inertia
 from .amm_untruncated import UntruncatedDynamics
 from .amm_modes import MAX_MODES, LinkModes, TipBody, link_modes
 from .errors import NOT_FINITE, SINGULAR_INERTIA, SMALLEST_PIVOT, ParameterError, StepError
-from .interface import (NON_NEGATIVE, POSITIVE, ModelInterface, Variable, input_, local, output,
-                        parameter, whole)
+from .interface import (NON_NEGATIVE, POSITIVE, ModelInterface, Variable, input_, local,
+                        mechanical_states, output, parameter, whole)
 from .model import Model
 from .rk import IntegrationError, integrate
 
@@ -79,6 +79,12 @@ def _modal_variables() -> list[Variable]:
     return variables
 
 
+# Model Exchange: q = (theta1, theta2, every mode slot delta11..delta23), then q_dot. The
+# vector has a fixed size; a link's unused slots are held at zero with a zero derivative.
+STATES, ACCELERATIONS = mechanical_states(
+    (("theta1", "rad", 1.0, 1.0), ("theta2", "rad", 1.0, 1.0))
+    + tuple((f"delta{i}{j}", "m", 1e-3, 1e-2) for i in LINKS for j in MODES), first_vr=300)
+
 INTERFACE = ModelInterface(
     model_identifier="flexlink_tlfm_amm",
     model_name="TLFM, AMM: two-link flexible manipulator, assumed-mode method",
@@ -87,8 +93,6 @@ INTERFACE = ModelInterface(
                 "Inputs: joint torques.",
     default_tolerance=DEFAULT_TOLERANCE,
     needs_tolerance=True,
-    states=tuple(["theta1", "theta2"] + [f"delta{i}{j}" for i in LINKS for j in MODES]
-                 + ["theta1_dot", "theta2_dot"] + [f"delta{i}{j}_dot" for i in LINKS for j in MODES]),
     variables=tuple([
         input_("tau1", 1, "N.m", "Joint 1 (shoulder) torque"),
         input_("tau2", 2, "N.m", "Joint 2 (elbow) torque"),
@@ -149,6 +153,8 @@ INTERFACE = ModelInterface(
                   display_unit="deg/s"),
         *_modal_variables(),
     ]),
+    continuous_states=STATES,
+    derivative_variables=ACCELERATIONS,
 )
 
 

@@ -11,17 +11,21 @@ from __future__ import annotations
 
 import numpy as np
 
-from .interface import EFFICIENCY, NON_NEGATIVE, POSITIVE, ModelInterface, input_, output, parameter
+from .interface import (EFFICIENCY, NON_NEGATIVE, POSITIVE, ModelInterface, input_,
+                        mechanical_states, output, parameter)
 from .model import LinearModel
 
 TABLE = "thesis Table 2.1"
+# Model Exchange: x = (theta, alpha, theta_dot, alpha_dot), the order of A; nominals of a
+# 1 V pulse's response (a few rad, tenths of a rad of deflection).
+STATES, ACCELERATIONS = mechanical_states((("theta", "rad", 1.0, 1.0),
+                                           ("alpha", "rad", 0.1, 1.0)), first_vr=300)
 
 INTERFACE = ModelInterface(
     model_identifier="flexlink_slfm",
     model_name="SLFM: single flexible link on a geared DC motor",
     description="Single-link flexible manipulator (Quanser SLFM), linear 4-state model, "
                 "thesis eq. 2.19-2.21. Input: motor voltage.",
-    states=("theta", "alpha", "theta_dot", "alpha_dot"),
     variables=(
         input_("V_m", 1, "V", "Motor armature voltage"),
         output("theta", 10, "rad", "Hub (motor shaft) angle", display_unit="deg"),
@@ -60,6 +64,8 @@ INTERFACE = ModelInterface(
         parameter("alpha_dot_start", 203, "rad/s", "Initial deflection rate", 0.0,
                   display_unit="deg/s"),
     ),
+    continuous_states=STATES,
+    derivative_variables=ACCELERATIONS,
 )
 
 
