@@ -164,7 +164,8 @@ def test_host_rk4_is_the_rk4_recursion_of_the_python_model(model, host, unpacked
     scenario = me_scenario(model, unpacked)
     lines = run_host(host, scenario, "me", tmp_path).splitlines()
     assert [line for line in lines if line.startswith("#")] == [
-        "# rollback to the saved state replays bit for bit", "# the deserialised state replays bit for bit"]
+        "# rollback to the saved state replays bit for bit", "# the deserialised state replays bit for bit",
+        "# a reset replays bit for bit"]
     table = np.array([[float(x) for x in line.split(",")] for line in lines[1:] if not line.startswith("#")])
     outputs = {v.name: table[:, 1 + k] for k, v in enumerate(MODELS[model].interface.outputs)}
     pulse, _ = case(f"{model.removeprefix('flexlink_')}_pulse", model)

@@ -289,12 +289,20 @@ static void run_steps(const Api *api, const Scenario *s, fmi2Component c, long f
     }
 }
 
-static void replay_matches(const Api *api, const Scenario *s, fmi2Component c, long first, long last,
-                           const double *rows, const char *what) {
+/* How the host drives one interface: a co-simulation FMU steps itself; a Model Exchange FMU
+ * is integrated here (RK4). */
+typedef struct {
+    fmi2Component (*instantiate)(const Api *api, const Scenario *s);
+    void (*initialise)(const Api *api, const Scenario *s, fmi2Component c);
+    void (*run_steps)(const Api *api, const Scenario *s, fmi2Component c, long first, long last, double *rows);
+} Driver;
+
+static void replay_matches(const Api *api, const Scenario *s, const Driver *driver, fmi2Component c, long first,
+                           long last, const double *rows, const char *what) {
     size_t width = s->n_outputs * sizeof(double);
     double *replay = calloc((size_t)s->steps + 1, width);
     if (replay == NULL) fail("out of memory");
-    run_steps(api, s, c, first, last, replay);
+    driver->run_steps(api, s, c, first, last, replay);
     if (memcmp(replay + (first + 1) * s->n_outputs, rows + (first + 1) * s->n_outputs,
                (size_t)(last - first) * width) != 0)
         fail("%s did not replay the outputs bit for bit", what);
@@ -313,45 +321,6 @@ static void print_rows(const Scenario *s, const double *rows) {
         for (j = 0; j < s->n_outputs; j++) printf(",%.17g", rows[k * s->n_outputs + j]);
         printf("\n");
     }
-}
-
-static int run(const Api *api, const Scenario *s) {
-    long middle = s->steps / 2;
-    fmi2Component c = instantiate(api, s);
-    fmi2FMUstate saved = NULL, restored = NULL;
-    fmi2Byte *bytes;
-    size_t size;
-    double *rows = calloc((size_t)s->steps + 1, s->n_outputs * sizeof(double));
-    if (rows == NULL) fail("out of memory");
-    initialise(api, s, c);
-    check(api->get_real(c, s->output_vr, s->n_outputs, rows), "fmi2GetReal");
-    run_steps(api, s, c, 0, middle, rows);
-    check(api->get_state(c, &saved), "fmi2GetFMUstate");
-    run_steps(api, s, c, middle, s->steps, rows);
-    print_rows(s, rows);
-
-    check(api->set_state(c, saved), "fmi2SetFMUstate");
-    replay_matches(api, s, c, middle, s->steps, rows, "rollback to the saved state");
-
-    check(api->serialized_size(c, saved, &size), "fmi2SerializedFMUstateSize");
-    bytes = malloc(size);
-    if (bytes == NULL) fail("out of memory");
-    check(api->serialize(c, saved, bytes, size), "fmi2SerializeFMUstate");
-    check(api->deserialize(c, bytes, size, &restored), "fmi2DeSerializeFMUstate");
-    check(api->set_state(c, restored), "fmi2SetFMUstate (deserialised)");
-    replay_matches(api, s, c, middle, s->steps, rows, "the deserialised state");
-
-    check(api->reset(c), "fmi2Reset");
-    initialise(api, s, c);
-    replay_matches(api, s, c, 0, middle, rows, "a reset");
-
-    free(bytes);
-    check(api->free_state(c, &saved), "fmi2FreeFMUstate");
-    check(api->free_state(c, &restored), "fmi2FreeFMUstate");
-    check(api->terminate(c), "fmi2Terminate");
-    api->free_instance(c);
-    free(rows);
-    return 0;
 }
 
 /* --- misuse --------------------------------------------------------------------------- */
@@ -623,42 +592,41 @@ static void me_run_steps(const Api *api, const Scenario *s, fmi2Component c, lon
     }
 }
 
-static void me_replay_matches(const Api *api, const Scenario *s, fmi2Component c, long first, long last,
-                              const double *rows, const char *what) {
-    size_t width = s->n_outputs * sizeof(double);
-    double *replay = calloc((size_t)s->steps + 1, width);
-    if (replay == NULL) fail("out of memory");
-    me_run_steps(api, s, c, first, last, replay);
-    if (memcmp(replay + (first + 1) * s->n_outputs, rows + (first + 1) * s->n_outputs,
-               (size_t)(last - first) * width) != 0)
-        fail("%s did not replay the outputs bit for bit", what);
-    printf("# %s replays bit for bit\n", what);
-    free(replay);
-}
+static const Driver CO_SIMULATION = {instantiate, initialise, run_steps};
+static const Driver MODEL_EXCHANGE = {me_instantiate, me_initialise, me_run_steps};
 
-static int me_run(const Api *api, const Scenario *s) {
+/* Runs the scenario, prints the outputs, and checks that a rollback to the state saved
+ * halfway, its serialised copy and a reset each replay the outputs bit for bit. */
+static int run(const Api *api, const Scenario *s, const Driver *driver) {
     long middle = s->steps / 2;
-    fmi2Component c = me_instantiate(api, s);
+    fmi2Component c = driver->instantiate(api, s);
     fmi2FMUstate saved = NULL, restored = NULL;
     fmi2Byte *bytes;
     size_t size;
     double *rows = calloc((size_t)s->steps + 1, s->n_outputs * sizeof(double));
     if (rows == NULL) fail("out of memory");
-    me_initialise(api, s, c);
+    driver->initialise(api, s, c);
     check(api->get_real(c, s->output_vr, s->n_outputs, rows), "fmi2GetReal");
-    me_run_steps(api, s, c, 0, middle, rows);
+    driver->run_steps(api, s, c, 0, middle, rows);
     check(api->get_state(c, &saved), "fmi2GetFMUstate");
-    me_run_steps(api, s, c, middle, s->steps, rows);
+    driver->run_steps(api, s, c, middle, s->steps, rows);
     print_rows(s, rows);
+
     check(api->set_state(c, saved), "fmi2SetFMUstate");
-    me_replay_matches(api, s, c, middle, s->steps, rows, "rollback to the saved state");
+    replay_matches(api, s, driver, c, middle, s->steps, rows, "rollback to the saved state");
+
     check(api->serialized_size(c, saved, &size), "fmi2SerializedFMUstateSize");
     bytes = malloc(size);
     if (bytes == NULL) fail("out of memory");
     check(api->serialize(c, saved, bytes, size), "fmi2SerializeFMUstate");
     check(api->deserialize(c, bytes, size, &restored), "fmi2DeSerializeFMUstate");
     check(api->set_state(c, restored), "fmi2SetFMUstate (deserialised)");
-    me_replay_matches(api, s, c, middle, s->steps, rows, "the deserialised state");
+    replay_matches(api, s, driver, c, middle, s->steps, rows, "the deserialised state");
+
+    check(api->reset(c), "fmi2Reset");
+    driver->initialise(api, s, c);
+    replay_matches(api, s, driver, c, 0, middle, rows, "a reset");
+
     free(bytes);
     check(api->free_state(c, &saved), "fmi2FreeFMUstate");
     check(api->free_state(c, &restored), "fmi2FreeFMUstate");
@@ -733,10 +701,10 @@ int main(int argc, char **argv) {
     if (argc != 3) fail("usage: host SCENARIO run|misuse|bench|me|me_misuse|me_bench");
     read_scenario(&scenario, argv[1]);
     load(&api, scenario.library);
-    if (strcmp(argv[2], "run") == 0) status = run(&api, &scenario);
+    if (strcmp(argv[2], "run") == 0) status = run(&api, &scenario, &CO_SIMULATION);
     else if (strcmp(argv[2], "misuse") == 0) status = misuse(&api, &scenario);
     else if (strcmp(argv[2], "bench") == 0) status = bench(&api, &scenario);
-    else if (strcmp(argv[2], "me") == 0) status = me_run(&api, &scenario);
+    else if (strcmp(argv[2], "me") == 0) status = run(&api, &scenario, &MODEL_EXCHANGE);
     else if (strcmp(argv[2], "me_misuse") == 0) status = me_misuse(&api, &scenario);
     else if (strcmp(argv[2], "me_bench") == 0) status = me_bench(&api, &scenario);
     else fail("unknown mode %s", argv[2]);
