@@ -37,7 +37,7 @@ def _linear(model_class, state_space, parameters) -> ContinuousModel:
     names = tuple(v.name for v in model_class.interface.outputs)
     if len(names) != a.shape[0]:
         raise ValueError(f"{model_class.interface.model_identifier}: outputs are not the states")
-    x0 = np.array([parameters[n] for n in model_class.state_parameters], dtype=float)
+    x0 = np.array([parameters[n] for n in model_class.interface.state_starts], dtype=float)
     return ContinuousModel(names, x0, lambda t, x, u: a @ x + b @ u, lambda x: x,
                            method="DOP853", rtol=1e-12, atol=1e-14, jacobian=lambda t, x, u: a)
 
