@@ -214,3 +214,18 @@ def test_state_saved_in_initialization_mode_restores_there(native_fmus):
         assert any("gear_efficiency = 1.5 is invalid" in m for m in session.errors())
     finally:
         session.close()
+
+
+def test_rollback_with_the_same_parameters_replays_exactly(open_native):
+    """The restore reuses the instance's model data (same parameters) but not its caches:
+    the AMM's first-same-as-last derivative belongs to the state it left."""
+    session = open_native(AMM)
+    saved, t = session.slave.getFMUstate(), session.time
+    rows = []
+    for _ in range(2):
+        session.slave.setFMUstate(saved)
+        session.time = t
+        for _ in range(5):
+            session.step(1e-3, INPUTS[AMM])
+        rows.append(every_value(session))
+    np.testing.assert_array_equal(rows[0], rows[1])

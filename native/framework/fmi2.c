@@ -219,6 +219,7 @@ static fmi2Status restart(ModelInstance *comp) {
     comp->s.tolerance = 0.0;
     for (i = 0; i < N_VARIABLES; i++) comp->s.values[i] = model_variables[i].start;
     if (prepare_model(comp, comp->data) != fmi2OK) return fmi2Error;
+    comp->built_from = comp->s;
     model_publish(comp->data, comp->s.values);
     return fmi2OK;
 }
@@ -321,6 +322,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     prepared = comp->scratch;
     comp->scratch = comp->data;
     comp->data = prepared;
+    comp->built_from = comp->s;
     model_publish(comp->data, comp->s.values);
     comp->s.phase = PHASE_STEPPING;
     return fmi2OK;
@@ -571,16 +573,17 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
 /* Takes over a state after checking every field; on any failure nothing changes. */
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
     ModelInstance *comp = checked(c, ALL_PHASES, "fmi2SetFMUstate");
-    CommonState s;
+    CommonState s, built_from;
     void *restored;
     if (comp == NULL || !non_null(comp, FMUstate, "FMUstate", "fmi2SetFMUstate") ||
         !own_state(comp, FMUstate, "fmi2SetFMUstate") ||
-        !state_decode(comp, FMUstate, state_length(FMUstate), "fmi2SetFMUstate", &s, comp->scratch))
+        !state_decode(comp, FMUstate, state_length(FMUstate), "fmi2SetFMUstate", &s, &built_from, comp->scratch))
         return fmi2Error;
     restored = comp->scratch;
     comp->scratch = comp->data;
     comp->data = restored;
     comp->s = s;
+    comp->built_from = built_from;
     return fmi2OK;
 }
 
@@ -622,11 +625,11 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
                                    fmi2FMUstate *FMUstate) {
     ModelInstance *comp = checked(c, ALL_PHASES, "fmi2DeSerializeFMUstate");
-    CommonState s;
+    CommonState s, built_from;
     if (comp == NULL || !non_null(comp, serializedState, "serializedState", "fmi2DeSerializeFMUstate") ||
         !non_null(comp, FMUstate, "FMUstate", "fmi2DeSerializeFMUstate") ||
         !state_decode(comp, (const unsigned char *)serializedState, size, "fmi2DeSerializeFMUstate", &s,
-                      comp->scratch))
+                      &built_from, comp->scratch))
         return fmi2Error;
     if (*FMUstate != NULL && !own_state(comp, *FMUstate, "fmi2DeSerializeFMUstate")) return fmi2Error;
     if (*FMUstate == NULL) *FMUstate = malloc(state_capacity());

@@ -75,6 +75,9 @@ typedef struct {
     fmi2ComponentEnvironment environment;
     fmi2Boolean debug_logging;
     CommonState s;
+    /* the parameters and tolerance `data` was built from: restoring a state with the same
+     * ones copies `data` instead of rebuilding it (the AMM's modes take ~0.6 ms) */
+    CommonState built_from;
     void *data;    /* the model's data (model_data_size bytes, no pointers inside) */
     void *scratch; /* same size: initialisation is prepared here and swapped in on success */
 } ModelInstance;

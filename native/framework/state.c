@@ -70,13 +70,17 @@ static double get_f64(const unsigned char *p) {
     return value;
 }
 
+/* CRC-32 of the reflected polynomial 0xEDB88320, four bits at a time. */
 static uint32_t crc32(const unsigned char *bytes, size_t size) {
+    static const uint32_t NIBBLE[16] = {
+        0x00000000u, 0x1DB71064u, 0x3B6E20C8u, 0x26D930ACu, 0x76DC4190u, 0x6B6B51F4u, 0x4DB26158u, 0x5005713Cu,
+        0xEDB88320u, 0xF00F9344u, 0xD6D6A3E8u, 0xCB61B38Cu, 0x9B64C2B0u, 0x86D3D2D4u, 0xA00AE278u, 0xBDBDF21Cu};
     uint32_t crc = 0xFFFFFFFFu;
     size_t i;
-    int bit;
     for (i = 0; i < size; i++) {
         crc ^= bytes[i];
-        for (bit = 0; bit < 8; bit++) crc = crc & 1u ? (crc >> 1) ^ 0xEDB88320u : crc >> 1;
+        crc = (crc >> 4) ^ NIBBLE[crc & 15u];
+        crc = (crc >> 4) ^ NIBBLE[crc & 15u];
     }
     return crc ^ 0xFFFFFFFFu;
 }
@@ -230,8 +234,20 @@ static int read_common(const ModelInstance *comp, const unsigned char *p, const 
     return 1;
 }
 
+/* Whether the instance's data was built from the parameters and tolerance of `basis`
+ * (bit for bit: -0.0 is not 0.0 here). */
+static int built_alike(const ModelInstance *comp, const CommonState *basis) {
+    int i;
+    if (memcmp(&comp->built_from.tolerance, &basis->tolerance, sizeof basis->tolerance) != 0) return 0;
+    for (i = 0; i < N_PARAMETERS; i++) {
+        int idx = parameter_rules[i].idx;
+        if (memcmp(&comp->built_from.values[idx], &basis->values[idx], sizeof(double)) != 0) return 0;
+    }
+    return 1;
+}
+
 int state_decode(const ModelInstance *comp, const unsigned char *blob, size_t size, const char *function,
-                 CommonState *s, void *data) {
+                 CommonState *s, CommonState *built_from, void *data) {
     ModelInstance basis = *comp;
     double model[MODEL_STATE_MAX];
     char field[MODEL_FIELD_SIZE] = "";
@@ -247,7 +263,9 @@ int state_decode(const ModelInstance *comp, const unsigned char *blob, size_t si
         basis.s.tolerance = 0.0;
         for (i = 0; i < N_VARIABLES; i++) basis.s.values[i] = model_variables[i].start;
     }
-    if (prepare_model(&basis, data) != fmi2OK) {
+    *built_from = basis.s;
+    if (built_alike(comp, &basis.s)) memcpy(data, comp->data, model_data_size);
+    else if (prepare_model(&basis, data) != fmi2OK) {
         log_message(comp, fmi2Error, "%s: the FMU state's parameters give no usable model (see above); the instance "
                     "is unchanged", function);
         return 0;

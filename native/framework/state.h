@@ -20,11 +20,12 @@ size_t state_encode(const ModelInstance *comp, unsigned char *blob);
 int state_header_fits(const ModelInstance *comp, const unsigned char *blob, size_t size, const char *function);
 size_t state_length(const unsigned char *blob);
 
-/* Checks every field of a state and rebuilds the model data from its parameters: on
- * success `s` and `data` hold the state to take over; on failure it logs the field and
- * why, returns 0, and only `s` and `data` (scratch) were written. */
+/* Checks every field of a state and rebuilds the model data from its parameters (or
+ * copies comp->data when it was built from the same ones): on success `s`, `data` and
+ * `built_from` (the parameters `data` comes from) hold the state to take over; on failure
+ * it logs the field and why, returns 0, and only these three were written. */
 int state_decode(const ModelInstance *comp, const unsigned char *blob, size_t size, const char *function,
-                 CommonState *s, void *data);
+                 CommonState *s, CommonState *built_from, void *data);
 
 #if defined(__GNUC__)
 #pragma GCC visibility pop

@@ -539,6 +539,7 @@ const char *model_load(void *data, const double *state, size_t *entry) {
     if (!(next_step == 0.0 || (isfinite(next_step) && next_step >= MIN_INTERNAL_STEP)))
         return "must be 0 (no step taken yet) or a finite step of at least 1e-12 s";
     m->next_step = next_step;
+    m->fsal_valid = 0; /* the cached f belonged to the state before */
     return NULL;
 }
 
