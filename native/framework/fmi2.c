@@ -6,6 +6,8 @@
  * whose numerics fail returns fmi2Error too and keeps the state at the start of the step,
  * so the master can restore a saved state or retry with a smaller step.
  */
+/* mingw-w64's own printf, C99's %g: number_text must print as on every other platform */
+#define __USE_MINGW_ANSI_STDIO 1
 #include <math.h>
 #include <stdarg.h>
 #include <stddef.h>

@@ -41,7 +41,7 @@ typedef char doubles_are_ieee754_binary64[sizeof(double) == 8 ? 1 : -1];
 /* everything but the model's entries: header, common part, variables, model count, CRC */
 #define FIXED_SIZE (HEADER_SIZE + 4 + 8 + 8 + 4 + 12 * N_SAVED + 4 + 4)
 
-static const char *const PHASE_LIST = "1, 2, 4 or 8";
+static const char *const PHASES = "must be 1, 2, 4 or 8 (instantiated, initialization mode, stepping, terminated)";
 
 /* --- bytes ---------------------------------------------------------------------------- */
 
@@ -181,7 +181,7 @@ static int state_whole(const ModelInstance *comp, const unsigned char *blob, siz
         return 0;
     }
     count = get_u32(blob + FIXED_SIZE - 8);
-    if (count > model_state_capacity || size != FIXED_SIZE + 8 * count) {
+    if (count > model_state_capacity || count > MODEL_STATE_MAX || size != FIXED_SIZE + 8 * count) {
         log_message(comp, fmi2Error, "%s: the FMU state says it holds %lu model entries in %lu bytes; this model has at "
                     "most %lu, in %lu bytes", function, (unsigned long)count, (unsigned long)size,
                     (unsigned long)model_state_capacity, (unsigned long)(FIXED_SIZE + 8 * count));
@@ -205,7 +205,7 @@ static int known_phase(uint32_t phase) {
 static int read_common(const ModelInstance *comp, const unsigned char *p, const char *function, CommonState *s) {
     uint32_t phase = get_u32(p), count = get_u32(p + 20);
     int i, initialised;
-    if (!known_phase(phase)) return refuse(comp, function, "phase", phase, PHASE_LIST);
+    if (!known_phase(phase)) return refuse(comp, function, "phase", phase, PHASES);
     s->phase = (Phase)phase;
     s->time = get_f64(p + 4);
     s->tolerance = get_f64(p + 12);
