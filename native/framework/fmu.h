@@ -61,7 +61,8 @@ typedef enum {
     PHASE_INSTANTIATED = 1, PHASE_INITIALIZATION = 2, PHASE_STEPPING = 4, PHASE_TERMINATED = 8
 } Phase;
 
-/* Everything besides the model data that an FMU state must restore: plain old data. */
+/* Everything besides the model data that an FMU state restores (state.c writes it field by
+ * field, never as a struct). */
 typedef struct {
     Phase phase;
     double time;

@@ -63,13 +63,13 @@ int linear_init(LinearSystem *system, const double *a, const double *b, const do
 
 static const Transition *transition_for(const ModelInstance *comp, LinearSystem *system, double h) {
     Transition *slot;
+    char text[NUMBER_TEXT_SIZE];
     int i;
     for (i = 0; i < LINEAR_CACHE; i++)
         if (system->cache[i].h == h) return &system->cache[i];
     slot = &system->cache[system->next_slot];
     if (!discretise(system, h, slot)) {
         slot->h = 0.0;
-        char text[NUMBER_TEXT_SIZE];
         log_message(comp, fmi2Error, "the transition matrix for step size %s is not finite", number_text(h, text));
         return NULL;
     }
