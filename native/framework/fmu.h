@@ -73,7 +73,8 @@ typedef enum {
 #define ALL_PHASES (PHASE_INSTANTIATED | PHASE_INITIALIZATION | PHASE_TERMINATED | INITIALIZED_PHASES)
 #define SETTABLE_PHASES (PHASE_INSTANTIATED | PHASE_INITIALIZATION | INITIALIZED_PHASES)
 
-/* Everything besides the model data that an FMU state must restore: plain old data. */
+/* Everything besides the model data that an FMU state restores (state.c writes it field by
+ * field, never as a struct). */
 typedef struct {
     Phase phase;
     double time;
@@ -88,6 +89,9 @@ typedef struct {
     fmi2ComponentEnvironment environment;
     fmi2Boolean debug_logging;
     CommonState s;
+    /* the parameters and tolerance `data` was built from: restoring a state with the same
+     * ones copies `data` instead of rebuilding it (the AMM's modes take ~0.6 ms) */
+    CommonState built_from;
     void *data;    /* the model's data (model_data_size bytes, no pointers inside) */
     void *scratch; /* same size: initialisation is prepared here and swapped in on success */
 } ModelInstance;
