@@ -50,16 +50,24 @@ from .amm_modes import MAX_MODES, LinkModes
 from .rk import StageFailure
 
 
-class Dynamics:
+class Coordinates:
+    """The generalised coordinates q = (theta1, theta2, link 1's modes, link 2's modes) that
+    both inertia models share: n, and where each link's modes sit in q."""
+
+    def __init__(self, link1: LinkModes, link2: LinkModes):
+        self.link1, self.link2 = link1, link2
+        self.n = 2 + link1.count + link2.count
+        self.flex1 = slice(2, 2 + link1.count)
+        self.flex2 = slice(2 + link1.count, self.n)
+
+
+class Dynamics(Coordinates):
     """B(q), h(q, q_dot), K, D and the right-hand side on precomputed modal constants."""
 
     def __init__(self, p: dict[str, float], link1: LinkModes, link2: LinkModes,
                  damping_ratio: float):
-        self.link1, self.link2 = link1, link2
-        n1, n2 = link1.count, link2.count
-        self.n = n = 2 + n1 + n2
-        self.flex1 = slice(2, 2 + n1)
-        self.flex2 = slice(2 + n1, n)
+        super().__init__(link1, link2)
+        n = self.n
         l1, l2 = link1.length, link2.length
         m_p = p["payload_mass"]
         self.l1 = l1

@@ -37,7 +37,7 @@ import math
 
 import numpy as np
 
-from .amm_dynamics import MassMatrixError, modal_stiffness_damping
+from .amm_dynamics import Coordinates, MassMatrixError, modal_stiffness_damping
 from .amm_modes import LinkModes
 
 
@@ -69,7 +69,7 @@ def _gram_link2(link2: LinkModes, hub2_mass: float) -> np.ndarray:
     return g
 
 
-class UntruncatedDynamics:
+class UntruncatedDynamics(Coordinates):
     """B(q), h(q, q_dot), K, D and the right-hand side of the untruncated kinetic energy.
 
     Offers what the model uses of amm_dynamics.Dynamics: n, flex1, flex2, stiffness,
@@ -77,11 +77,8 @@ class UntruncatedDynamics:
 
     def __init__(self, p: dict[str, float], link1: LinkModes, link2: LinkModes,
                  damping_ratio: float):
-        self.link1, self.link2 = link1, link2
-        n1, n2 = link1.count, link2.count
-        self.n = n = 2 + n1 + n2
-        self.flex1 = slice(2, 2 + n1)
-        self.flex2 = slice(2 + n1, n)
+        super().__init__(link1, link2)
+        n1, n2, n = link1.count, link2.count, self.n
         self.l1 = link1.length
         self.a1, self.b1 = link1.tip_value, link1.tip_slope
         self.stiffness, self.damping = modal_stiffness_damping(link1, link2, damping_ratio)
