@@ -4,7 +4,7 @@
   master cycle (set inputs, doStep, get outputs);
 - in fmpy (raw FMI calls through ctypes from Python, no recording): doStep alone;
 - side by side, the pythonfmu variant in the same C host, with libpython preloaded and
-  numpy on PYTHONPATH (GUIDE section 2).
+  numpy on PYTHONPATH.
 
 Each model runs its harness pulse scenario at 1 ms; the AMM twice, with the first-order
 inertia model (the default) and the untruncated one (inertia_model = 1). Prints one table;
@@ -12,11 +12,9 @@ inertia model (the default) and the untruncated one (inertia_model = 1). Prints 
 """
 from __future__ import annotations
 
-import os
 import statistics
 import subprocess
 import sys
-import sysconfig
 import tempfile
 import time
 from pathlib import Path
@@ -29,7 +27,7 @@ sys.path.insert(0, str(REPO / "tests"))
 from flexlink.build import build_python_fmu  # noqa: E402
 from flexlink.catalog import MODELS  # noqa: E402
 from flexlink.native import HostScenario, build_native_fmu, compile_host, unpack  # noqa: E402
-from native_support import pulse_scenario  # noqa: E402
+from native_support import pulse_scenario, pythonfmu_host_environment  # noqa: E402
 
 PYTHONFMU_STEPS = 1000  # the pythonfmu variant is slow: a shorter run of the same scenario
 # (label, model, Integer parameters): every model, and the AMM with the untruncated inertia
@@ -45,10 +43,8 @@ def host_bench(host: Path, scenario: HostScenario, folder: Path, env=None) -> di
     if set(result) != {"do_step_ns", "cycle_ns"}:
         raise RuntimeError(f"the host failed on {scenario.library.name}: {run.stderr[-2000:]}")
     if run.returncode != 0:
-        # a pythonfmu binary in a C host may abort when the process exits (GUIDE section 2),
-        # after the figures were printed
-        print(f"note: the host exited with {run.returncode} after measuring {scenario.library.name}: "
-              f"{run.stderr.strip().splitlines()[-1]}")
+        raise RuntimeError(f"the host exited with {run.returncode} after measuring {scenario.library.name}: "
+                           f"{run.stderr[-2000:]}")
     return result
 
 
@@ -75,12 +71,6 @@ def fmpy_step_ns(folder: Path, scenario: HostScenario) -> float:
     return statistics.median(results)
 
 
-def python_environment() -> dict[str, str]:
-    libpython = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("LDLIBRARY")
-    site = sysconfig.get_paths()["purelib"]
-    return os.environ | {"LD_PRELOAD": str(libpython), "PYTHONPATH": site, "OPENBLAS_NUM_THREADS": "1"}
-
-
 def bench_model(model: str, host: Path, root: Path, integers: dict[str, int]) -> dict[str, float]:
     interface = MODELS[model].interface
     integer_parameters = {interface[name].value_reference: value for name, value in integers.items()}
@@ -95,7 +85,7 @@ def bench_model(model: str, host: Path, root: Path, integers: dict[str, int]) ->
     python.integer_parameters = integer_parameters
     python.steps = PYTHONFMU_STEPS
     python.resources = (folder / "resources").as_uri()
-    python_result = host_bench(host, python, root, env=python_environment())
+    python_result = host_bench(host, python, root, env=pythonfmu_host_environment())
     result["python_do_step_ns"] = python_result["do_step_ns"]
     result["python_cycle_ns"] = python_result["cycle_ns"]
     return result

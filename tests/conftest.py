@@ -8,7 +8,7 @@ import pytest
 
 from flexlink.build import build_python_fmu
 from flexlink.catalog import MODELS
-from flexlink.native import build_native_fmu, build_native_fmu_fmi3
+from flexlink.native import build_native_fmu, build_native_fmu_fmi3, compile_host
 
 
 @pytest.fixture(scope="session")
@@ -36,6 +36,12 @@ def fmi3_fmus(tmp_path_factory) -> dict[str, Path]:
     out = tmp_path_factory.mktemp("dist") / "fmi3"
     return {model: build_native_fmu_fmi3(model, out, None if model == CROSS_COMPILED else ("x86_64-linux",))
             for model in MODELS}
+
+
+@pytest.fixture(scope="session")
+def host(tmp_path_factory) -> Path:
+    """The C test host (native/host/host.c) for this machine."""
+    return compile_host(tmp_path_factory.mktemp("host") / "host")
 
 
 @pytest.fixture

@@ -1,7 +1,11 @@
 """Helpers shared by the native-FMU tests and bench/bench_native.py: the harness's pulse
 scenario of each model, its reference data, the host scenario built from it and the
-comparison with the reference."""
+comparison with the reference, and the environment a C host needs for a pythonfmu FMU."""
 from __future__ import annotations
+
+import os
+import sysconfig
+from pathlib import Path
 
 import numpy as np
 
@@ -46,3 +50,11 @@ def assert_matches_reference(model: str, times, outputs: dict[str, np.ndarray], 
         assert error <= scenario.tolerances[name].max_abs + resolution, (name, error)
     # the pulse moved the hub: a comparison of zeros would prove nothing
     assert np.max(np.abs(reference[MODELS[model].interface.outputs[0].name])) > 0.05
+
+
+def pythonfmu_host_environment() -> dict[str, str]:
+    """A pythonfmu binary does not link libpython: a C host needs it preloaded, and numpy on
+    PYTHONPATH."""
+    libpython = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("LDLIBRARY")
+    site = sysconfig.get_paths()["purelib"]
+    return os.environ | {"LD_PRELOAD": str(libpython), "PYTHONPATH": site, "OPENBLAS_NUM_THREADS": "1"}

@@ -14,7 +14,7 @@ import pytest
 from native_support import assert_matches_reference, pulse_scenario
 
 from flexlink.catalog import MODELS
-from flexlink.native import HostScenario, compile_host, unpack
+from flexlink.native import HostScenario, unpack
 from flexlink.runtime.errors import ParameterError
 
 VALGRIND = ["valgrind", "--quiet", "--error-exitcode=1", "--leak-check=full",
@@ -31,11 +31,6 @@ INVALID = {
                                 "elbow_deflection_acc_per_deflection": 1.0,
                                 "shoulder_hub_acc_per_hub_rate": 1.0},
 }
-
-
-@pytest.fixture(scope="session")
-def host(tmp_path_factory):
-    return compile_host(tmp_path_factory.mktemp("host") / "host")
 
 
 @pytest.fixture(scope="session")

@@ -177,6 +177,10 @@ static void load(Api *api, const char *path) {
     LOAD(api, serialized_size, "fmi2SerializedFMUstateSize");
     LOAD(api, serialize, "fmi2SerializeFMUstate");
     LOAD(api, deserialize, "fmi2DeSerializeFMUstate");
+}
+
+/* Only the Model Exchange modes need these: a co-simulation-only FMU (pythonfmu's) lacks them. */
+static void load_model_exchange(Api *api) {
     LOAD(api, enter_event_mode, "fmi2EnterEventMode");
     LOAD(api, new_discrete_states, "fmi2NewDiscreteStates");
     LOAD(api, enter_continuous_time_mode, "fmi2EnterContinuousTimeMode");
@@ -701,6 +705,7 @@ int main(int argc, char **argv) {
     if (argc != 3) fail("usage: host SCENARIO run|misuse|bench|me|me_misuse|me_bench");
     read_scenario(&scenario, argv[1]);
     load(&api, scenario.library);
+    if (strncmp(argv[2], "me", 2) == 0) load_model_exchange(&api);
     if (strcmp(argv[2], "run") == 0) status = run(&api, &scenario, &CO_SIMULATION);
     else if (strcmp(argv[2], "misuse") == 0) status = misuse(&api, &scenario);
     else if (strcmp(argv[2], "bench") == 0) status = bench(&api, &scenario);
