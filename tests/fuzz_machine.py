@@ -526,8 +526,10 @@ class FmiSequences(RuleBasedStateMachine):
     # --- FMU states -------------------------------------------------------------------------
 
     def record(self, origin="own") -> Recorded:
+        # While lenient the oracle may not know A's phase or time (a forged but valid state
+        # can carry another phase), so neither does a state saved then.
         return Recorded(self.last, self.phase, self.time, self.benign_history, self.parameters, origin,
-                        classes=self.parameter_classes)
+                        trusted=not self.lenient, classes=self.parameter_classes)
 
     def on_slot(self, command: str, slot: int, allowed: set[int], what: str, extra: str = ""):
         """A state call on A with A's slot and, when accepted, on T with T's slot."""

@@ -13,7 +13,7 @@ import pytest
 from fmpy import simulate_fmu
 from fmpy.validation import validate_fmu
 from native_support import pulse_scenario
-from test_native_host import FMI_ERROR, FMI_OK, host, run_host, unpacked  # noqa: F401 (fixtures)
+from test_native_host import FMI_ERROR, FMI_OK, run_host, unpacked  # noqa: F401 (fixture)
 
 from flexlink.catalog import MODELS
 from flexlink.harness.refdata import load_reference
