@@ -1,7 +1,7 @@
 """Benchmark of the flexlink_tlfm_amm pythonfmu FMU (not a test).
 
 Prints medians, in microseconds:
-- doStep of the AMM FMU on the seed's square wave (+-0.2 N.m, 1 Hz, both joints) at 1 ms
+- doStep of the AMM FMU on the thesis's square wave (+-0.2 N.m, 1 Hz, both joints) at 1 ms
   communication steps and the default tolerance, timed around each raw fmi2DoStep call
   (fmpy's FMU2Slave; the Python loop, the input setReal and the output getReal are outside
   the timed region);

@@ -1,7 +1,7 @@
 """Independent derivations for the AMM tests (not imported by the model).
 
 `lagrangian_model` rebuilds B(q) and h(q, q_dot) with sympy straight from the kinematics of
-seed section 2.5.2: positions of every point of both links, both hubs and the payload, their
+thesis section 2.5.2: positions of every point of both links, both hubs and the payload, their
 velocities by differentiation, the kinetic energy with the modal integrals substituted
 (computed here by adaptive quadrature, scipy.integrate.quad, on the mode shapes), B as the
 Hessian of T in q_dot, the De Luca-Siciliano truncation to first order in delta by a series

@@ -20,7 +20,7 @@ OUTPUTS = ANGLES + ["theta1_dot", "theta2_dot"]
 
 
 def square(t: float) -> float:
-    """The seed's square wave: +-0.2 N.m at 1 Hz, high first."""
+    """The thesis's square wave: +-0.2 N.m at 1 Hz, high first."""
     return 0.2 if math.floor(2.0 * t + 1e-9) % 2 == 0 else -0.2
 
 

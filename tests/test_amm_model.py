@@ -1,5 +1,5 @@
-"""The AMM model against the printed matrices (seed section 2.5.4), the frequencies of the
-GUIDE, an independent sympy derivation and energy physics."""
+"""The AMM model against the printed matrices (thesis section 2.5.4), the frequencies of the
+De Luca-Siciliano worked example, an independent sympy derivation and energy physics."""
 from __future__ import annotations
 
 import math
@@ -14,14 +14,14 @@ from flexlink.runtime.amm_modes import (ModeError, bisect, frequency_roots,
                                         link_modes)
 from flexlink.runtime.errors import ParameterError, StepError
 
-# Printed in seed section 2.5.4.
+# Printed in thesis section 2.5.4.
 PRINTED_B1 = [[0.6171, 0.1713], [0.1713, 0.1338]]
 PRINTED_B2 = [[0.2401, 0.0532, 0.1181, 0.0307], [0.1018, -0.0588, 0.0575, 0.0071]]
 PRINTED_B4 = [[0.1183, 0.0028, 0.0603, 0.0134], [0.0028, 0.0819, -0.0061, 0.0061],
               [0.0603, -0.0061, 0.1000, 0], [0.0134, 0.0061, 0, 0.1000]]
 PRINTED_K = [0.9096, 12.7910, 18.7617, 999.3097]
 PRINTED_D = [0.0954, 0.3576, 0.4331, 3.1612]
-# GUIDE section 1: link 1 modes, then link 2 modes
+# the worked example: link 1 modes, then link 2 modes
 FREQUENCIES_HZ = [0.4797, 1.7966, 2.1783, 15.9145]
 
 
@@ -229,7 +229,7 @@ def test_untruncated_inertia_stays_positive_definite_where_first_order_fails():
 def test_truncation_drops_only_second_order_terms(sympy_model):
     """The untruncated kinetic energy differs from the De Luca-Siciliano B(q) by terms of
     second and higher order in delta: scaling the deflections by 1/10 scales the difference by
-    about 1/100. At deflections of 0.01 m the difference stays below 1e-4 (GUIDE section 1)."""
+    about 1/100. At deflections of 0.01 m the difference stays below 1e-4."""
     rng = np.random.default_rng(11)
     for _ in range(5):
         angles, direction = rng.uniform(-math.pi, math.pi, 2), rng.uniform(-1, 1, 4)

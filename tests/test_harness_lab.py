@@ -1,5 +1,5 @@
 """`--reference DIR`: comparing FMUs with another reference set in the same layout, such as
-measurements from a rig, with the seed's Table 2.3 side by side."""
+measurements from a rig, with the thesis's Table 2.3 side by side."""
 from __future__ import annotations
 
 import numpy as np

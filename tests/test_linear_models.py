@@ -1,4 +1,4 @@
-"""The linear models against the seed's printed matrices and an independent exponential."""
+"""The linear models against the thesis's printed matrices and an independent exponential."""
 import numpy as np
 import pytest
 import scipy.linalg
@@ -6,7 +6,7 @@ import scipy.linalg
 from flexlink.runtime import slfm, tlfm_decoupled
 from flexlink.runtime.linear import LinearStepper, expm
 
-# Printed in the seed, end of section 2.3 (SLFM) and section 2.5 (TLFM, decoupled).
+# Printed in the thesis, end of section 2.3 (SLFM) and section 2.5 (TLFM, decoupled).
 PRINTED_SLFM_A = np.array([[0, 0, 1, 0], [0, 0, 0, 1],
                            [0, 212.7091, -19.6573, 0], [0, -616.9655, 19.6573, 0]])
 PRINTED_SLFM_B = np.array([[0], [0], [34.6024], [-34.6024]])
@@ -31,7 +31,7 @@ def test_slfm_defaults_reproduce_printed_matrices_to_0_05_percent():
 
 def test_slfm_table_2_1_alone_does_not_reproduce_printed_matrices():
     # Why the defaults differ from Table 2.1: with J_l = 1.3978, K_s = 0.0057 N m/deg and no
-    # rotor inertia the printed A is far off (GUIDE section 1).
+    # rotor inertia the printed A is far off.
     table = dict(slfm.INTERFACE.defaults(), link_inertia=1.3978, rotor_inertia=0.0,
                  link_stiffness=0.0057 * 180 / np.pi)
     a, _ = slfm.state_space(table)

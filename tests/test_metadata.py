@@ -59,7 +59,12 @@ def test_descriptions_cite_the_thesis_not_private_names(descriptions):
 
 
 def test_pages_a_user_reads_have_no_private_references():
-    pages = [CHECKOUT / "README.md", CHECKOUT / "CHANGELOG.md", *sorted((CHECKOUT / "docs").glob("*.md"))]
+    """The docs, and the sources that ship in the wheel and in the FMUs."""
+    shipped = [p for pattern in ("src/**/*.py", "fmus/*", "native/**/*.[ch]", "harness/**/*.toml", "harness/**/*.md")
+               for p in CHECKOUT.glob(pattern) if "egg-info" not in str(p)]
+    pages = [CHECKOUT / "README.md", CHECKOUT / "CHANGELOG.md", *sorted((CHECKOUT / "docs").glob("*.md")),
+             *sorted(shipped)]
+    assert len(shipped) > 40
     for page in pages:
         found = [line for line in page.read_text().splitlines() if STALE.search(line)]
-        assert not found, (page.name, found)
+        assert not found, (str(page.relative_to(CHECKOUT)), found)

@@ -1,5 +1,5 @@
 /* SLFM: a single flexible link on a geared DC motor (flexlink.runtime.slfm in C).
- * States (theta, alpha, theta_dot, alpha_dot), input V_m; seed equations 2.19-2.21. */
+ * States (theta, alpha, theta_dot, alpha_dot), input V_m; thesis eqs. 2.19-2.21. */
 #include <string.h>
 
 #include "fmu.h"

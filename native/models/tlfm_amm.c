@@ -233,7 +233,7 @@ static int link_modes(const ModelInstance *comp, int link, LinkModes *m) {
     return 1;
 }
 
-/* Tip loads (GUIDE section 1): link 1 carries hub 2, link 2 and the payload as one rigid
+/* Tip loads (as in the De Luca-Siciliano worked example): link 1 carries hub 2, link 2 and the payload as one rigid
  * body; link 2 carries the payload. */
 static void set_links(const double *p, LinkModes *link) {
     double l2 = p[IDX_link2_length], rho2 = p[IDX_link2_density], m_p = p[IDX_payload_mass];
@@ -611,7 +611,7 @@ fmi2Status model_initialize(const ModelInstance *comp, void *data, const char **
     return fmi2OK;
 }
 
-/* r3 = R(theta1) ([l1, w1e] + E1 R(theta2) [l2, w2e]), E1 linearised (seed 2.30). */
+/* r3 = R(theta1) ([l1, w1e] + E1 R(theta2) [l2, w2e]), E1 linearised (thesis eq. 2.30). */
 static void tip_position(double th1, double th2, double l1, double w1e, double slope1, double l2, double w2e,
                          double *x, double *y) {
     double c2 = cos(th2), s2 = sin(th2), ux = c2 * l2 - s2 * w2e, uy = s2 * l2 + c2 * w2e;

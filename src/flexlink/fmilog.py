@@ -1,7 +1,7 @@
 """FMU log messages through fmpy's logger proxy, safely shared within one process.
 
 An FMU's logger call is printf-style; fmpy's native proxy formats it and hands the text to ONE
-Python logger per process: the one most recently pointed at (GUIDE section 2), also for
+Python logger per process: the one most recently pointed at, also for
 instances created earlier. So every Python logger here lives as long as the process (a freed
 one would crash the next FMU that logs), and a master points the proxy at its own logger
 before the FMU calls it logs from.

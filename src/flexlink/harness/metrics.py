@@ -15,7 +15,7 @@ class OutputMetrics:
     time_of_max: float      # where it occurs (s)
     max_rel_range: float    # max_abs / (max y_ref - min y_ref)
     rms: float              # sqrt(mean(e^2))
-    l1: float               # sum |e_k| over the samples: ||e||_1 of the seed's Table 2.3
+    l1: float               # sum |e_k| over the samples: ||e||_1 of the thesis's Table 2.3
     tube_fraction: float    # fraction of samples outside fmpy's validate_signal tube
     passed: bool
     reasons: tuple[str, ...]

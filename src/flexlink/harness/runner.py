@@ -127,7 +127,7 @@ def _worker(case: Case, folder: Path, connection) -> None:
     outcome.case = None
     connection.send(outcome)
     connection.close()
-    # skip interpreter teardown: pythonfmu FMUs can abort at exit (GUIDE section 2), and the
+    # skip interpreter teardown: pythonfmu FMUs can abort at exit, and the
     # result is already safe with the parent
     os._exit(0)
 

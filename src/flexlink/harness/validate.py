@@ -92,7 +92,7 @@ def validate(scenario_paths=None, fmu_paths=None, dist="dist", reference=None, r
     if junit:
         write_junit(results, Path(junit))
     out(summary_table(results))
-    # the seed's Table 2.3: several models against one measured set
+    # the thesis's Table 2.3: several models against one measured set
     comparison = side_by_side(results) if reference_root else ""
     for text in (failure_details(results), comparison):
         if text:

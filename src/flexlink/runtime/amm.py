@@ -31,7 +31,7 @@ from .interface import (NON_NEGATIVE, POSITIVE, ModelInterface, Variable, input_
 from .model import Model
 from .rk import IntegrationError, integrate
 
-GUIDE = ("De Luca-Siciliano 1991 worked example, the data behind the thesis's printed B, K, D "
+WORKED_EXAMPLE = ("De Luca-Siciliano 1991 worked example, the data behind the thesis's printed B, K, D "
          "(thesis section 2.5.4)")
 DEFAULT_TOLERANCE = 1e-8
 DEFAULT_DAMPING_RATIO = 0.05 / math.sqrt(0.1)  # the printed D = 0.1 sqrt(K), rho l = 0.1 kg
@@ -56,7 +56,7 @@ def _link_parameters() -> list[Variable]:
             ("density", 102, "kg/m", "linear mass density rho{i}", 0.2, None),
             ("flexural_rigidity", 104, "N.m2", "flexural rigidity (EI){i}", 1.0, None))
     return [parameter(f"link{i}_{name}", vr + i - 1, unit, f"Link {i} {text.format(i=i)}", start,
-                      bounds=POSITIVE, provenance=GUIDE)
+                      bounds=POSITIVE, provenance=WORKED_EXAMPLE)
             for name, vr, unit, text, start, _ in rows for i in LINKS]
 
 
@@ -113,13 +113,13 @@ INTERFACE = ModelInterface(
         local("energy", 20, "J", "Total mechanical energy T + U of the selected inertia model"),
         *_link_parameters(),
         parameter("hub1_inertia", 106, "kg.m2", "Hub 1 rotor inertia J_h1", 0.1, bounds=NON_NEGATIVE,
-                  provenance=GUIDE),
+                  provenance=WORKED_EXAMPLE),
         parameter("hub2_inertia", 107, "kg.m2", "Hub 2 rotor inertia J_h2 (turns with link 2)",
-                  0.1, bounds=NON_NEGATIVE, provenance=GUIDE),
-        parameter("hub2_mass", 108, "kg", "Hub 2 mass m_h2", 1.0, bounds=NON_NEGATIVE, provenance=GUIDE),
-        parameter("payload_mass", 109, "kg", "Payload mass m_p", 0.1, bounds=NON_NEGATIVE, provenance=GUIDE),
+                  0.1, bounds=NON_NEGATIVE, provenance=WORKED_EXAMPLE),
+        parameter("hub2_mass", 108, "kg", "Hub 2 mass m_h2", 1.0, bounds=NON_NEGATIVE, provenance=WORKED_EXAMPLE),
+        parameter("payload_mass", 109, "kg", "Payload mass m_p", 0.1, bounds=NON_NEGATIVE, provenance=WORKED_EXAMPLE),
         parameter("payload_inertia", 110, "kg.m2", "Payload inertia J_p", 0.0005, bounds=NON_NEGATIVE,
-                  provenance=GUIDE),
+                  provenance=WORKED_EXAMPLE),
         parameter("modes_link1", 111, "1", "Number of assumed modes of link 1", 2,
                   bounds=whole(1, MAX_MODES), type="Integer", provenance="thesis section 2.5.3 (m_i = 2)"),
         parameter("modes_link2", 112, "1", "Number of assumed modes of link 2", 2,
@@ -194,7 +194,7 @@ def usable_constants(p: dict[str, float], link1: LinkModes, link2: LinkModes) ->
 
 
 def tip_bodies(p: dict[str, float]) -> tuple[TipBody, TipBody]:
-    """Tip loads of the two clamped-mass links (GUIDE section 1): link 1 carries hub 2, link 2
+    """Tip loads of the two clamped-mass links (as in the De Luca-Siciliano worked example): link 1 carries hub 2, link 2
     and the payload as one rigid body; link 2 carries the payload."""
     l2, rho2 = p["link2_length"], p["link2_density"]
     m_p, j_p = p["payload_mass"], p["payload_inertia"]
@@ -365,7 +365,7 @@ class TLFMAmm(Model):
 
 
 def tip_position(theta1, theta2, l1, w1e, slope1, l2, w2e) -> tuple[float, float]:
-    """r3 = R(theta1) ([l1, w1e] + E1 R(theta2) [l2, w2e]), E1 linearised (seed 2.30)."""
+    """r3 = R(theta1) ([l1, w1e] + E1 R(theta2) [l2, w2e]), E1 linearised (thesis eq. 2.30)."""
     c2, s2 = math.cos(theta2), math.sin(theta2)
     ux, uy = c2 * l2 - s2 * w2e, s2 * l2 + c2 * w2e
     ax, ay = l1 + ux - slope1 * uy, w1e + uy + slope1 * ux

@@ -1,4 +1,4 @@
-"""Clamped-mass Euler-Bernoulli beam modes of one flexible link (seed section 2.5.3).
+"""Clamped-mass Euler-Bernoulli beam modes of one flexible link (thesis section 2.5.3).
 
 A link of length l, linear density rho and flexural rigidity EI is clamped at its joint and
 carries a rigid tip body of mass M and inertia J. With w(x, t) = phi(x) exp(i omega t) and
@@ -6,7 +6,7 @@ beta^4 = omega^2 rho / EI (equation 2.47), the clamped root (2.40) gives
 
     phi(x) = C1 (sin bx - sinh bx) + C2 (cos bx - cosh bx)            (2.44, b = beta)
 
-and the tip moment and shear balances (2.41, 2.42; the seed's "d2/dt2 of the curvature" in
+and the tip moment and shear balances (2.41, 2.42; the thesis's "d2/dt2 of the curvature" in
 2.41 is the tip slope) are, for a harmonic motion,
 
     EI phi''(l)  =  J omega^2 phi'(l)
@@ -21,7 +21,7 @@ dimensionless tip loads mu = M / (rho l) and kappa = J / (rho l^3) it reads
 We divide it by cosh z (no overflow) and by 1 + mu z + kappa z^3 + mu kappa z^4 (order one),
 bracket its first roots on a fine grid and bisect each bracket to full double precision.
 
-Normalisation (GUIDE section 1; the seed's "integral of phi^2 = l" does not reproduce the
+Normalisation (that of the De Luca-Siciliano worked example; the thesis's "integral of phi^2 = l" does not reproduce the
 printed matrices): mass-weighted including the tip body,
 
     int_0^l rho phi_j phi_k dx + M phi_j(l) phi_k(l) + J phi_j'(l) phi_k'(l) = rho l delta_jk,

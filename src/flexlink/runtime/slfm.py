@@ -3,7 +3,7 @@
 States x = (theta, alpha, theta_dot, alpha_dot): hub angle and tip deflection angle (rad)
 and their rates; input V_m (V).
 
-The defaults reproduce the printed A and b (seed, end of section 2.3) to about 0.02 %.
+The defaults reproduce the printed A and b (the thesis, end of section 2.3) to about 0.02 %.
 Table 2.1 alone does not: it lacks the motor rotor inertia J_m, and its J_l and K_s are
 inconsistent with the printed matrices (see the README's provenance table).
 """
