@@ -15,6 +15,7 @@ from fmpy.fmi3 import FMU3Model, FMU3Slave
 from fmpy.validation import validate_fmu
 from native_support import assert_matches_reference, pulse_scenario
 from test_model_exchange import CASES, case, cvode_errors, input_table
+from test_native_host import run_host
 from test_platforms import (AARCH64_SYSROOT, MACHO_LINKER_SYMBOLS, aarch64_host, exports,  # noqa: F401
                             header_functions, llvm, mach_header, run, table, windows_host, windows_path, wine)
 
@@ -194,12 +195,21 @@ def test_darwin_dylibs_export_the_fmi_functions_and_use_only_libsystem(target, a
     assert [line.split()[0] for line in used[1:]] == [dylib.name, "/usr/lib/libSystem.B.dylib"]
 
 
+@pytest.mark.parametrize("model", sorted(MODELS))
+def test_c_host_drives_the_fmi3_functions_under_valgrind(model, fmi3_fmus, host, tmp_path):
+    """The C host's fmi3 mode: instantiate, initialise, step the pulse, then replay a rollback,
+    a deserialised state and a reset, all through fmi3 calls, memcheck-clean."""
+    library, token, _ = unpack(fmi3_fmus[model], tmp_path / "fmu", "x86_64-linux")
+    times, outputs = table(run_host(host, pulse_scenario(model, library, token), "fmi3", tmp_path), model)
+    assert_matches_reference(model, times, outputs)
+
+
 def test_windows_dll_in_the_windows_host_under_wine(fmi3_fmus, wine, windows_host, tmp_path):
-    """The AMM, the most numerics: the host drives the binary through its FMI 2.0 functions."""
+    """The AMM, the most numerics, through its fmi3 functions."""
     model = "flexlink_tlfm_amm"
     dll, token, _ = unpack(fmi3_fmus[model], tmp_path / "fmu", "x86_64-windows")
     scenario = pulse_scenario(model, windows_path(dll), token).write(tmp_path / "run.txt")
-    times, outputs = table(run(["wine", str(windows_host), windows_path(scenario), "run"], env=wine), model)
+    times, outputs = table(run(["wine", str(windows_host), windows_path(scenario), "fmi3"], env=wine), model)
     assert_matches_reference(model, times, outputs)
 
 
@@ -208,6 +218,6 @@ def test_aarch64_binary_in_the_aarch64_host_under_qemu(fmi3_fmus, aarch64_host, 
     library, token, _ = unpack(fmi3_fmus[model], tmp_path / "fmu", "aarch64-linux")
     assert run(["file", "-b", str(library)]).startswith("ELF 64-bit LSB shared object, ARM aarch64")
     scenario = pulse_scenario(model, library, token).write(tmp_path / "run.txt")
-    times, outputs = table(run(["qemu-aarch64", "-L", AARCH64_SYSROOT, str(aarch64_host), str(scenario), "run"]),
+    times, outputs = table(run(["qemu-aarch64", "-L", AARCH64_SYSROOT, str(aarch64_host), str(scenario), "fmi3"]),
                            model)
     assert_matches_reference(model, times, outputs)
