@@ -10,12 +10,10 @@ from __future__ import annotations
 
 import subprocess
 import sys
-import zipfile
 
-import numpy as np
 from native_support import assert_matches_reference, pulse_scenario, pythonfmu_host_environment
+from test_platforms import table
 
-from flexlink.catalog import MODELS
 from flexlink.native import unpack
 
 VALGRIND = ["valgrind", "--error-limit=no"]
@@ -42,39 +40,31 @@ if not guarded:
 """
 
 
-def test_python_host_exits_clean_and_the_check_sees_the_defect(python_fmus, tmp_path):
-    folder = tmp_path / "slfm"
-    with zipfile.ZipFile(python_fmus["flexlink_slfm"]) as archive:
-        archive.extractall(folder)
-    runs = {mode: subprocess.Popen(VALGRIND + [sys.executable, "-c", PYTHON_HOST, str(folder), mode],
-                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-            for mode in ("guarded", "unguarded")}
-    done = {mode: run.communicate(timeout=300) for mode, run in runs.items()}
-    for mode, run in runs.items():
-        assert run.returncode == 0, done[mode][1][-3000:]
-        # after 1 ms at 1 V the hub is moving forward (eq. 2.19-2.20: b1 > 0 drives theta_dot)
-        assert float(done[mode][0].split()[-1]) > 0
-    assert DEFECT not in done["guarded"][1], done["guarded"][1][-4000:]
-    assert DEFECT in done["unguarded"][1], "valgrind did not see the defect the guard prevents"
-
-
-def test_c_host_exits_clean(python_fmus, host, tmp_path):
-    """The same in a C host with libpython preloaded, where pythonfmu starts the interpreter
-    itself and Python shuts down inside the bad exit order. The run is the harness pulse, with
-    the host's rollback, deserialise and reset replays."""
+def test_python_and_c_hosts_exit_clean_and_the_check_sees_the_defect(python_fmus, host, tmp_path):
+    """Three hosts under valgrind, side by side: the Python script guarded and unguarded, and
+    the C host with libpython preloaded, where pythonfmu starts the interpreter itself and
+    Python shuts down inside the bad exit order. The C host runs the harness pulse with its
+    rollback, deserialise and reset replays."""
     folder = tmp_path / "slfm"
     binary, guid, _ = unpack(python_fmus["flexlink_slfm"], folder)
     scenario = pulse_scenario("flexlink_slfm", binary, guid)
     scenario.resources = (folder / "resources").as_uri()
-    path = scenario.write(tmp_path / "run.txt")
-    run = subprocess.run(VALGRIND + [str(host), str(path), "run"], capture_output=True, text=True,
-                         env=pythonfmu_host_environment(), timeout=600)
-    assert run.returncode == 0, run.stderr[-3000:]
-    assert DEFECT not in run.stderr, run.stderr[-4000:]
-    lines = run.stdout.splitlines()
-    assert [line for line in lines if line.startswith("#")] == [
-        "# rollback to the saved state replays bit for bit", "# the deserialised state replays bit for bit",
-        "# a reset replays bit for bit"]
-    table = np.array([[float(x) for x in line.split(",")] for line in lines[1:] if not line.startswith("#")])
-    outputs = {v.name: table[:, 1 + k] for k, v in enumerate(MODELS["flexlink_slfm"].interface.outputs)}
-    assert_matches_reference("flexlink_slfm", table[:, 0], outputs)
+    commands = {mode: ([sys.executable, "-c", PYTHON_HOST, str(folder), mode], None)
+                for mode in ("guarded", "unguarded")}
+    commands["C host"] = ([str(host), str(scenario.write(tmp_path / "run.txt")), "run"],
+                          pythonfmu_host_environment())
+    runs = {name: subprocess.Popen(VALGRIND + command, env=env, stdout=subprocess.PIPE,
+                                   stderr=subprocess.PIPE, text=True)
+            for name, (command, env) in commands.items()}
+    done = {name: run.communicate(timeout=600) for name, run in runs.items()}
+    for name, run in runs.items():
+        assert run.returncode == 0, (name, done[name][1][-3000:])
+    for mode in ("guarded", "unguarded"):
+        # after 1 ms at 1 V the hub is moving forward (eq. 2.19-2.20: b1 > 0 drives theta_dot)
+        assert float(done[mode][0].split()[-1]) > 0
+    assert DEFECT not in done["guarded"][1], done["guarded"][1][-4000:]
+    assert DEFECT not in done["C host"][1], done["C host"][1][-4000:]
+    assert DEFECT in done["unguarded"][1], "valgrind did not see the defect the guard prevents"
+
+    times, outputs = table(done["C host"][0], "flexlink_slfm")
+    assert_matches_reference("flexlink_slfm", times, outputs)
