@@ -57,6 +57,17 @@ def test_every_scenario_ran_on_both_variants(full_run, python_fmus, native_fmus)
     assert ran == expected_cases(python_fmus, native_fmus)
 
 
+def test_matrix_has_a_cell_for_every_case(full_run, python_fmus, native_fmus):
+    """One column per variant and interface, so a native FMU's co-simulation and Model
+    Exchange cases each keep their cell; every cell of a scenario's models links its case."""
+    index = (full_run["root"] / "report" / "index.html").read_text()
+    matrix = index[index.index("<th>case \\ variant</th>"):index.index("</table>")]
+    columns = re.findall(r"<th>([^<]+)</th>", matrix.split("</tr>", 1)[0])
+    assert columns == ["case \\ variant", "native FMI 2.0 CS", "native FMI 2.0 ME", "python FMI 2.0 CS"]
+    linked = re.findall(r'<td><a class="pass" href="#([^"]+)">PASS</a>', matrix)
+    assert len(linked) == len(set(linked)) == len(expected_cases(python_fmus, native_fmus))
+
+
 def test_junit_has_one_testcase_per_scenario_fmu_and_output(full_run, python_fmus, native_fmus):
     suites = ET.parse(full_run["root"] / "junit.xml").getroot()
     cases = suites.findall("./testsuite/testcase")

@@ -176,8 +176,13 @@ def _margin_cell(margin: float) -> str:
 
 
 def variant_of(case) -> str:
-    """The column of the matrix: the dist folder (python, native), else the FMU's label."""
-    return case.fmu.label.split("/", 1)[0] if "/" in case.fmu.label else case.fmu.label
+    """The column of the matrix: the dist folder with the FMI version and interface
+    ("native FMI 2.0 ME"; the model is the row's), else the FMU's label."""
+    folder, slash, rest = case.fmu.label.partition("/")
+    if not slash:
+        return case.fmu.label
+    interface = rest.partition(" ")[2]
+    return f"{folder} {interface}" if interface else folder
 
 
 def _matrix(results) -> str:
