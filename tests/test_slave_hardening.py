@@ -18,9 +18,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmpy import read_model_description
+from test_native_hardening import UNUSABLE
 
+from flexlink.catalog import MODELS
 from flexlink.runtime import slave as slave_module
 from flexlink.runtime.amm import TLFMAmm
+from flexlink.runtime.errors import number_text
 from flexlink.runtime.slave import SlaveCore, printf_safe, state_from_bytes, state_to_bytes
 from flexlink.runtime.slfm import SLFM
 
@@ -157,25 +160,20 @@ def test_serialisation_never_raises(monkeypatch):
 
 # --- the triggers the fuzzer found, on the models themselves --------------------------
 
-@pytest.mark.parametrize("model, parameters, cause", [
-    (SLFM, {"gear_ratio": 1e200}, "OverflowError"),
-    (TLFMAmm, {"link2_length": 1e200}, "OverflowError"),
-    (TLFMAmm, {"link1_density": 1e-200, "link1_length": 1e-200}, "ZeroDivisionError"),
-    (TLFMAmm, {"hub2_mass": 1e30}, "LinAlgError"),
-    (TLFMAmm, {"theta1_dot_start": 1e300}, "energy"),
-])
-def test_absurd_but_finite_parameters_are_refused_at_exit_initialization(model, parameters, cause):
-    """Positive finite values the rules may let through: whatever they raise, the FMU stays
-    in initialization mode, names the failure at every doStep, and can be corrected."""
+@pytest.mark.parametrize("model, parameters, culprit, reason", UNUSABLE)
+def test_absurd_but_finite_parameters_are_refused_at_exit_initialization(model, parameters, culprit, reason):
+    """Positive finite values the rules let through (the triggers the fuzzer found, and the
+    cases the native FMUs refuse alike): the FMU stays in initialization mode, names the
+    parameter at every doStep, and can be corrected."""
+    model = MODELS[model]
     core = SlaveCore(RecordingSlave(), model)
     core.setup_experiment(0.0)
     core.enter_initialization_mode()
     core.set([ref(model, n) for n in parameters], list(parameters.values()), "Real")
     core.exit_initialization_mode()
     problem = core.slave.texts()[-1]
-    assert problem.startswith("fmi2ExitInitializationMode: ")
-    names = list(parameters) + [cause, "energy"]  # the rules may name the parameter instead
-    assert any(word in problem for word in names), problem
+    assert problem == ("fmi2ExitInitializationMode: the parameters were rejected: parameter "
+                       f"{culprit} = {number_text(parameters[culprit])} is invalid: {reason}")
     for _ in range(2):
         assert core.do_step(0.0, 1e-3) is False
         assert core.slave.texts()[-1].endswith(f"not allowed in initialization mode ({problem})")

@@ -1,11 +1,7 @@
 /* SLFM: a single flexible link on a geared DC motor (flexlink.runtime.slfm in C).
  * States (theta, alpha, theta_dot, alpha_dot), input V_m; thesis eqs. 2.19-2.21. */
-#include <string.h>
-
-#include "fmu.h"
-#include "linear.h"
-
-const size_t model_data_size = sizeof(LinearSystem);
+#define LINEAR_SYSTEMS 1
+#include "linear_model.h"
 
 fmi2Status model_initialize(const ModelInstance *comp, void *data, const char **unusable) {
     const double *p = comp->s.values;
@@ -31,50 +27,5 @@ fmi2Status model_initialize(const ModelInstance *comp, void *data, const char **
             return fmi2Error;
         }
     }
-    return fmi2OK;
-}
-
-void model_publish(const void *data, double *values) {
-    const LinearSystem *link = data;
-    int i;
-    for (i = 0; i < LINEAR_STATES; i++) values[state_value[i]] = link->x[i];
-}
-
-fmi2Status model_step(ModelInstance *comp, double h) {
-    LinearSystem *link = comp->data;
-    double next[LINEAR_STATES];
-    if (linear_advance(comp, link, comp->s.values[input_index[0]], h, next) != fmi2OK) return fmi2Error;
-    memcpy(link->x, next, sizeof next);
-    return fmi2OK;
-}
-
-const size_t model_state_capacity = LINEAR_STATES * 1;
-
-size_t model_state_length(const void *data) {
-    (void)data;
-    return model_state_capacity;
-}
-
-void model_save(const void *data, double *state) { linear_save(data, 1, state); }
-
-const char *model_load(void *data, const double *state, size_t *entry) {
-    return linear_load(data, 1, state, entry);
-}
-
-void model_state_name(const void *data, size_t entry, char field[MODEL_FIELD_SIZE]) {
-    (void)data;
-    linear_state_name(entry, field);
-}
-
-/* Model Exchange: the state vector is the saved state, x = (theta, alpha, theta_dot, alpha_dot). */
-void model_get_states(const void *data, double *x) { linear_save(data, 1, x); }
-
-void model_set_states(void *data, const double *x) {
-    size_t entry;
-    (void)linear_load(data, 1, x, &entry); /* the framework has checked x finite */
-}
-
-fmi2Status model_derivatives(const ModelInstance *comp, const void *data, double *dx) {
-    linear_derivative(data, comp->s.values[input_index[0]], dx);
     return fmi2OK;
 }
