@@ -6,7 +6,7 @@ velocities by differentiation, the kinetic energy with the modal integrals subst
 (computed here by adaptive quadrature, scipy.integrate.quad, on the mode shapes), B as the
 Hessian of T in q_dot, the De Luca-Siciliano truncation to first order in delta by a series
 in a bookkeeping parameter, and h from B by complex-step differentiation (Christoffel symbols),
-for the truncated and the untruncated B. `accelerations` solves equation 2.48 with them.
+for the truncated and the untruncated B.
 """
 from __future__ import annotations
 
@@ -132,15 +132,3 @@ def christoffel_h(model: LagrangianModel, q, q_dot, truncated: bool = True) -> n
     gamma = 0.5 * (np.einsum("kij->ijk", db) + np.einsum("jik->ijk", db)
                    - np.einsum("ijk->ijk", db))
     return np.einsum("ijk,j,k->i", gamma, q_dot, q_dot)
-
-
-def accelerations(model: LagrangianModel, y, force, stiffness, damping,
-                  truncated: bool = True) -> np.ndarray:
-    """q_ddot of equation 2.48, B q_ddot = force - h - [0; K delta + D delta_dot], solved
-    densely (numpy) with the sympy B and h."""
-    n = model.n
-    q, q_dot = np.asarray(y[:n], dtype=float), np.asarray(y[n:], dtype=float)
-    b = np.array((model.inertia_truncated if truncated else model.inertia_full)(q), dtype=float)
-    rhs = np.asarray(force, dtype=float) - christoffel_h(model, q, q_dot, truncated)
-    rhs[2:] -= stiffness * q[2:] + damping * q_dot[2:]
-    return np.linalg.solve(b, rhs)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ctypes
 import subprocess
+import weakref
 from pathlib import Path
 
 import numpy as np
@@ -41,6 +42,7 @@ def amm_probe(folder: Path):
             y_dot = np.zeros_like(y)
             assert lib.probe_derivative(data, y, np.ascontiguousarray(tau, dtype=float), y_dot) == 1
             return y_dot
+        weakref.finalize(derivative, lib.probe_free, data)  # the model data lives as long as it
         return derivative
 
     return derivative_for

@@ -41,11 +41,10 @@ class Blob:
         assert offset + 4 + 8 * n_model + 4 == len(data)
         return cls(magic, version, identifier, guid, phase, time, tolerance, variables, model)
 
-    def bytes(self, *, model_count: int | None = None, crc: bool = True) -> bytes:
+    def bytes(self, *, crc: bool = True) -> bytes:
         body = COMMON.pack(self.phase, self.time, self.tolerance, len(self.variables))
         body += b"".join(VARIABLE.pack(vr, value) for vr, value in self.variables)
-        count = len(self.model) if model_count is None else model_count
-        body += struct.pack("<I", count) + struct.pack(f"<{len(self.model)}d", *self.model)
+        body += struct.pack("<I", len(self.model)) + struct.pack(f"<{len(self.model)}d", *self.model)
         length = HEADER.size + len(body) + 4
         data = HEADER.pack(self.magic, self.version, length, self.identifier, self.guid) + body
         return data + struct.pack("<I", zlib.crc32(data) if crc else zlib.crc32(data) ^ 1)

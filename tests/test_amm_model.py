@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from amm_reference import accelerations, christoffel_h, lagrangian_model
+from amm_reference import christoffel_h, lagrangian_model
 from flexlink.runtime.amm import FIRST_ORDER, INTERFACE, UNTRUNCATED, TLFMAmm, tip_bodies
 from flexlink.runtime.amm_modes import (ModeError, bisect, frequency_roots,
                                         link_modes)
@@ -313,8 +313,7 @@ def test_step_faults_keep_nothing():
         m.step(np.full_like(state, np.nan), np.zeros(2), 1e-3)
     with pytest.raises(StepError, match="internal steps"):
         model(max_internal_steps=3).step(state, np.array([0.2, 0.2]), 0.5)
-    # vanishes there; bent at the elbow, no internal step resolves it)
-    # vanishes there; bent at the elbow, the centrifugal terms overflow every trial)
+    # spinning at 1e100 rad/s and bent at the elbow, the centrifugal terms overflow every trial
     spinning = dict(theta1_dot_start=1e100, theta2_start=0.5)
     with pytest.raises(StepError, match="minimum"):
         model(**spinning).step(model(**spinning).initial_state(), np.zeros(2), 1e-3)

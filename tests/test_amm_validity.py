@@ -3,6 +3,8 @@ first step, three modes per link on the square wave, and a short pythonfmu resul
 by the harness. Both variants, through fmpy."""
 from __future__ import annotations
 
+import functools
+import re
 import shutil
 
 import numpy as np
@@ -90,6 +92,18 @@ def test_payload_sweep_runs_to_the_end_where_the_first_order_model_holds(fmus, v
     assert maxima[0] > maxima[1] > maxima[2]
 
 
+@functools.cache
+def tight_failure_interval(payload: float) -> tuple[float, float]:
+    """The input segment in which the harness's reference solver (scipy DOP853 at rtol 1e-11
+    on the dense equations, not the FMU's integrator) gives up on the pulse at `payload`."""
+    scenario, _ = pulse_case(MODEL)
+    scenario = type(scenario)(**{**scenario.__dict__, "start_values": {"payload_mass": payload}})
+    with pytest.raises(RuntimeError, match="reference integration failed") as failed:
+        reference_result(scenario, MODEL)
+    start, end = re.search(r"failed on \[([^,]+), ([^\]]+)\]", str(failed.value)).groups()
+    return float(start), float(end)
+
+
 @pytest.mark.parametrize("variant", VARIANTS)
 @pytest.mark.parametrize("payload, fails_at", [(0.15, 0.494), (0.30, 0.327)])
 def test_payload_beyond_the_first_order_model_fails_naming_the_inertia_matrix(
@@ -102,6 +116,8 @@ def test_payload_beyond_the_first_order_model_fails_naming_the_inertia_matrix(
     reached, _, messages, status = simulate(fmus[variant], scenario, {"payload_mass": payload})
     assert status == ("error" if variant == "native" else "discard")
     assert reached == pytest.approx(fails_at, abs=1e-9)
+    start, end = tight_failure_interval(payload)
+    assert start - scenario.grid.step <= reached <= end
     failure = next(m for m in messages if "near-singular" in m)
     assert "smallest eigenvalue" in failure and "inertia_model = 1" in failure
 

@@ -72,7 +72,8 @@ def test_model_exchange_cvode_matches_the_reference(model, name, fmi3_fmus):
 
 def test_a_one_percent_change_fails_the_model_exchange_bound(fmi3_fmus):
     model = "flexlink_tlfm_amm"
-    errors, bounds = cvode_errors(fmi3_fmus[model], model, "tlfm_amm_pulse", {"payload_inertia": 0.000505})
+    changed = {"payload_inertia": MODELS[model].interface["payload_inertia"].start * 1.01}
+    errors, bounds = cvode_errors(fmi3_fmus[model], model, "tlfm_amm_pulse", changed)
     assert max(errors[n] / bounds[n] for n in errors) > 3.0
 
 

@@ -14,6 +14,7 @@ from fmpy import simulate_fmu
 from fmpy.validation import validate_fmu
 from native_support import pulse_scenario
 from test_native_host import FMI_ERROR, FMI_OK, run_host, unpacked  # noqa: F401 (fixture)
+from test_platforms import table as host_table
 
 from flexlink.catalog import MODELS
 from flexlink.harness.refdata import load_reference
@@ -162,14 +163,9 @@ def test_host_rk4_is_the_rk4_recursion_of_the_python_model(model, host, unpacked
     """RK4 at a fixed step is not exact (the decoupled elbow has a 521 1/s eigenvalue), so
     the host's result is held against the same RK4 recursion in Python."""
     scenario = me_scenario(model, unpacked)
-    lines = run_host(host, scenario, "me", tmp_path).splitlines()
-    assert [line for line in lines if line.startswith("#")] == [
-        "# rollback to the saved state replays bit for bit", "# the deserialised state replays bit for bit",
-        "# a reset replays bit for bit"]
-    table = np.array([[float(x) for x in line.split(",")] for line in lines[1:] if not line.startswith("#")])
-    outputs = {v.name: table[:, 1 + k] for k, v in enumerate(MODELS[model].interface.outputs)}
+    times, outputs = host_table(run_host(host, scenario, "me", tmp_path), model)
     pulse, _ = case(f"{model.removeprefix('flexlink_')}_pulse", model)
-    assert_same_recursion(outputs, python_solution(model, pulse, table[:, 0], rk4))
+    assert_same_recursion(outputs, python_solution(model, pulse, times, rk4))
 
 
 ME_MISUSE = {"me_set_states_before_initialisation", "me_set_time_before_initialisation", "me_set_nan_state",

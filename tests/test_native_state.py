@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from fmi_session import FmuSession
 from fmpy.fmi1 import FMICallException
-from state_blob import Blob
+from state_blob import HEADER, Blob
 
 from flexlink.catalog import MODELS
 
@@ -190,7 +190,7 @@ def test_state_damaged_in_memory_is_refused_at_set(open_native):
     state = session.slave.getFMUstate()
     before = every_value(session)
     session.step(1e-3, INPUTS[SLFM])
-    ctypes.memset(state.value + 124, 3, 1)  # the phase byte, behind the host's back
+    ctypes.memset(state.value + HEADER.size, 3, 1)  # the phase byte, behind the host's back
     with pytest.raises(FMICallException):
         session.slave.setFMUstate(state)
     assert any("CRC-32" in m for m in session.errors())
