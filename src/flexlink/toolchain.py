@@ -26,7 +26,6 @@ class Target:
     name: str                # <architecture>-<system>, as the FMI 3.0 platform tuples
     zig_target: str | None   # `zig cc -target ...`; None: the machine's gcc
     library_suffix: str
-    program_suffix: str = ""
 
     @property
     def system(self) -> str:
@@ -36,7 +35,7 @@ class Target:
 TARGETS = {target.name: target for target in (
     Target("x86_64-linux", None, ".so"),
     Target("aarch64-linux", "aarch64-linux-gnu", ".so"),
-    Target("x86_64-windows", "x86_64-windows-gnu", ".dll", ".exe"),
+    Target("x86_64-windows", "x86_64-windows-gnu", ".dll"),
     # oldest macOS that loads the binary (zig's default is its newest): 10.15 on Intel,
     # 11.0 (the first release) on Apple silicon
     Target("x86_64-darwin", "x86_64-macos.10.15", ".dylib"),
@@ -53,7 +52,6 @@ class CompileError(Exception):
     """A compiler failed; the message carries its command's exit status and its stderr."""
 
     def __init__(self, target: str, out: Path, returncode: int, stderr: str):
-        self.stderr = stderr
         super().__init__(f"compiling {Path(out).name} for {target} failed (exit {returncode}):\n"
                          f"{stderr.rstrip()}")
 

@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 
-from .amm_dynamics import Dynamics, constant_inertia
+from .amm_dynamics import Dynamics, constant_inertia, modal_stiffness_damping
 from .amm_untruncated import UntruncatedDynamics
 from .amm_modes import MAX_MODES, LinkModes, TipBody, link_modes
 from .errors import NOT_FINITE, SINGULAR_INERTIA, SMALLEST_PIVOT, ParameterError, StepError
@@ -158,16 +158,6 @@ INTERFACE = ModelInterface(
 )
 
 
-def validate(p: dict[str, float]) -> None:
-    INTERFACE.check(p)
-    for i in LINKS:
-        count = int(p[f"modes_link{i}"])
-        for j in range(count + 1, MAX_MODES + 1):
-            for name in (f"delta{i}{j}_start", f"delta{i}{j}_dot_start"):
-                if p[name] != 0.0:
-                    raise ParameterError(name, p[name], f"link {i} has only {count} modes")
-
-
 def usable_scales(p: dict[str, float]) -> bool:
     """Whether the tip loads and each link's mass scales rho l and rho l^3 are finite and
     the scales positive: the frequency equation is written in their ratios (tlfm_amm.c
@@ -182,11 +172,9 @@ def usable_constants(p: dict[str, float], link1: LinkModes, link2: LinkModes) ->
     """Why the modal constants and B0, K, D are unusable (not finite, B0 singular), or None
     (tlfm_amm.c checks the same)."""
     b0 = constant_inertia(p, link1, link2, 2 + link1.count + link2.count)
-    arrays = [b0]
+    arrays = [b0, *modal_stiffness_damping(link1, link2, p["modal_damping_ratio"])]
     for link in (link1, link2):
-        arrays += [link.omega, link.tip_value, link.tip_slope, link.mass_integral, link.moment_integral,
-                   link.omega**2 * link.modal_mass,
-                   2.0 * p["modal_damping_ratio"] * link.omega * link.modal_mass]
+        arrays += [link.omega, link.tip_value, link.tip_slope, link.mass_integral, link.moment_integral]
     if not all(np.isfinite(a).all() for a in arrays):
         return NOT_FINITE
     pivots = np.diag(np.linalg.cholesky(b0)) ** 2
@@ -221,7 +209,14 @@ class TLFMAmm(Model):
     interface = INTERFACE
 
     def validate(self):
-        validate(self.parameters)
+        """An unused mode slot must start at rest (the parameter rules are checked before)."""
+        p = self.parameters
+        for i in LINKS:
+            count = int(p[f"modes_link{i}"])
+            for j in range(count + 1, MAX_MODES + 1):
+                for name in (f"delta{i}{j}_start", f"delta{i}{j}_dot_start"):
+                    if p[name] != 0.0:
+                        raise ParameterError(name, p[name], f"link {i} has only {count} modes")
 
     def prepare(self):
         p, tolerance = self.parameters, self.tolerance
@@ -248,13 +243,6 @@ class TLFMAmm(Model):
     def _modal_names(self, pattern: str) -> list[str]:
         return [pattern.format(i=i, j=j) for i, link in zip(LINKS, (self.link1, self.link2))
                 for j in range(1, link.count + 1)]
-
-    def initial_state(self):
-        p = self.parameters
-        q = [p["theta1_start"], p["theta2_start"]] + [p[n] for n in self._modal_names("delta{i}{j}_start")]
-        q_dot = [p["theta1_dot_start"], p["theta2_dot_start"]] + [
-            p[n] for n in self._modal_names("delta{i}{j}_dot_start")]
-        return np.array(q + q_dot, dtype=float)
 
     # --- stepping --------------------------------------------------------------------
 

@@ -80,7 +80,8 @@ class Model:
         return [v.name for v in cls.interface.variables if v.causality in ("output", "local")]
 
     def initial_state(self) -> np.ndarray:
-        raise NotImplementedError
+        """Each state's start parameter (`<state>_start`), in the order of state_names()."""
+        return np.array([self.parameters[f"{name}_start"] for name in self.state_names()], dtype=float)
 
     def step(self, state: np.ndarray, inputs: np.ndarray, h: float) -> np.ndarray:
         raise NotImplementedError
@@ -141,9 +142,6 @@ class LinearModel(Model):
 
     def state_space(self) -> tuple[np.ndarray, np.ndarray]:
         raise NotImplementedError
-
-    def initial_state(self):
-        return np.array([self.parameters[name] for name in self.interface.state_starts], dtype=float)
 
     def step(self, state, inputs, h):
         return self.stepper.step(state, inputs, h)

@@ -65,15 +65,12 @@ class StageFailure(ArithmeticError):
 class IntegrationError(RuntimeError):
     """The integrator could not reach the end of the span; the message says why.
 
-    `t` is how far into the span it got, `y` the last accepted state there, `failed_trials`
-    the number of trials rejected because f failed or gave non-finite values, and
-    `last_failure` the reason of the last of them (None if there was none)."""
+    `y` is the last accepted state, and `last_failure` the reason of the last trial rejected
+    because f failed or gave non-finite values (None if there was none)."""
 
-    def __init__(self, message: str, *, t: float, y: np.ndarray, failed_trials: int = 0,
-                 last_failure: str | None = None):
+    def __init__(self, message: str, *, y: np.ndarray, last_failure: str | None = None):
         super().__init__(message)
-        self.t, self.y = t, y
-        self.failed_trials, self.last_failure = failed_trials, last_failure
+        self.y, self.last_failure = y, last_failure
 
 
 class Result(NamedTuple):
@@ -143,8 +140,7 @@ def integrate(f, y0: np.ndarray, span: float, *, rtol: float, atol: np.ndarray,
             f0 = np.asarray(f(y), dtype=float)
         except StageFailure as error:
             raise IntegrationError(f"the right-hand side cannot be evaluated at the start of "
-                                   f"the step: {error}", t=0.0, y=y, failed_trials=1,
-                                   last_failure=str(error)) from None
+                                   f"the step: {error}", y=y, last_failure=str(error)) from None
     k1 = f0
     h_wanted = max(h_start if h_start else initial_step(k1, y, rtol, atol, span), h_min)
     with np.errstate(all="ignore"):  # a diverging trial is rejected below, not warned about
@@ -165,8 +161,7 @@ def _integrate(f, y, k1, h_wanted, span, rtol, atol, h_min, max_steps) -> Result
                      else f"more than {max_steps} internal steps were needed")
             if failed:
                 cause += f" ({failed} trials failed, the last because {last_failure})"
-            raise IntegrationError(f"{cause} at {t:.6g} s into the step", t=t, y=y,
-                                   failed_trials=failed, last_failure=last_failure)
+            raise IntegrationError(f"{cause} at {t:.6g} s into the step", y=y, last_failure=last_failure)
         try:
             y_new, k_new, error = dopri_step(f, y, k1, h)
             err = error_norm(error, y, y_new, rtol, atol)

@@ -30,6 +30,7 @@ import numpy as np
 from pythonfmu.enums import Fmi2Status
 
 from .errors import ParameterError, StepError, number_text
+from .interface import INT_MAX, INT_MIN
 from .model import MEMORY_FIELD, Model
 
 # A master's time may differ from ours by accumulated rounding; more than this is a mismatch.
@@ -42,7 +43,6 @@ INSTANTIATED, INITIALIZATION, STEPPING, TERMINATED = (
     "instantiated", "initialization mode", "stepping", "terminated")
 PHASES = (INSTANTIATED, INITIALIZATION, STEPPING, TERMINATED)
 SETTABLE_PHASES = (INSTANTIATED, INITIALIZATION, STEPPING)
-INT32_RANGE = (-2**31, 2**31 - 1)
 # Untrusted text (a name from a state file, an exception's text) is shown clipped.
 SHOWN_LENGTH = 80
 MESSAGE_LENGTH = 1000
@@ -399,7 +399,8 @@ class SlaveCore:
         if problem is not None:
             raise Refused(problem)
         state = np.array(state, dtype=float)
-        observed = self._outputs(judge, state, "its state gives")
+        # saved_state_problem found the state and its outputs finite
+        observed = dict(zip(self._observed, judge.observed(state)))
         return Restored(values, state, time, phase, memory, model, observed)
 
     def _check_form(self, saved) -> None:
@@ -428,7 +429,7 @@ class SlaveCore:
             if value is None:
                 raise Refused(f"field {variable.name} = {shown(raw)} is invalid: must be a finite number")
             if variable.type == "Integer" and not (
-                    value == int(value) and INT32_RANGE[0] <= value <= INT32_RANGE[1]):
+                    value == int(value) and INT_MIN <= value <= INT_MAX):
                 raise Refused(f"field {variable.name} = {shown(raw)} is invalid: must be a 32-bit "
                               "whole number")
             values[variable.name] = value
