@@ -93,6 +93,19 @@ def test_metrics_of_known_signals():
     assert m["l1_error"] == pytest.approx(0.5 * len(t))
 
 
+def test_dotted_names_are_not_taken_for_metrics():
+    """A foreign FMU's Modelica names hold dots: a parameter `body.mass` is no metric, and an
+    output `body.phi` keeps its unit."""
+    import pandas
+    from flexlink.harness.report import _metric_unit
+    from flexlink.sweep.output import metric_columns
+    table = pandas.DataFrame(columns=["run", "status", "body.mass", "body.phi.max", "body.phi.peak_time",
+                                      "theta.l1_error"])
+    assert metric_columns(table) == ["body.phi.max", "body.phi.peak_time", "theta.l1_error"]
+    units = {"body.phi": "rad", "theta": "rad"}
+    assert [_metric_unit(c, units) for c in metric_columns(table)] == ["rad", "s", "rad"]
+
+
 def test_latin_hypercube_strata_and_truncated_normal(tmp_path, native_fmus):
     spec = load_spec(amm_spec(tmp_path, native_fmus["flexlink_tlfm_amm"], PAYLOAD_LHS))
     values = sample_table(spec.parameters, "lhs", 24, 7)

@@ -448,7 +448,7 @@ Tables: <a href="samples.parquet">samples.parquet</a>, <a href="samples.csv">sam
 
 def _metric_unit(column: str, units: dict[str, str]) -> str:
     """Times are in s; every other metric (L1 too: a sum of errors) in its output's unit."""
-    output, metric = column.split(".", 1)
+    output, _, metric = column.rpartition(".")
     return "s" if metric.endswith("_time") else units.get(output, "")
 
 

@@ -143,7 +143,7 @@ def run_on_dask(client, plan: RunPlan, samples: list, batch_size: int, progress=
                 results = [failed_result(plan, run, "the worker process died running this sample "
                                          f"({crashes[run]} times, alone on its worker)", plan.start)]
             else:
-                suspects.extend(batch if not was_isolated else [batch[0]])
+                suspects.extend(batch)  # an isolated batch is its one sample
         for result in results:
             rows[result.run] = result
         if progress and results:

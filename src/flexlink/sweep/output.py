@@ -26,7 +26,10 @@ def check_out_folder(out: Path, spec) -> None:
 
 
 def metric_columns(table) -> list[str]:
-    return [c for c in table.columns if "." in c]
+    """The `<output>.<metric>` columns; an output or parameter name may hold dots itself
+    (Modelica names such as body.mass), so the metric is what follows the last one."""
+    from .metrics import L1, NAMES
+    return [c for c in table.columns if c.rpartition(".")[2] in (*NAMES, L1)]
 
 
 def summary(table):
