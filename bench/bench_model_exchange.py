@@ -31,8 +31,7 @@ RUNS = 5
 TOLERANCE = 1e-8
 
 
-def derivatives_ns(host: Path, model: str, root: Path) -> float:
-    fmu = build_native_fmu(model, root / "native")
+def derivatives_ns(host: Path, model: str, fmu: Path, root: Path) -> float:
     scenario = pulse_scenario(model, *unpack(fmu, root / model)[:2])
     scenario.states = len(MODELS[model].interface.continuous_states)
     path = scenario.write(root / f"{model}.txt")
@@ -63,10 +62,11 @@ def main() -> int:
         host = compile_host(root / "host")
         print("median cost of one fmi2GetDerivatives in the C host")
         print(f"{'model':26s} {'ns':>9s}")
-        for model in MODELS:
-            print(f"{model:26s} {derivatives_ns(host, model, root):9.0f}")
+        fmus = {model: build_native_fmu(model, root / "native") for model in MODELS}
+        for model, fmu in fmus.items():
+            print(f"{model:26s} {derivatives_ns(host, model, fmu, root):9.0f}")
         model = "flexlink_tlfm_amm"
-        fmu = build_native_fmu(model, root / "native")
+        fmu = fmus[model]
         print(f"\nwhole AMM pulse run (5 s, 1 ms output) in fmpy.simulate_fmu, tolerance {TOLERANCE:g}, "
               f"median of {RUNS}")
         for fmi_type, what in (("ModelExchange", "ME, fmpy CVode"), ("CoSimulation", "CS, the FMU's DOPRI5")):

@@ -12,6 +12,7 @@ inertia model (the default) and the untruncated one (inertia_model = 1). Prints 
 """
 from __future__ import annotations
 
+import functools
 import statistics
 import subprocess
 import sys
@@ -71,16 +72,23 @@ def fmpy_step_ns(folder: Path, scenario: HostScenario) -> float:
     return statistics.median(results)
 
 
+@functools.cache
+def unpacked(model: str, variant: str, root: Path) -> tuple[Path, str, str]:
+    """The model's FMU of one variant, built and unpacked once (rows share it)."""
+    build = build_native_fmu if variant == "native" else build_python_fmu
+    return unpack(build(model, root / variant), root / f"{model}_{variant}")
+
+
 def bench_model(model: str, host: Path, root: Path, integers: dict[str, int]) -> dict[str, float]:
     interface = MODELS[model].interface
     integer_parameters = {interface[name].value_reference: value for name, value in integers.items()}
-    native = unpack(build_native_fmu(model, root / "native"), root / f"{model}_native")
+    native = unpacked(model, "native", root)
     scenario = pulse_scenario(model, *native[:2])
     scenario.integer_parameters = integer_parameters
     result = host_bench(host, scenario, root)
     result["fmpy_ns"] = fmpy_step_ns(root / f"{model}_native", scenario)
     folder = root / f"{model}_python"
-    binary, guid, _ = unpack(build_python_fmu(model, root / "python"), folder)
+    binary, guid, _ = unpacked(model, "python", root)
     python = pulse_scenario(model, binary, guid)
     python.integer_parameters = integer_parameters
     python.steps = PYTHONFMU_STEPS
