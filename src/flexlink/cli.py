@@ -54,8 +54,8 @@ def _reference(args) -> int:
 
 
 def _sweep(args) -> int:
-    from .sweep import execute
-    from .sweep.output import check_out_folder, summary_text, write_results
+    from .sweep import sweep_to
+    from .sweep.output import summary_text
     from .sweep.spec import load_spec
     from .harness.errors import HarnessInputError
     for option, value in (("--workers", args.workers), ("--batch-size", args.batch_size)):
@@ -63,12 +63,7 @@ def _sweep(args) -> int:
             raise HarnessInputError(option, f"{value!r} must be at least 1")
     spec = load_spec(Path(args.spec))
     try:
-        check_out_folder(Path(args.out), spec)
-        from .sweep.execute import Progress
-        progress = Progress(spec.runs + 1)  # and the nominal run
-        result = execute(spec, scheduler=args.scheduler, workers=args.workers,
-                         batch_size=args.batch_size, progress=progress)
-        write_results(result, Path(args.out))
+        result = sweep_to(spec, args.out, args.scheduler, args.workers, args.batch_size, progress=True)
         print(summary_text(result, Path(args.out)))
     finally:
         spec.cleanup()

@@ -31,7 +31,7 @@ from .catalog import MODELS
 from .model_description import deterministic_guid, model_description, model_description_fmi3
 from .paths import NATIVE
 from .runtime.interface import TIME_VALUE_REFERENCE, ModelInterface, Variable
-from .toolchain import TARGETS, compile_native, compile_universal_darwin
+from .toolchain import TARGETS, compile_native, compile_universal
 
 FRAMEWORK = NATIVE / "framework"
 MODELS_DIR = NATIVE / "models"
@@ -183,9 +183,10 @@ def platform_binary(platform: str, identifier: str) -> str:
 def compile_binary(sources: Path, c_files: list[str], binary: Path, platform: str = "linux64") -> Path:
     """One FMI 2.0 platform's binary, every warning an error; it needs only the C library."""
     files, include = [sources / name for name in c_files], (sources, FMI_HEADERS)
-    if platform == "darwin64":
-        return compile_universal_darwin(files, binary, include)
-    return compile_native(FMI2_PLATFORMS[platform][0], files, binary, include)
+    targets = FMI2_PLATFORMS[platform]
+    if len(targets) > 1:
+        return compile_universal(targets, files, binary, include)
+    return compile_native(targets[0], files, binary, include)
 
 
 def build_native_fmu(model_identifier: str, out_dir: Path) -> Path:

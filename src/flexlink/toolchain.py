@@ -131,10 +131,10 @@ def universal_binary(slices: list[Path], out: Path) -> Path:
     return out
 
 
-def compile_universal_darwin(sources, out: Path, include_dirs=()) -> Path:
-    """The macOS shared library with x86_64 and arm64 slices."""
-    with tempfile.TemporaryDirectory(prefix="flexlink_darwin_") as tmp:
+def compile_universal(targets, sources, out: Path, include_dirs=()) -> Path:
+    """One shared library with a slice per Mach-O target (macOS: x86_64 and arm64)."""
+    with tempfile.TemporaryDirectory(prefix="flexlink_universal_") as tmp:
         slices = [compile_native(name, sources, Path(tmp) / name / Path(out).name, include_dirs)
-                  for name in ("x86_64-darwin", "aarch64-darwin")]
+                  for name in targets]
         return universal_binary(slices, out)
 

@@ -89,6 +89,20 @@ def execute(spec: SweepSpec, scheduler: str | None = None, workers: int | None =
     return SweepResult(spec, table, nominal, times, trajectories, wall, used)
 
 
+def sweep_to(spec: SweepSpec, out: str | Path | None = None, scheduler: str | None = None,
+             workers: int | None = None, batch_size: int | None = None, progress: bool = False) -> SweepResult:
+    """Run a loaded spec and, with `out` (checked before anything runs), write the results
+    folder there. The CLI and `run` both come through here."""
+    from .output import check_out_folder, write_results
+    if out is not None:
+        check_out_folder(Path(out), spec)
+    bar = Progress(spec.runs + 1) if progress else None  # and the nominal run
+    result = execute(spec, scheduler, workers, batch_size, progress=bar)
+    if out is not None:
+        write_results(result, Path(out))
+    return result
+
+
 def run(spec, out: str | Path | None = None, scheduler: str | None = None, workers: int | None = None,
         batch_size: int | None = None, progress: bool = False):
     """Run a sweep (a SweepSpec or the path of its TOML file); returns the table of runs as a
@@ -96,12 +110,7 @@ def run(spec, out: str | Path | None = None, scheduler: str | None = None, worke
     owned = not isinstance(spec, SweepSpec)
     spec = load_spec(Path(spec)) if owned else spec
     try:
-        bar = Progress(spec.runs + 1) if progress else None
-        result = execute(spec, scheduler, workers, batch_size, progress=bar)
-        if out is not None:
-            from .output import write_results
-            write_results(result, Path(out))
-        return result.table
+        return sweep_to(spec, out, scheduler, workers, batch_size, progress).table
     finally:
         if owned:
             spec.cleanup()
