@@ -17,7 +17,7 @@ from native_support import assert_matches_reference, pulse_scenario
 from test_model_exchange import CASES, case, cvode_errors, input_table
 from test_native_host import run_host
 from test_platforms import (AARCH64_SYSROOT, MACHO_LINKER_SYMBOLS, aarch64_host, exports,  # noqa: F401
-                            header_functions, llvm, mach_header, run, table, windows_host, windows_path, wine)
+                            llvm, mach_header, run, table, windows_host, windows_path, wine)
 
 from flexlink.catalog import MODELS
 from flexlink.harness.cases import dist_fmus
@@ -160,9 +160,8 @@ def fmi3_functions() -> set[str]:
 
 
 def expected_fmi3_exports() -> set[str]:
-    """The FMI 3.0 functions, and the FMI 2.0 ones that fmi3.c is built on."""
-    fmi2 = {name for section in ("Common", "Model Exchange", "Co-Simulation") for name in header_functions(section)}
-    return fmi3_functions() | fmi2
+    """The FMI 3.0 functions and nothing else: no fmi2 symbol, no framework function."""
+    return fmi3_functions()
 
 
 def test_an_fmi3_fmu_carries_every_platform_tuple(fmi3_fmus):

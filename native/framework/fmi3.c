@@ -1,15 +1,14 @@
-/* FMI 3.0, Model Exchange and co-simulation, as a thin layer over the FMI 2.0 functions of
- * fmi2.c and fmi2_me.c: one instance, one calling sequence and one set of argument checks
- * for both standards. What FMI 3.0 adds is mapped here:
- *  - the log callback (a plain message, no format) through a forwarding FMI 2.0 logger;
- *  - time as the independent variable (TIME_VALUE_REFERENCE), which only fmi3GetFloat64 reads;
+/* FMI 3.0, Model Exchange and co-simulation, each function a call of core.h, as fmi2.c
+ * and fmi2_me.c are for FMI 2.0: one instance, one calling sequence and one set of
+ * argument checks for both standards, and messages that name the fmi3 function. What
+ * FMI 3.0 adds is mapped here:
+ *  - the log callback takes a plain message (no format);
+ *  - time is the independent variable (TIME_VALUE_REFERENCE), which only fmi3GetFloat64
+ *    reads;
  *  - Float64 and Int32 for FMI 2.0's Real and Integer; the models have no other types;
  *  - co-simulation without event mode or early return, so fmi3DoStep never reports either.
- * Log messages name the FMI 2.0 function that did the checking.
  */
-#include <stdarg.h>
-#include <stdio.h>
-#include <stdlib.h>
+#include <stddef.h>
 
 /* fmi3FunctionTypes.h declares the preemption callbacks as `void f()`, which clang flags */
 #if defined(__GNUC__)
@@ -20,56 +19,29 @@
 #if defined(__GNUC__)
 #pragma GCC diagnostic pop
 #endif
-#include "fmu.h"
+#include "core.h"
 
-#define MESSAGE_SIZE 1024
+#define STATUS(call) ((fmi3Status)(call))
 
-/* What fmi2Instantiate keeps as the component environment of an FMI 3.0 instance. */
-typedef struct {
-    fmi3LogMessageCallback log;
-    fmi3InstanceEnvironment environment;
-} Fmi3Logger;
+typedef char value_references_are_unsigned_int[sizeof(fmi3ValueReference) == sizeof(ValueReference) ? 1 : -1];
+typedef char int32_is_int[sizeof(fmi3Int32) == sizeof(int) ? 1 : -1];
 
-/* flexlink logs every message as ("%s", text); this renders whatever it gets. */
-static void forward_log(fmi2ComponentEnvironment environment, fmi2String name, fmi2Status status,
-                        fmi2String category, fmi2String format, ...) {
-    const Fmi3Logger *logger = environment;
-    char message[MESSAGE_SIZE];
-    va_list args;
-    (void)name;
-    va_start(args, format);
-    vsnprintf(message, sizeof message, format, args);
-    va_end(args);
-    logger->log(logger->environment, (fmi3Status)status, category, message);
+static void log_fmi3(const ModelInstance *comp, Status status, const char *category, const char *message) {
+    ((fmi3LogMessageCallback)comp->logger)(comp->environment, (fmi3Status)status, category, message);
 }
 
-static fmi3Instance instantiate(fmi3String name, fmi2Type type, fmi3String token, fmi3Boolean loggingOn,
-                                fmi3InstanceEnvironment environment, fmi3LogMessageCallback log) {
-    fmi2CallbackFunctions callbacks = {NULL, NULL, NULL, NULL, NULL};
-    Fmi3Logger *logger = malloc(sizeof *logger);
-    fmi2Component c;
-    if (logger == NULL) return NULL;
-    logger->log = log;
-    logger->environment = environment;
-    callbacks.logger = log != NULL ? forward_log : NULL;
-    callbacks.componentEnvironment = logger;
-    c = fmi2Instantiate(name, type, token, NULL, &callbacks, fmi2False, loggingOn ? fmi2True : fmi2False);
-    if (c == NULL) free(logger);
-    return c;
-}
-
-/* Logs that `function` is not offered (when the instance is valid and the phase allows it). */
-static fmi3Status refuse(fmi3Instance instance, const char *function, const char *why) {
-    ModelInstance *comp = checked(instance, ALL_PHASES, function);
-    if (comp != NULL) log_message(comp, fmi2Error, "%s: %s", function, why);
-    return fmi3Error;
+static fmi3Instance instantiate(fmi3String name, Interface interface, fmi3String token, fmi3Boolean loggingOn,
+                                fmi3InstanceEnvironment environment, fmi3LogMessageCallback log,
+                                const char *function) {
+    return core_instantiate(name, STANDARD_FMI3, interface, token, loggingOn, log_fmi3, (Callback)log, environment,
+                            function);
 }
 
 const char *fmi3GetVersion(void) { return fmi3Version; }
 
 fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories,
                                const fmi3String categories[]) {
-    return (fmi3Status)fmi2SetDebugLogging(instance, loggingOn ? fmi2True : fmi2False, nCategories, categories);
+    return STATUS(core_set_debug_logging(instance, loggingOn, nCategories, categories, "fmi3SetDebugLogging"));
 }
 
 fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String instantiationToken,
@@ -77,8 +49,8 @@ fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String in
                                           fmi3InstanceEnvironment instanceEnvironment,
                                           fmi3LogMessageCallback logMessage) {
     (void)resourcePath, (void)visible;
-    return instantiate(instanceName, fmi2ModelExchange, instantiationToken, loggingOn, instanceEnvironment,
-                       logMessage);
+    return instantiate(instanceName, INTERFACE_MODEL_EXCHANGE, instantiationToken, loggingOn, instanceEnvironment,
+                       logMessage, "fmi3InstantiateModelExchange");
 }
 
 fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken,
@@ -92,10 +64,10 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
     fmi3Instance instance;
     (void)resourcePath, (void)visible, (void)earlyReturnAllowed, (void)requiredIntermediateVariables;
     (void)intermediateUpdate;
-    instance = instantiate(instanceName, fmi2CoSimulation, instantiationToken, loggingOn, instanceEnvironment,
-                           logMessage);
+    instance = instantiate(instanceName, INTERFACE_CO_SIMULATION, instantiationToken, loggingOn, instanceEnvironment,
+                           logMessage, "fmi3InstantiateCoSimulation");
     if (instance != NULL && (eventModeUsed || nRequiredIntermediateVariables > 0)) {
-        log_message(instance, fmi2Error, "fmi3InstantiateCoSimulation: hasEventMode and intermediate updates "
+        log_message(instance, STATUS_ERROR, "fmi3InstantiateCoSimulation: hasEventMode and intermediate updates "
                     "are not offered");
         fmi3FreeInstance(instance);
         return NULL;
@@ -115,106 +87,75 @@ fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3Stri
     return NULL; /* not declared in the modelDescription */
 }
 
-void fmi3FreeInstance(fmi3Instance instance) {
-    if (instance == NULL) return;
-    free(((ModelInstance *)instance)->environment);
-    fmi2FreeInstance(instance);
-}
+void fmi3FreeInstance(fmi3Instance instance) { core_free(instance); }
 
+/* FMI 2.0's fmi2SetupExperiment and fmi2EnterInitializationMode in one call. */
 fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean toleranceDefined, fmi3Float64 tolerance,
                                        fmi3Float64 startTime, fmi3Boolean stopTimeDefined, fmi3Float64 stopTime) {
-    fmi2Status status = fmi2SetupExperiment(instance, toleranceDefined ? fmi2True : fmi2False, tolerance, startTime,
-                                            stopTimeDefined ? fmi2True : fmi2False, stopTime);
-    return (fmi3Status)(status == fmi2OK ? fmi2EnterInitializationMode(instance) : status);
+    Status status = core_setup(instance, toleranceDefined, tolerance, startTime, "fmi3EnterInitializationMode");
+    (void)stopTimeDefined, (void)stopTime;
+    return STATUS(status == STATUS_OK ? core_enter_initialization(instance, "fmi3EnterInitializationMode") : status);
 }
 
 fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) {
-    return (fmi3Status)fmi2ExitInitializationMode(instance);
+    return STATUS(core_exit_initialization(instance, "fmi3ExitInitializationMode"));
 }
 
-fmi3Status fmi3EnterEventMode(fmi3Instance instance) { return (fmi3Status)fmi2EnterEventMode(instance); }
+fmi3Status fmi3EnterEventMode(fmi3Instance instance) {
+    return STATUS(core_enter_event_mode(instance, "fmi3EnterEventMode"));
+}
 
-fmi3Status fmi3Terminate(fmi3Instance instance) { return (fmi3Status)fmi2Terminate(instance); }
+fmi3Status fmi3Terminate(fmi3Instance instance) { return STATUS(core_terminate(instance, "fmi3Terminate")); }
 
-fmi3Status fmi3Reset(fmi3Instance instance) { return (fmi3Status)fmi2Reset(instance); }
+fmi3Status fmi3Reset(fmi3Instance instance) { return STATUS(core_reset(instance, "fmi3Reset")); }
 
 /* --- variables ------------------------------------------------------------------------ */
 
 /* 1 when nValues matches nvr (every variable is a scalar), else logs and returns 0. */
-static int scalars(fmi3Instance instance, size_t nvr, size_t nValues, const char *function) {
-    ModelInstance *comp = checked(instance, ALL_PHASES, function);
+static int scalars(fmi3Instance instance, Operation op, size_t nvr, size_t nValues, const char *function) {
+    ModelInstance *comp = core_checked(instance, op, function);
     if (comp == NULL) return 0;
     if (nValues == nvr) return 1;
-    log_message(comp, fmi2Error, "%s: %lu values for %lu value references; every variable is a scalar", function,
+    log_message(comp, STATUS_ERROR, "%s: %lu values for %lu value references; every variable is a scalar", function,
                 (unsigned long)nValues, (unsigned long)nvr);
-    return 0;
-}
-
-static int mentions_time(const fmi3ValueReference vr[], size_t nvr) {
-    size_t i;
-    for (i = 0; vr != NULL && i < nvr; i++)
-        if (vr[i] == TIME_VALUE_REFERENCE) return 1;
     return 0;
 }
 
 fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 values[],
                           size_t nValues) {
-    size_t i;
-    if (!scalars(instance, nvr, nValues, "fmi3GetFloat64")) return fmi3Error;
-    if (!mentions_time(vr, nvr)) return (fmi3Status)fmi2GetReal(instance, vr, nvr, values);
-    if (values == NULL) return (fmi3Status)fmi2GetReal(instance, vr, nvr, values); /* logs the NULL */
-    for (i = 0; i < nvr; i++) {
-        if (vr[i] == TIME_VALUE_REFERENCE) values[i] = ((ModelInstance *)instance)->s.time;
-        else if (fmi2GetReal(instance, &vr[i], 1, &values[i]) != fmi2OK) return fmi3Error;
-    }
-    return fmi3OK;
+    if (!scalars(instance, OP_GET, nvr, nValues, "fmi3GetFloat64")) return fmi3Error;
+    return STATUS(core_get_real(instance, vr, nvr, values, "fmi3GetFloat64"));
 }
 
 fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                           const fmi3Float64 values[], size_t nValues) {
-    if (!scalars(instance, nvr, nValues, "fmi3SetFloat64")) return fmi3Error;
-    if (mentions_time(vr, nvr)) {
-        log_message(instance, fmi2Error, "fmi3SetFloat64: time is the independent variable; fmi3SetTime sets it");
-        return fmi3Error;
-    }
-    return (fmi3Status)fmi2SetReal(instance, vr, nvr, values);
+    if (!scalars(instance, OP_SET, nvr, nValues, "fmi3SetFloat64")) return fmi3Error;
+    return STATUS(core_set_real(instance, vr, nvr, values, "fmi3SetFloat64"));
 }
-
-/* fmi3Int32 is fmi2Integer on every platform flexlink targets. */
-typedef char int32_is_fmi2_integer[sizeof(fmi3Int32) == sizeof(fmi2Integer) ? 1 : -1];
 
 fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3Int32 values[],
                         size_t nValues) {
-    if (!scalars(instance, nvr, nValues, "fmi3GetInt32")) return fmi3Error;
-    return (fmi3Status)fmi2GetInteger(instance, vr, nvr, (fmi2Integer *)values);
+    if (!scalars(instance, OP_GET, nvr, nValues, "fmi3GetInt32")) return fmi3Error;
+    return STATUS(core_get_integer(instance, vr, nvr, values, "fmi3GetInt32"));
 }
 
 fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const fmi3Int32 values[],
                         size_t nValues) {
-    if (!scalars(instance, nvr, nValues, "fmi3SetInt32")) return fmi3Error;
-    return (fmi3Status)fmi2SetInteger(instance, vr, nvr, (const fmi2Integer *)values);
+    if (!scalars(instance, OP_SET, nvr, nValues, "fmi3SetInt32")) return fmi3Error;
+    return STATUS(core_set_integer(instance, vr, nvr, values, "fmi3SetInt32"));
 }
 
 /* The models have variables of no other type: any value reference is wrong there. */
-static fmi3Status no_such_type(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const char *function) {
-    ModelInstance *comp = checked(instance, ALL_PHASES, function);
-    if (comp == NULL) return fmi3Error;
-    if (nvr == 0) return fmi3OK;
-    if (!non_null(comp, vr, "valueReferences", function)) return fmi3Error;
-    log_message(comp, fmi2Error, "%s: value reference %u is not a variable of this type", function, (unsigned)vr[0]);
-    return fmi3Error;
-}
-
 #define NO_SUCH_TYPE(Type, ValueType)                                                                       \
     fmi3Status fmi3Get##Type(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,              \
                              ValueType values[], size_t nValues) {                                          \
         (void)values, (void)nValues;                                                                        \
-        return no_such_type(instance, vr, nvr, "fmi3Get" #Type);                                            \
+        return STATUS(core_no_such_type(instance, OP_GET, vr, nvr, "fmi3Get" #Type));                                            \
     }                                                                                                       \
     fmi3Status fmi3Set##Type(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,              \
                              const ValueType values[], size_t nValues) {                                    \
         (void)values, (void)nValues;                                                                        \
-        return no_such_type(instance, vr, nvr, "fmi3Set" #Type);                                            \
+        return STATUS(core_no_such_type(instance, OP_SET, vr, nvr, "fmi3Set" #Type));                                            \
     }
 
 NO_SUCH_TYPE(Float32, fmi3Float32)
@@ -231,29 +172,29 @@ NO_SUCH_TYPE(String, fmi3String)
 fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, size_t valueSizes[],
                          fmi3Binary values[], size_t nValues) {
     (void)valueSizes, (void)values, (void)nValues;
-    return no_such_type(instance, vr, nvr, "fmi3GetBinary");
+    return STATUS(core_no_such_type(instance, OP_GET, vr, nvr, "fmi3GetBinary"));
 }
 
 fmi3Status fmi3SetBinary(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const size_t valueSizes[],
                          const fmi3Binary values[], size_t nValues) {
     (void)valueSizes, (void)values, (void)nValues;
-    return no_such_type(instance, vr, nvr, "fmi3SetBinary");
+    return STATUS(core_no_such_type(instance, OP_SET, vr, nvr, "fmi3SetBinary"));
 }
 
 fmi3Status fmi3GetClock(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3Clock values[]) {
     (void)values;
-    return no_such_type(instance, vr, nvr, "fmi3GetClock");
+    return STATUS(core_no_such_type(instance, OP_GET, vr, nvr, "fmi3GetClock"));
 }
 
 fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const fmi3Clock values[]) {
     (void)values;
-    return no_such_type(instance, vr, nvr, "fmi3SetClock");
+    return STATUS(core_no_such_type(instance, OP_SET, vr, nvr, "fmi3SetClock"));
 }
 
 fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance, fmi3ValueReference valueReference,
                                                size_t *nDependencies) {
     (void)valueReference, (void)nDependencies;
-    return refuse(instance, "fmi3GetNumberOfVariableDependencies", "the dependencies are in the modelDescription");
+    return STATUS(core_not_offered(instance, "fmi3GetNumberOfVariableDependencies", "the dependencies are in the modelDescription"));
 }
 
 fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference dependent,
@@ -262,35 +203,35 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference
                                        size_t nDependencies) {
     (void)dependent, (void)elementIndicesOfDependent, (void)independents, (void)elementIndicesOfIndependents;
     (void)dependencyKinds, (void)nDependencies;
-    return refuse(instance, "fmi3GetVariableDependencies", "the dependencies are in the modelDescription");
+    return STATUS(core_not_offered(instance, "fmi3GetVariableDependencies", "the dependencies are in the modelDescription"));
 }
 
 /* --- FMU state ------------------------------------------------------------------------ */
 
 fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
-    return (fmi3Status)fmi2GetFMUstate(instance, FMUState);
+    return STATUS(core_get_fmu_state(instance, FMUState, "fmi3GetFMUState"));
 }
 
 fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState) {
-    return (fmi3Status)fmi2SetFMUstate(instance, FMUState);
+    return STATUS(core_set_fmu_state(instance, FMUState, "fmi3SetFMUState"));
 }
 
 fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
-    return (fmi3Status)fmi2FreeFMUstate(instance, FMUState);
+    return STATUS(core_free_fmu_state(instance, FMUState, "fmi3FreeFMUState"));
 }
 
 fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUState, size_t *size) {
-    return (fmi3Status)fmi2SerializedFMUstateSize(instance, FMUState, size);
+    return STATUS(core_serialized_size(instance, FMUState, size, "fmi3SerializedFMUStateSize"));
 }
 
 fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState, fmi3Byte serializedState[],
                                  size_t size) {
-    return (fmi3Status)fmi2SerializeFMUstate(instance, FMUState, (fmi2Byte *)serializedState, size);
+    return STATUS(core_serialize(instance, FMUState, serializedState, size, "fmi3SerializeFMUState"));
 }
 
 fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[], size_t size,
                                    fmi3FMUState *FMUState) {
-    return (fmi3Status)fmi2DeSerializeFMUstate(instance, (const fmi2Byte *)serializedState, size, FMUState);
+    return STATUS(core_deserialize(instance, serializedState, size, FMUState, "fmi3DeserializeFMUState"));
 }
 
 /* --- not offered (the modelDescription declares none of it) ---------------------------- */
@@ -300,7 +241,7 @@ fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueRe
                                         size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
     (void)unknowns, (void)nUnknowns, (void)knowns, (void)nKnowns, (void)seed, (void)nSeed, (void)sensitivity;
     (void)nSensitivity;
-    return refuse(instance, "fmi3GetDirectionalDerivative", "providesDirectionalDerivatives is false");
+    return STATUS(core_not_offered(instance, "fmi3GetDirectionalDerivative", "providesDirectionalDerivatives is false"));
 }
 
 fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,
@@ -308,15 +249,15 @@ fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueRefere
                                     size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
     (void)unknowns, (void)nUnknowns, (void)knowns, (void)nKnowns, (void)seed, (void)nSeed, (void)sensitivity;
     (void)nSensitivity;
-    return refuse(instance, "fmi3GetAdjointDerivative", "providesAdjointDerivatives is false");
+    return STATUS(core_not_offered(instance, "fmi3GetAdjointDerivative", "providesAdjointDerivatives is false"));
 }
 
 fmi3Status fmi3EnterConfigurationMode(fmi3Instance instance) {
-    return refuse(instance, "fmi3EnterConfigurationMode", "the models have no structural parameters");
+    return STATUS(core_not_offered(instance, "fmi3EnterConfigurationMode", "the models have no structural parameters"));
 }
 
 fmi3Status fmi3ExitConfigurationMode(fmi3Instance instance) {
-    return refuse(instance, "fmi3ExitConfigurationMode", "the models have no structural parameters");
+    return STATUS(core_not_offered(instance, "fmi3ExitConfigurationMode", "the models have no structural parameters"));
 }
 
 #define NO_CLOCKS "the models have no clocks"
@@ -324,70 +265,70 @@ fmi3Status fmi3ExitConfigurationMode(fmi3Instance instance) {
 fmi3Status fmi3GetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                                   fmi3Float64 intervals[], fmi3IntervalQualifier qualifiers[]) {
     (void)vr, (void)nvr, (void)intervals, (void)qualifiers;
-    return refuse(instance, "fmi3GetIntervalDecimal", NO_CLOCKS);
+    return STATUS(core_not_offered(instance, "fmi3GetIntervalDecimal", NO_CLOCKS));
 }
 
 fmi3Status fmi3GetIntervalFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                                    fmi3UInt64 counters[], fmi3UInt64 resolutions[],
                                    fmi3IntervalQualifier qualifiers[]) {
     (void)vr, (void)nvr, (void)counters, (void)resolutions, (void)qualifiers;
-    return refuse(instance, "fmi3GetIntervalFraction", NO_CLOCKS);
+    return STATUS(core_not_offered(instance, "fmi3GetIntervalFraction", NO_CLOCKS));
 }
 
 fmi3Status fmi3GetShiftDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                                fmi3Float64 shifts[]) {
     (void)vr, (void)nvr, (void)shifts;
-    return refuse(instance, "fmi3GetShiftDecimal", NO_CLOCKS);
+    return STATUS(core_not_offered(instance, "fmi3GetShiftDecimal", NO_CLOCKS));
 }
 
 fmi3Status fmi3GetShiftFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                                 fmi3UInt64 counters[], fmi3UInt64 resolutions[]) {
     (void)vr, (void)nvr, (void)counters, (void)resolutions;
-    return refuse(instance, "fmi3GetShiftFraction", NO_CLOCKS);
+    return STATUS(core_not_offered(instance, "fmi3GetShiftFraction", NO_CLOCKS));
 }
 
 fmi3Status fmi3SetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                                   const fmi3Float64 intervals[]) {
     (void)vr, (void)nvr, (void)intervals;
-    return refuse(instance, "fmi3SetIntervalDecimal", NO_CLOCKS);
+    return STATUS(core_not_offered(instance, "fmi3SetIntervalDecimal", NO_CLOCKS));
 }
 
 fmi3Status fmi3SetIntervalFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                                    const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]) {
     (void)vr, (void)nvr, (void)counters, (void)resolutions;
-    return refuse(instance, "fmi3SetIntervalFraction", NO_CLOCKS);
+    return STATUS(core_not_offered(instance, "fmi3SetIntervalFraction", NO_CLOCKS));
 }
 
 fmi3Status fmi3SetShiftDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                                const fmi3Float64 shifts[]) {
     (void)vr, (void)nvr, (void)shifts;
-    return refuse(instance, "fmi3SetShiftDecimal", NO_CLOCKS);
+    return STATUS(core_not_offered(instance, "fmi3SetShiftDecimal", NO_CLOCKS));
 }
 
 fmi3Status fmi3SetShiftFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                                 const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]) {
     (void)vr, (void)nvr, (void)counters, (void)resolutions;
-    return refuse(instance, "fmi3SetShiftFraction", NO_CLOCKS);
+    return STATUS(core_not_offered(instance, "fmi3SetShiftFraction", NO_CLOCKS));
 }
 
 fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance) {
-    return refuse(instance, "fmi3EvaluateDiscreteStates", NO_CLOCKS);
+    return STATUS(core_not_offered(instance, "fmi3EvaluateDiscreteStates", NO_CLOCKS));
 }
 
 fmi3Status fmi3ActivateModelPartition(fmi3Instance instance, fmi3ValueReference clockReference,
                                       fmi3Float64 activationTime) {
     (void)clockReference, (void)activationTime;
-    return refuse(instance, "fmi3ActivateModelPartition", "scheduled execution is not offered");
+    return STATUS(core_not_offered(instance, "fmi3ActivateModelPartition", "scheduled execution is not offered"));
 }
 
 fmi3Status fmi3EnterStepMode(fmi3Instance instance) {
-    return refuse(instance, "fmi3EnterStepMode", "hasEventMode is false: the FMU is in step mode after initialisation");
+    return STATUS(core_not_offered(instance, "fmi3EnterStepMode", "hasEventMode is false: the FMU is in step mode after initialisation"));
 }
 
 fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                                     const fmi3Int32 orders[], fmi3Float64 values[], size_t nValues) {
     (void)vr, (void)nvr, (void)orders, (void)values, (void)nValues;
-    return refuse(instance, "fmi3GetOutputDerivatives", "maxOutputDerivativeOrder is 0");
+    return STATUS(core_not_offered(instance, "fmi3GetOutputDerivatives", "maxOutputDerivativeOrder is 0"));
 }
 
 /* --- Model Exchange ------------------------------------------------------------------- */
@@ -396,67 +337,65 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discrete
                                     fmi3Boolean *terminateSimulation, fmi3Boolean *nominalsOfContinuousStatesChanged,
                                     fmi3Boolean *valuesOfContinuousStatesChanged, fmi3Boolean *nextEventTimeDefined,
                                     fmi3Float64 *nextEventTime) {
-    fmi2EventInfo info;
-    fmi2Status status = fmi2NewDiscreteStates(instance, &info);
-    if (status != fmi2OK) return (fmi3Status)status;
+    if (core_checked(instance, OP_UPDATE_DISCRETE_STATES, "fmi3UpdateDiscreteStates") == NULL) return fmi3Error;
     /* FMI 3.0 lets the importer pass NULL for what it does not want */
-    if (discreteStatesNeedUpdate) *discreteStatesNeedUpdate = info.newDiscreteStatesNeeded != fmi2False;
-    if (terminateSimulation) *terminateSimulation = info.terminateSimulation != fmi2False;
-    if (nominalsOfContinuousStatesChanged)
-        *nominalsOfContinuousStatesChanged = info.nominalsOfContinuousStatesChanged != fmi2False;
-    if (valuesOfContinuousStatesChanged)
-        *valuesOfContinuousStatesChanged = info.valuesOfContinuousStatesChanged != fmi2False;
-    if (nextEventTimeDefined) *nextEventTimeDefined = info.nextEventTimeDefined != fmi2False;
-    if (nextEventTime) *nextEventTime = info.nextEventTime;
+    if (discreteStatesNeedUpdate) *discreteStatesNeedUpdate = fmi3False;
+    if (terminateSimulation) *terminateSimulation = fmi3False;
+    if (nominalsOfContinuousStatesChanged) *nominalsOfContinuousStatesChanged = fmi3False;
+    if (valuesOfContinuousStatesChanged) *valuesOfContinuousStatesChanged = fmi3False;
+    if (nextEventTimeDefined) *nextEventTimeDefined = fmi3False;
+    if (nextEventTime) *nextEventTime = 0.0;
     return fmi3OK;
 }
 
 fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance) {
-    return (fmi3Status)fmi2EnterContinuousTimeMode(instance);
+    return STATUS(core_enter_continuous_time_mode(instance, "fmi3EnterContinuousTimeMode"));
 }
 
 fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
                                        fmi3Boolean *enterEventMode, fmi3Boolean *terminateSimulation) {
-    fmi2Boolean enter = fmi2False, terminate = fmi2False;
-    fmi2Status status;
-    if (instance != NULL && (!non_null(instance, enterEventMode, "enterEventMode", "fmi3CompletedIntegratorStep") ||
-                             !non_null(instance, terminateSimulation, "terminateSimulation",
-                                       "fmi3CompletedIntegratorStep")))
+    ModelInstance *comp = core_checked(instance, OP_COMPLETED_INTEGRATOR_STEP, "fmi3CompletedIntegratorStep");
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (comp == NULL || !non_null(comp, enterEventMode, "enterEventMode", "fmi3CompletedIntegratorStep") ||
+        !non_null(comp, terminateSimulation, "terminateSimulation", "fmi3CompletedIntegratorStep"))
         return fmi3Error;
-    status = fmi2CompletedIntegratorStep(instance, noSetFMUStatePriorToCurrentPoint, &enter, &terminate);
-    if (status != fmi2OK) return (fmi3Status)status;
-    *enterEventMode = enter != fmi2False;
-    *terminateSimulation = terminate != fmi2False;
+    *enterEventMode = *terminateSimulation = fmi3False;
     return fmi3OK;
 }
 
-fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time) { return (fmi3Status)fmi2SetTime(instance, time); }
+fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time) {
+    return STATUS(core_set_time(instance, time, "fmi3SetTime"));
+}
 
 fmi3Status fmi3SetContinuousStates(fmi3Instance instance, const fmi3Float64 continuousStates[],
                                    size_t nContinuousStates) {
-    return (fmi3Status)fmi2SetContinuousStates(instance, continuousStates, nContinuousStates);
+    return STATUS(core_set_continuous_states(instance, continuousStates, nContinuousStates,
+                                             "fmi3SetContinuousStates"));
 }
 
 fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 derivatives[],
                                              size_t nContinuousStates) {
-    return (fmi3Status)fmi2GetDerivatives(instance, derivatives, nContinuousStates);
+    return STATUS(core_get_derivatives(instance, derivatives, nContinuousStates,
+                                       "fmi3GetContinuousStateDerivatives"));
 }
 
 fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 eventIndicators[], size_t nEventIndicators) {
-    return (fmi3Status)fmi2GetEventIndicators(instance, eventIndicators, nEventIndicators);
+    (void)eventIndicators;
+    return STATUS(core_get_event_indicators(instance, nEventIndicators, "fmi3GetEventIndicators"));
 }
 
 fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 continuousStates[], size_t nContinuousStates) {
-    return (fmi3Status)fmi2GetContinuousStates(instance, continuousStates, nContinuousStates);
+    return STATUS(core_get_continuous_states(instance, continuousStates, nContinuousStates,
+                                             "fmi3GetContinuousStates"));
 }
 
 fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 nominals[],
                                              size_t nContinuousStates) {
-    return (fmi3Status)fmi2GetNominalsOfContinuousStates(instance, nominals, nContinuousStates);
+    return STATUS(core_get_nominals(instance, nominals, nContinuousStates, "fmi3GetNominalsOfContinuousStates"));
 }
 
 static fmi3Status count(fmi3Instance instance, size_t *n, size_t value, const char *function) {
-    ModelInstance *comp = checked(instance, ALL_PHASES, function);
+    ModelInstance *comp = core_checked(instance, OP_ANY, function);
     if (comp == NULL || !non_null(comp, n, "count", function)) return fmi3Error;
     *n = value;
     return fmi3OK;
@@ -475,18 +414,18 @@ fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *nConti
 fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoint, fmi3Float64 communicationStepSize,
                       fmi3Boolean noSetFMUStatePriorToCurrentPoint, fmi3Boolean *eventHandlingNeeded,
                       fmi3Boolean *terminateSimulation, fmi3Boolean *earlyReturn, fmi3Float64 *lastSuccessfulTime) {
-    fmi2Status status;
-    if (instance != NULL &&
-        (!non_null(instance, eventHandlingNeeded, "eventHandlingNeeded", "fmi3DoStep") ||
-         !non_null(instance, terminateSimulation, "terminateSimulation", "fmi3DoStep") ||
-         !non_null(instance, earlyReturn, "earlyReturn", "fmi3DoStep") ||
-         !non_null(instance, lastSuccessfulTime, "lastSuccessfulTime", "fmi3DoStep")))
+    ModelInstance *comp = instance;
+    Status status;
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (comp != NULL && (!non_null(comp, eventHandlingNeeded, "eventHandlingNeeded", "fmi3DoStep") ||
+                         !non_null(comp, terminateSimulation, "terminateSimulation", "fmi3DoStep") ||
+                         !non_null(comp, earlyReturn, "earlyReturn", "fmi3DoStep") ||
+                         !non_null(comp, lastSuccessfulTime, "lastSuccessfulTime", "fmi3DoStep")))
         return fmi3Error;
-    status = fmi2DoStep(instance, currentCommunicationPoint, communicationStepSize,
-                        noSetFMUStatePriorToCurrentPoint ? fmi2True : fmi2False);
-    if (instance != NULL) {
-        *eventHandlingNeeded = *terminateSimulation = *earlyReturn = false;
-        *lastSuccessfulTime = ((ModelInstance *)instance)->s.time;
+    status = core_do_step(instance, currentCommunicationPoint, communicationStepSize, "fmi3DoStep");
+    if (comp != NULL) {
+        *eventHandlingNeeded = *terminateSimulation = *earlyReturn = fmi3False;
+        *lastSuccessfulTime = comp->s.time;
     }
-    return (fmi3Status)status;
+    return STATUS(status);
 }

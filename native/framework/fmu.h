@@ -1,27 +1,36 @@
 /* The framework shared by every flexlink native FMU: the instance, the variable table and
- * the few functions each model file implements.
+ * the few functions each model file implements. Nothing here belongs to one FMI version.
  *
- * fmi2.c implements the FMI 2.0 co-simulation API once, for every model: the calling
- * sequence, get/set by value reference, the FMU state and logging; fmi2_me.c adds FMI 2.0
- * Model Exchange and fmi3.c FMI 3.0 (both interfaces) over the same instance. A model file
- * (models/<model>.c) only checks its parameters, prepares its numerics, steps, and maps its
- * data to the Model Exchange state vector and its derivative.
+ * Layers, each calling only those below it:
+ *   fmi2.c (FMI 2.0 CS), fmi2_me.c (FMI 2.0 ME), fmi3.c (FMI 3.0 CS + ME): the adapters,
+ *       each a thin map of its standard's functions onto core.h;
+ *   core.c: the instance, the calling sequence (one table for both standards), get/set,
+ *       stepping, Model Exchange and FMU states;
+ *   state.c: FMU states as bytes;
+ *   setup.c: the parameter rules and the model data built from them;
+ *   log.c: messages;
+ *   models/<model>.c: checks its parameters, prepares its numerics, steps, and maps its data
+ *       to the Model Exchange state vector and its derivative (the hooks at the end).
  */
 #ifndef FLEXLINK_FMU_H
 #define FLEXLINK_FMU_H
 
 #include <stddef.h>
 
-#include "fmi2Functions.h"
-
-/* Only the fmi2 functions (declared with FMI2_Export) leave the shared library: two
- * flexlink FMUs loaded into one process with RTLD_GLOBAL must not bind each other's
- * model_step. The pragma keeps that true whatever flags a user compiles the sources with. */
+/* Only the functions of the FMI standard a binary implements (its adapter declares them
+ * exported) leave the shared library: two flexlink FMUs loaded into one process with
+ * RTLD_GLOBAL must not bind each other's model_step. The pragma keeps that true whatever
+ * flags a user compiles the sources with. */
 #if defined(__GNUC__)
 #pragma GCC visibility push(hidden)
 #endif
 
 #include "interface.h" /* generated from flexlink.runtime.interface: N_VARIABLES, IDX_* */
+
+/* The numbers of fmi2Status and fmi3Status alike (OK 0 .. Fatal 4). */
+typedef enum { STATUS_OK, STATUS_WARNING, STATUS_DISCARD, STATUS_ERROR, STATUS_FATAL } Status;
+
+typedef unsigned int ValueReference; /* fmi2ValueReference and fmi3ValueReference */
 
 typedef enum { TYPE_REAL, TYPE_INTEGER } VariableType;
 typedef enum { CAUSALITY_PARAMETER, CAUSALITY_INPUT, CAUSALITY_OUTPUT, CAUSALITY_LOCAL } Causality;
@@ -30,7 +39,7 @@ typedef enum {
 } Variability;
 
 typedef struct {
-    fmi2ValueReference vr;
+    ValueReference vr;
     const char *name;
     VariableType type;
     Causality causality;
@@ -62,8 +71,8 @@ extern const int input_index[N_INPUTS];
 extern const int state_derivative[N_STATES];
 extern const double state_nominal[N_STATES];
 
-/* STEPPING is co-simulation after initialisation; Model Exchange has EVENT and CONTINUOUS
- * (FMI's Event Mode and Continuous-Time Mode) instead. */
+/* STEPPING is co-simulation after initialisation (FMI 3.0's Step Mode); Model Exchange has
+ * EVENT and CONTINUOUS (Event Mode and Continuous-Time Mode) instead. */
 typedef enum {
     PHASE_INSTANTIATED = 1, PHASE_INITIALIZATION = 2, PHASE_STEPPING = 4, PHASE_TERMINATED = 8,
     PHASE_EVENT = 16, PHASE_CONTINUOUS = 32
@@ -71,7 +80,6 @@ typedef enum {
 
 #define INITIALIZED_PHASES (PHASE_STEPPING | PHASE_EVENT | PHASE_CONTINUOUS)
 #define ALL_PHASES (PHASE_INSTANTIATED | PHASE_INITIALIZATION | PHASE_TERMINATED | INITIALIZED_PHASES)
-#define SETTABLE_PHASES (PHASE_INSTANTIATED | PHASE_INITIALIZATION | INITIALIZED_PHASES)
 
 /* Everything besides the model data that an FMU state restores (state.c writes it field by
  * field, never as a struct). */
@@ -82,37 +90,43 @@ typedef struct {
     double values[N_VARIABLES];
 } CommonState;
 
-typedef struct {
+typedef enum { INTERFACE_CO_SIMULATION, INTERFACE_MODEL_EXCHANGE } Interface;
+typedef enum { STANDARD_FMI2, STANDARD_FMI3 } Standard;
+
+typedef struct ModelInstance ModelInstance;
+
+/* An importer's logger, stored as a generic function pointer; its adapter's sink casts it
+ * back and calls it with the message. */
+typedef void (*Callback)(void);
+typedef void (*LogSink)(const ModelInstance *comp, Status status, const char *category, const char *message);
+
+struct ModelInstance {
     char *name;
-    fmi2Type type; /* the interface it was instantiated for */
-    fmi2CallbackLogger logger;
-    fmi2ComponentEnvironment environment;
-    fmi2Boolean debug_logging;
+    Standard standard;
+    Interface interface; /* the interface it was instantiated for */
+    LogSink sink;        /* NULL: nothing is logged */
+    Callback logger;
+    void *environment;
+    int debug_logging;
     CommonState s;
     /* the parameters and tolerance `data` was built from: restoring a state with the same
      * ones copies `data` instead of rebuilding it (the AMM's modes take ~0.6 ms) */
     CommonState built_from;
     void *data;    /* the model's data (model_data_size bytes, no pointers inside) */
     void *scratch; /* same size: initialisation is prepared here and swapped in on success */
-} ModelInstance;
+};
 
-/* Logs through the FMI logger callback; error messages are always logged. */
-void log_message(const ModelInstance *comp, fmi2Status status, const char *format, ...)
+/* --- log.c ---------------------------------------------------------------------------- */
+
+/* Logs through the importer's logger; error messages are always logged. */
+void log_message(const ModelInstance *comp, Status status, const char *format, ...)
 #if defined(__GNUC__)
     __attribute__((format(printf, 3, 4)))
 #endif
     ;
 
-/* The instance behind a handle if `function` may be called in its phase, else NULL after
- * logging why not. */
-ModelInstance *checked(fmi2Component c, int phases, const char *function);
-
 /* 1 when `pointer` is not NULL, else logs that `what` is NULL and returns 0. */
 int non_null(const ModelInstance *comp, const void *pointer, const char *what, const char *function);
-
-/* fmi2_me.c: writes the accelerations (the derivatives that are no state, IS_ACCELERATION)
- * of the current state and inputs into comp->s.values. */
-fmi2Status publish_derivatives(ModelInstance *comp, const char *function);
 
 /* The shortest of %.15g, %.16g and %.17g that reads back as `value` (what
  * flexlink.runtime.errors.number_text prints): both variants word a number alike. */
@@ -124,15 +138,20 @@ const char *number_text(double value, char buffer[NUMBER_TEXT_SIZE]);
  * file calls this only for what no single rule says. */
 int reject_parameter(const ModelInstance *comp, int idx, const char *reason);
 
+/* --- setup.c -------------------------------------------------------------------------- */
+
 /* Why `value` breaks the rule of the parameter model_variables[idx], or NULL. */
 const char *parameter_problem(int idx, double value);
 
-/* Whether a stored value is a whole number inside fmi2Integer's 32-bit range. */
+/* Whether a stored value is a whole number inside a 32-bit integer's range. */
 int integer_value(double value);
 
 /* The parameters' rules, then model_initialize and the initial outputs: the model data
- * from comp->s.values, or fmi2Error with a message naming the parameter. */
-fmi2Status prepare_model(const ModelInstance *comp, void *data);
+ * from comp->s.values, or STATUS_ERROR with a message naming the parameter. */
+Status prepare_model(const ModelInstance *comp, void *data);
+
+/* The first output or local variable in `values` that is not finite (its index), or -1. */
+int first_non_finite_output(const double *values);
 
 /* --- implemented by each model file --------------------------------------------------- */
 
@@ -147,9 +166,9 @@ extern const size_t model_data_size;
                               * fraction of its largest diagonal entry */
 
 /* Prepares `data` (initial state, matrices) from the parameters in comp->s.values, which
- * already satisfy their rules. Returns fmi2Error either with *unusable set to one of the
+ * already satisfy their rules. Returns STATUS_ERROR either with *unusable set to one of the
  * reasons above, or, for a fault it has logged itself, with *unusable left NULL. */
-fmi2Status model_initialize(const ModelInstance *comp, void *data, const char **unusable);
+Status model_initialize(const ModelInstance *comp, void *data, const char **unusable);
 
 /* Writes the outputs and locals of the state held in `data` into `values`. */
 void model_publish(const void *data, double *values);
@@ -170,9 +189,9 @@ const char *model_load(void *data, const double *state, size_t *entry);
 /* The name of entry `entry` of the model state, for messages. */
 void model_state_name(const void *data, size_t entry, char field[MODEL_FIELD_SIZE]);
 
-/* Advances comp->data by h with the inputs held. On failure it logs, returns fmi2Error and
- * leaves comp->data as it was. */
-fmi2Status model_step(ModelInstance *comp, double h);
+/* Advances comp->data by h with the inputs held. On failure it logs, returns STATUS_ERROR
+ * and leaves comp->data as it was. */
+Status model_step(ModelInstance *comp, double h);
 
 /* Model Exchange: the state held in `data` as the vector of state_value, and back. A model
  * whose vector has slots it does not use (the AMM's absent modes) reads them as zero and
@@ -181,8 +200,8 @@ void model_get_states(const void *data, double *x);
 void model_set_states(void *data, const double *x);
 
 /* dx/dt of the state in `data` with the inputs in comp->s.values; on failure it logs and
- * returns fmi2Error. */
-fmi2Status model_derivatives(const ModelInstance *comp, const void *data, double *dx);
+ * returns STATUS_ERROR. */
+Status model_derivatives(const ModelInstance *comp, const void *data, double *dx);
 
 #if defined(__GNUC__)
 #pragma GCC visibility pop

@@ -70,28 +70,28 @@ static const Transition *transition_for(const ModelInstance *comp, LinearSystem 
     slot = &system->cache[system->next_slot];
     if (!discretise(system, h, slot)) {
         slot->h = 0.0;
-        log_message(comp, fmi2Error, "the transition matrix for step size %s is not finite", number_text(h, text));
+        log_message(comp, STATUS_ERROR, "the transition matrix for step size %s is not finite", number_text(h, text));
         return NULL;
     }
     system->next_slot = (system->next_slot + 1) % LINEAR_CACHE;
     return slot;
 }
 
-fmi2Status linear_advance(const ModelInstance *comp, LinearSystem *system, double u, double h,
+Status linear_advance(const ModelInstance *comp, LinearSystem *system, double u, double h,
                           double next[LINEAR_STATES]) {
     const Transition *transition = transition_for(comp, system, h);
     int i, j;
-    if (transition == NULL) return fmi2Error;
+    if (transition == NULL) return STATUS_ERROR;
     for (i = 0; i < N; i++) {
         double sum = transition->gamma[i] * u;
         for (j = 0; j < N; j++) sum += transition->phi[i * N + j] * system->x[j];
         if (!isfinite(sum)) {
-            log_message(comp, fmi2Error, "the step with h = %g gave a non-finite state; kept the last good one", h);
-            return fmi2Error;
+            log_message(comp, STATUS_ERROR, "the step with h = %g gave a non-finite state; kept the last good one", h);
+            return STATUS_ERROR;
         }
         next[i] = sum;
     }
-    return fmi2OK;
+    return STATUS_OK;
 }
 
 void linear_derivative(const LinearSystem *system, double u, double dx[LINEAR_STATES]) {

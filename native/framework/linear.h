@@ -41,9 +41,9 @@ const char *linear_load(LinearSystem *systems, int count, const double *state, s
 void linear_state_name(size_t entry, char field[MODEL_FIELD_SIZE]);
 
 /* The state after a step of h with input u, into `next` (system->x stays: a model with
- * several systems commits only when all succeeded). Returns fmi2Error when the transition
+ * several systems commits only when all succeeded). Returns STATUS_ERROR when the transition
  * or the new state is not finite. Only the transition cache changes. */
-fmi2Status linear_advance(const ModelInstance *comp, LinearSystem *system, double u, double h,
+Status linear_advance(const ModelInstance *comp, LinearSystem *system, double u, double h,
                           double next[LINEAR_STATES]);
 
 /* dx = A x + B u: the right-hand side that linear_advance integrates exactly. */

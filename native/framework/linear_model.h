@@ -25,15 +25,15 @@ void model_publish(const void *data, double *values) {
         for (i = 0; i < LINEAR_STATES; i++) values[state_value[LINEAR_STATES * k + i]] = systems[k].x[i];
 }
 
-fmi2Status model_step(ModelInstance *comp, double h) {
+Status model_step(ModelInstance *comp, double h) {
     LinearSystem *systems = comp->data;
     double next[LINEAR_SYSTEMS][LINEAR_STATES];
     int k;
     for (k = 0; k < LINEAR_SYSTEMS; k++)
-        if (linear_advance(comp, &systems[k], comp->s.values[input_index[k]], h, next[k]) != fmi2OK)
-            return fmi2Error;
+        if (linear_advance(comp, &systems[k], comp->s.values[input_index[k]], h, next[k]) != STATUS_OK)
+            return STATUS_ERROR;
     for (k = 0; k < LINEAR_SYSTEMS; k++) memcpy(systems[k].x, next[k], sizeof next[k]);
-    return fmi2OK;
+    return STATUS_OK;
 }
 
 size_t model_state_length(const void *data) {
@@ -60,12 +60,12 @@ void model_set_states(void *data, const double *x) {
     (void)linear_load(data, LINEAR_SYSTEMS, x, &entry); /* the framework has checked x finite */
 }
 
-fmi2Status model_derivatives(const ModelInstance *comp, const void *data, double *dx) {
+Status model_derivatives(const ModelInstance *comp, const void *data, double *dx) {
     const LinearSystem *systems = data;
     int k;
     for (k = 0; k < LINEAR_SYSTEMS; k++)
         linear_derivative(&systems[k], comp->s.values[input_index[k]], dx + k * LINEAR_STATES);
-    return fmi2OK;
+    return STATUS_OK;
 }
 
 #endif

@@ -137,7 +137,7 @@ static const char *printable(const unsigned char *field, size_t size, char *out)
 
 static int refuse(const ModelInstance *comp, const char *function, const char *field, double value, const char *reason) {
     char text[NUMBER_TEXT_SIZE];
-    log_message(comp, fmi2Error, "%s: FMU state field %s = %s is invalid: %s; the instance is unchanged", function,
+    log_message(comp, STATUS_ERROR, "%s: FMU state field %s = %s is invalid: %s; the instance is unchanged", function,
                 field, number_text(value, text), reason);
     return 0;
 }
@@ -145,24 +145,24 @@ static int refuse(const ModelInstance *comp, const char *function, const char *f
 int state_header_fits(const ModelInstance *comp, const unsigned char *blob, size_t size, const char *function) {
     char expected_id[ID_SIZE] = {0}, expected_guid[GUID_SIZE] = {0}, id[ID_SIZE], guid[GUID_SIZE];
     if (size < HEADER_SIZE) {
-        log_message(comp, fmi2Error, "%s: %lu bytes are too few for an FMU state (its header alone has %d)", function,
+        log_message(comp, STATUS_ERROR, "%s: %lu bytes are too few for an FMU state (its header alone has %d)", function,
                     (unsigned long)size, HEADER_SIZE);
         return 0;
     }
     if (memcmp(blob, MAGIC, 4) != 0) {
-        log_message(comp, fmi2Error, "%s: the data is not a flexlink FMU state (it does not begin with %s)", function,
+        log_message(comp, STATUS_ERROR, "%s: the data is not a flexlink FMU state (it does not begin with %s)", function,
                     MAGIC);
         return 0;
     }
     if (get_u32(blob + 4) != LAYOUT_VERSION) {
-        log_message(comp, fmi2Error, "%s: the FMU state has layout version %lu; this build reads version %u", function,
+        log_message(comp, STATUS_ERROR, "%s: the FMU state has layout version %lu; this build reads version %u", function,
                     (unsigned long)get_u32(blob + 4), LAYOUT_VERSION);
         return 0;
     }
     strncpy(expected_id, MODEL_IDENTIFIER, ID_SIZE - 1);
     strncpy(expected_guid, MODEL_GUID, GUID_SIZE - 1);
     if (memcmp(blob + 12, expected_id, ID_SIZE) != 0 || memcmp(blob + 12 + ID_SIZE, expected_guid, GUID_SIZE) != 0) {
-        log_message(comp, fmi2Error, "%s: the FMU state belongs to %s %s, not to %s %s", function,
+        log_message(comp, STATUS_ERROR, "%s: the FMU state belongs to %s %s, not to %s %s", function,
                     printable(blob + 12, ID_SIZE, id), printable(blob + 12 + ID_SIZE, GUID_SIZE, guid),
                     MODEL_IDENTIFIER, MODEL_GUID);
         return 0;
@@ -177,21 +177,21 @@ static int state_whole(const ModelInstance *comp, const unsigned char *blob, siz
     size_t count, length = state_length(blob);
     uint32_t stored, computed;
     if (size < FIXED_SIZE || length != size) {
-        log_message(comp, fmi2Error, "%s: the FMU state has %lu bytes and its header says %lu; a state of this model "
+        log_message(comp, STATUS_ERROR, "%s: the FMU state has %lu bytes and its header says %lu; a state of this model "
                     "has %lu to %lu", function, (unsigned long)size, (unsigned long)length,
                     (unsigned long)FIXED_SIZE, (unsigned long)state_capacity());
         return 0;
     }
     count = get_u32(blob + FIXED_SIZE - 8);
     if (count > model_state_capacity || count > MODEL_STATE_MAX || size != FIXED_SIZE + 8 * count) {
-        log_message(comp, fmi2Error, "%s: the FMU state says it holds %lu model entries in %lu bytes; this model has at "
+        log_message(comp, STATUS_ERROR, "%s: the FMU state says it holds %lu model entries in %lu bytes; this model has at "
                     "most %lu, in %lu bytes", function, (unsigned long)count, (unsigned long)size,
                     (unsigned long)model_state_capacity, (unsigned long)(FIXED_SIZE + 8 * count));
         return 0;
     }
     stored = get_u32(blob + size - 4), computed = crc32(blob, size - 4);
     if (stored != computed) {
-        log_message(comp, fmi2Error, "%s: the FMU state is damaged: its CRC-32 is %08lx, the bytes give %08lx", function,
+        log_message(comp, STATUS_ERROR, "%s: the FMU state is damaged: its CRC-32 is %08lx, the bytes give %08lx", function,
                     (unsigned long)stored, (unsigned long)computed);
         return 0;
     }
@@ -202,7 +202,7 @@ static int state_whole(const ModelInstance *comp, const unsigned char *blob, siz
  * instance, nor the reverse. */
 static int known_phase(const ModelInstance *comp, uint32_t phase) {
     if (phase == PHASE_INSTANTIATED || phase == PHASE_INITIALIZATION || phase == PHASE_TERMINATED) return 1;
-    if (comp->type == fmi2ModelExchange) return phase == PHASE_EVENT || phase == PHASE_CONTINUOUS;
+    if (comp->interface == INTERFACE_MODEL_EXCHANGE) return phase == PHASE_EVENT || phase == PHASE_CONTINUOUS;
     return phase == PHASE_STEPPING;
 }
 
@@ -262,6 +262,7 @@ int state_decode(const ModelInstance *comp, const unsigned char *blob, size_t si
     char field[MODEL_FIELD_SIZE] = "";
     const char *problem;
     size_t count, entry = 0, i;
+    int bad;
     if (!state_header_fits(comp, blob, size, function) || !state_whole(comp, blob, size, function) ||
         !read_common(comp, blob + HEADER_SIZE, function, s))
         return 0;
@@ -274,8 +275,8 @@ int state_decode(const ModelInstance *comp, const unsigned char *blob, size_t si
     }
     *built_from = basis.s;
     if (built_alike(comp, &basis.s)) memcpy(data, comp->data, model_data_size);
-    else if (prepare_model(&basis, data) != fmi2OK) {
-        log_message(comp, fmi2Error, "%s: the FMU state's parameters give no usable model (see above); the instance "
+    else if (prepare_model(&basis, data) != STATUS_OK) {
+        log_message(comp, STATUS_ERROR, "%s: the FMU state's parameters give no usable model (see above); the instance "
                     "is unchanged", function);
         return 0;
     }
@@ -289,9 +290,9 @@ int state_decode(const ModelInstance *comp, const unsigned char *blob, size_t si
         return refuse(comp, function, field, model[entry], problem);
     }
     model_publish(data, s->values);
-    for (i = 0; i < N_VARIABLES; i++)
-        if (!saved(&model_variables[i]) && !isfinite(s->values[i]))
-            return refuse(comp, function, model_variables[i].name, s->values[i],
-                          "the saved model state gives a non-finite value");
+    bad = first_non_finite_output(s->values);
+    if (bad >= 0)
+        return refuse(comp, function, model_variables[bad].name, s->values[bad],
+                      "the saved model state gives a non-finite value");
     return 1;
 }

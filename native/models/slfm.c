@@ -3,7 +3,7 @@
 #define LINEAR_SYSTEMS 1
 #include "linear_model.h"
 
-fmi2Status model_initialize(const ModelInstance *comp, void *data, const char **unusable) {
+Status model_initialize(const ModelInstance *comp, void *data, const char **unusable) {
     const double *p = comp->s.values;
     double eta_g, k_g, k_s, j_l, j_total, p1, p2, p3, p4, x0[LINEAR_STATES];
     int i;
@@ -24,8 +24,8 @@ fmi2Status model_initialize(const ModelInstance *comp, void *data, const char **
         for (i = 0; i < LINEAR_STATES; i++) x0[i] = p[state_start[i]];
         if (!linear_init(data, a, b, x0)) {
             *unusable = NOT_FINITE;
-            return fmi2Error;
+            return STATUS_ERROR;
         }
     }
-    return fmi2OK;
+    return STATUS_OK;
 }

@@ -128,14 +128,14 @@ static int frequency_roots(const ModelInstance *comp, int link, int count, doubl
     for (i = 1; i < points && found < count; i++) {
         double hi = i == points - 1 ? z_max : first + i * spacing, value = frequency_residual(hi, mu, kappa);
         if (!isfinite(value) || !isfinite(previous)) {
-            log_message(comp, fmi2Error, "parameter link %d tip loads = (%.17g, %.17g) is invalid: the frequency "
+            log_message(comp, STATUS_ERROR, "parameter link %d tip loads = (%.17g, %.17g) is invalid: the frequency "
                         "equation 2.46 is not finite for these dimensionless tip mass and inertia", link + 1, mu, kappa);
             return 0;
         }
         if (signbit(previous) != signbit(value)) {
             double root = bisect(lo, hi, mu, kappa), residual = fabs(frequency_residual(root, mu, kappa));
             if (!(residual <= ROOT_RESIDUAL_LIMIT)) {
-                log_message(comp, fmi2Error, "modes of link %d: the sign change of equation 2.46 near z = %.17g "
+                log_message(comp, STATUS_ERROR, "modes of link %d: the sign change of equation 2.46 near z = %.17g "
                             "is not a root (residual %.3g)", link + 1, root, residual);
                 return 0;
             }
@@ -144,7 +144,7 @@ static int frequency_roots(const ModelInstance *comp, int link, int count, doubl
         previous = value, lo = hi;
     }
     if (found < count) {
-        log_message(comp, fmi2Error, "parameter modes of link %d = %d is invalid: only %d roots of the frequency "
+        log_message(comp, STATUS_ERROR, "parameter modes of link %d = %d is invalid: only %d roots of the frequency "
                     "equation 2.46 found below z = %.3f", link + 1, count, found, z_max);
         return 0;
     }
@@ -584,22 +584,22 @@ static void inertia_extremes(const Dynamics *d, const double *y, double *smalles
 
 /* --- the model interface ---------------------------------------------------------------- */
 
-fmi2Status model_initialize(const ModelInstance *comp, void *data, const char **unusable) {
+Status model_initialize(const ModelInstance *comp, void *data, const char **unusable) {
     Data *m = data;
     const double *p = comp->s.values;
     int k, j, q;
-    if (!parameters_valid(comp)) return fmi2Error;
+    if (!parameters_valid(comp)) return STATUS_ERROR;
     memset(m, 0, sizeof *m);
     set_links(p, m->link);
     if (!usable_scales(m->link)) {
         *unusable = NOT_FINITE;
-        return fmi2Error;
+        return STATUS_ERROR;
     }
     for (k = 0; k < 2; k++)
-        if (!link_modes(comp, k, &m->link[k])) return fmi2Error;
+        if (!link_modes(comp, k, &m->link[k])) return STATUS_ERROR;
     init_dynamics(p, m->link, &m->dyn);
     *unusable = usable_constants(m);
-    if (*unusable != NULL) return fmi2Error;
+    if (*unusable != NULL) return STATUS_ERROR;
     m->rtol = comp->s.tolerance > 0.0 ? comp->s.tolerance : p[IDX_relative_tolerance];
     m->max_steps = (long)p[IDX_max_internal_steps];
     for (k = 0; k < 2; k++) m->y[k] = p[state_start[k]], m->y[m->dyn.n + k] = p[state_start[MAX_Q + k]];
@@ -608,7 +608,7 @@ fmi2Status model_initialize(const ModelInstance *comp, void *data, const char **
             m->y[q] = p[state_start[MODE_SLOT(k, j)]];
             m->y[m->dyn.n + q] = p[state_start[RATE_SLOT(k, j)]];
         }
-    return fmi2OK;
+    return STATUS_OK;
 }
 
 /* r3 = R(theta1) ([l1, w1e] + E1 R(theta2) [l2, w2e]), E1 linearised (thesis eq. 2.30). */
@@ -676,7 +676,7 @@ static void inertia_diagnosis(const Data *m, const double *y, const DopriResult 
                                    "inertia_model = 1, the untruncated kinetic energy, stays positive definite)");
 }
 
-fmi2Status model_step(ModelInstance *comp, double h) {
+Status model_step(ModelInstance *comp, double h) {
     Data *m = comp->data;
     Dynamics *d = &m->dyn;
     int n2 = 2 * d->n, i;
@@ -685,8 +685,8 @@ fmi2Status model_step(ModelInstance *comp, double h) {
     DopriStatus status;
     for (i = 0; i < n2; i++)
         if (!isfinite(m->y[i])) {
-            log_message(comp, fmi2Error, "the state at the start of the step at t = %.17g is not finite", comp->s.time);
-            return fmi2Error;
+            log_message(comp, STATUS_ERROR, "the state at the start of the step at t = %.17g is not finite", comp->s.time);
+            return STATUS_ERROR;
         }
     if (!m->fsal_valid || m->fsal_tau[0] != comp->s.values[IDX_tau1] || m->fsal_tau[1] != comp->s.values[IDX_tau2])
         m->fsal_valid = 0;
@@ -701,19 +701,19 @@ fmi2Status model_step(ModelInstance *comp, double h) {
             snprintf(trials, sizeof trials, " (%ld trials failed, the last because %s)", result.failed_trials,
                      TRIAL_FAILURES[result.last_failure]);
         inertia_diagnosis(m, result.y, &result, diagnosis, sizeof diagnosis);
-        log_message(comp, fmi2Error, "step at t = %.17g with h = %.17g failed: %s%s (internal step %.3g s at %.6g s "
+        log_message(comp, STATUS_ERROR, "step at t = %.17g with h = %.17g failed: %s%s (internal step %.3g s at %.6g s "
                     "into the step)%s; the state is kept at the start of the step", comp->s.time, h,
                     FAILURES[status], trials, result.h_failed, result.t_failed, diagnosis);
-        /* fmi2Error, not fmi2Discard: a master such as fmpy retries a discarded step of the
+        /* an error, not a discard: a master such as fmpy retries a discarded step of the
          * same size forever, and the pythonfmu variant reports these faults as errors too */
-        return fmi2Error;
+        return STATUS_ERROR;
     }
     memcpy(m->y, result.y, sizeof(double) * n2);
     memcpy(m->fsal_f, result.f_end, sizeof(double) * n2);
     memcpy(m->fsal_tau, d->tau, sizeof d->tau);
     m->fsal_valid = 1;
     if (result.next_step >= MIN_INTERNAL_STEP) m->next_step = result.next_step; /* a tiny step must not poison the next */
-    return fmi2OK;
+    return STATUS_OK;
 }
 
 /* --- the model state inside an FMU state ---------------------------------------------- */
@@ -797,16 +797,16 @@ void model_set_states(void *data, const double *x) {
     m->fsal_valid = 0;
 }
 
-fmi2Status model_derivatives(const ModelInstance *comp, const void *data, double *dx) {
+Status model_derivatives(const ModelInstance *comp, const void *data, double *dx) {
     const Data *m = data;
     const double u[2] = {comp->s.values[IDX_tau1], comp->s.values[IDX_tau2]};
     double dy[MAX_Y];
     if (!amm_derivative(m, m->y, u, dy)) {
-        log_message(comp, fmi2Error, "the derivatives at t = %.17g cannot be computed: the inertia matrix B(q) is not "
+        log_message(comp, STATUS_ERROR, "the derivatives at t = %.17g cannot be computed: the inertia matrix B(q) is not "
                     "positive definite at this state%s", comp->s.time,
                     m->dyn.untruncated ? "" : " (too large deflections for the first-order inertia model)");
-        return fmi2Error;
+        return STATUS_ERROR;
     }
     unpack(m, dy, dx);
-    return fmi2OK;
+    return STATUS_OK;
 }

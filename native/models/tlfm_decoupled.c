@@ -37,13 +37,13 @@ static int init_stage(const double *p, int k, LinearSystem *system) {
     return linear_init(system, a, b, x0);
 }
 
-fmi2Status model_initialize(const ModelInstance *comp, void *data, const char **unusable) {
+Status model_initialize(const ModelInstance *comp, void *data, const char **unusable) {
     LinearSystem *systems = data;
     int k;
     for (k = 0; k < STAGES; k++)
         if (!init_stage(comp->s.values, k, &systems[k])) {
             *unusable = NOT_FINITE;
-            return fmi2Error;
+            return STATUS_ERROR;
         }
-    return fmi2OK;
+    return STATUS_OK;
 }

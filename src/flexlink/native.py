@@ -41,7 +41,8 @@ GENERATION_TOOL = "flexlink-fmu (native C99 backend)"
 FMI2_PLATFORMS = {"linux64": ("x86_64-linux",), "win64": ("x86_64-windows",),
                   "darwin64": ("x86_64-darwin", "aarch64-darwin")}
 PLACEHOLDER_GUID = "{00000000-0000-0000-0000-000000000000}"
-FMI3_LAYER = "fmi3.c"  # only in the FMI 3.0 FMUs
+# the adapters of each standard over the version-neutral core: an FMU carries only its own
+ADAPTERS = {False: ("fmi2.c", "fmi2_me.c"), True: ("fmi3.c",)}
 
 _C_ENUMS = {
     "type": {"Real": "TYPE_REAL", "Integer": "TYPE_INTEGER"},
@@ -145,19 +146,19 @@ def _hand_written_sources(model_identifier: str, fmi3: bool) -> list[Path]:
     source = model_source(model_identifier)
     if not source.exists():
         raise FileNotFoundError(f"{model_identifier} has no native model file {source}")
-    framework = [p for p in sorted(FRAMEWORK.glob("*.[ch]")) if fmi3 or p.name != FMI3_LAYER]
+    others = ADAPTERS[not fmi3]
+    framework = [p for p in sorted(FRAMEWORK.glob("*.[ch]")) if p.name not in others]
     return framework + [source]
 
 
 def stage_sources(model_identifier: str, sources: Path, fmi3: bool = False) -> tuple[str, list[str]]:
-    """Write every C source of one FMU flat into `sources`; returns (GUID, .c file names).
-    An FMI 2.0 FMU's sources leave out the FMI 3.0 layer; an FMI 3.0 FMU's carry it and the
-    FMI 2.0 headers it is built on."""
+    """Write every C source of one FMU flat into `sources`; returns (GUID, .c file names):
+    the framework's core with the adapters of one standard (FMI 2.0 or 3.0), the model file
+    and the generated interface."""
     interface = MODELS[model_identifier].interface
     identifier = native_identifier(model_identifier)
     sources.mkdir(parents=True, exist_ok=True)
-    for path in _hand_written_sources(model_identifier, fmi3) + (
-            sorted(FMI_HEADERS.glob("fmi2*.h")) if fmi3 else []):
+    for path in _hand_written_sources(model_identifier, fmi3):
         shutil.copy2(path, sources / path.name)
     (sources / "interface.c").write_text(interface_table(interface))
     c_files = sorted(p.name for p in sources.glob("*.c"))
@@ -221,8 +222,8 @@ def build_description(identifier: str, c_files: list[str]) -> bytes:
 def build_native_fmu_fmi3(model_identifier: str, out_dir: Path, targets=None) -> Path:
     """The same model as an FMI 3.0 FMU (ME and CS), dist/fmi3/<id>_native.fmu, with a
     binary for every FMI 3.0 platform tuple of TARGETS (or only `targets`: the tests build
-    the cross-compiled binaries of one model). The binaries also export the FMI 2.0
-    functions that fmi3.c is built on."""
+    the cross-compiled binaries of one model). The binaries export the fmi3 functions
+    only."""
     interface = MODELS[model_identifier].interface
     identifier = native_identifier(model_identifier)
     with tempfile.TemporaryDirectory(prefix="flexlink_native3_") as tmp:

@@ -26,7 +26,7 @@ from .amm_dynamics import Dynamics, constant_inertia, modal_stiffness_damping
 from .amm_untruncated import UntruncatedDynamics
 from .amm_modes import MAX_MODES, LinkModes, TipBody, link_modes
 from .errors import NOT_FINITE, SINGULAR_INERTIA, SMALLEST_PIVOT, ParameterError, StepError
-from .interface import (NON_NEGATIVE, POSITIVE, ModelInterface, Variable, input_, local,
+from .interface import (NON_NEGATIVE, POSITIVE, Bounds, ModelInterface, Variable, input_, local,
                         mechanical_states, output, parameter, whole)
 from .model import Model
 from .rk import IntegrationError, integrate
@@ -40,6 +40,15 @@ MAX_INTERNAL_STEPS = 10000
 # sides x 7 stages (seconds in C, minutes in Python), never unbounded.
 MAX_INTERNAL_STEPS_LIMIT = 1_000_000
 MIN_INTERNAL_STEP = 1e-12  # s
+# The loosest relative tolerance: beyond about 0.3 the DOPRI5 error control accepts steps
+# that carry the state out of the small-deflection range where B(q) is positive definite
+# (a 1 s step fails at 0.5), so 0.1 keeps a margin. A looser master tolerance is tightened
+# to it.
+MAX_TOLERANCE = 0.1
+# How far DOPRI5's stability region reaches along the negative real axis, in units of its
+# step size: an explicit integrator cannot take internal steps longer than this over the
+# model's fastest rate.
+DOPRI5_STABILITY = 3.3
 # inertia_model values: the De Luca-Siciliano closed form, B(q) to first order in the
 # deflections (reproduces the printed matrices), or the untruncated kinetic energy
 FIRST_ORDER, UNTRUNCATED = 0, 1
@@ -132,7 +141,11 @@ INTERFACE = ModelInterface(
                   "Relative tolerance of the internal DOPRI5 (absolute = the same, in SI "
                   "units), used when the master's fmi2SetupExperiment defines no tolerance; "
                   "a tolerance it defines takes precedence",
-                  DEFAULT_TOLERANCE, bounds=POSITIVE,
+                  DEFAULT_TOLERANCE,
+                  bounds=Bounds(0.0, MAX_TOLERANCE, low_open=True,
+                                why="a looser one lets the error control carry the state out of "
+                                    "the small-deflection range (a master's looser tolerance is "
+                                    "tightened to 0.1)"),
                   provenance="gives < 1e-6 rad against a tight reference"),
         parameter("max_internal_steps", 115, "1",
                   "Most internal steps (accepted + rejected) in one doStep", MAX_INTERNAL_STEPS,
@@ -178,7 +191,36 @@ def usable_constants(p: dict[str, float], link1: LinkModes, link2: LinkModes) ->
     if not all(np.isfinite(a).all() for a in arrays):
         return NOT_FINITE
     pivots = np.diag(np.linalg.cholesky(b0)) ** 2
-    return SINGULAR_INERTIA if pivots.min() < SMALLEST_PIVOT * np.diag(b0).max() else None
+    if pivots.min() < SMALLEST_PIVOT * np.diag(b0).max():
+        return SINGULAR_INERTIA
+    return too_stiff(fastest_rate(b0, *arrays[1:3]), p["max_internal_steps"])
+
+
+def fastest_rate(b0: np.ndarray, stiffness: np.ndarray, damping: np.ndarray) -> float:
+    """A bound on the fastest rate (1/s, the largest |eigenvalue|) of the model linearised at
+    rest, B0 q'' + D q' + K q = 0 with the diagonal K and D over the modal coordinates:
+    sqrt(largest eigenvalue of B0^-1 K) + largest eigenvalue of B0^-1 D (tlfm_amm.c computes
+    the same)."""
+    inverse = np.linalg.inv(b0)
+
+    def largest(diagonal):
+        root = np.sqrt(np.concatenate([[0.0, 0.0], diagonal]))
+        scaled = root[:, None] * inverse * root[None, :]
+        return np.linalg.eigvalsh(scaled).max() if np.isfinite(scaled).all() else math.inf
+
+    return math.sqrt(max(largest(stiffness), 0.0)) + max(largest(damping), 0.0)
+
+
+def too_stiff(rate: float, max_steps: float) -> str | None:
+    """Why a model whose fastest rate is `rate` cannot be integrated, or None: an explicit
+    integrator needs internal steps below DOPRI5_STABILITY / rate, so a default communication
+    step would need more than max_internal_steps of them (tlfm_amm.c words it the same)."""
+    limit = DOPRI5_STABILITY * max_steps / INTERFACE.default_step_size
+    if rate <= limit:
+        return None
+    return (f"makes the model too stiff: its fastest rate at rest is {rate:.3g} 1/s, more than the "
+            f"{limit:.3g} 1/s that max_internal_steps = {max_steps:.0f} explicit steps per {INTERFACE.default_step_size:g} s "
+            f"step can follow (DOPRI5 steps at most {DOPRI5_STABILITY:g} / rate)")
 
 
 def tip_bodies(p: dict[str, float]) -> tuple[TipBody, TipBody]:
@@ -229,7 +271,7 @@ class TLFMAmm(Model):
         self.inertia_model = int(p["inertia_model"])
         self.dynamics = DYNAMICS[self.inertia_model](p, self.link1, self.link2,
                                                      p["modal_damping_ratio"])
-        self.rtol = float(tolerance) if tolerance else float(p["relative_tolerance"])
+        self.rtol = min(float(tolerance), MAX_TOLERANCE) if tolerance else float(p["relative_tolerance"])
         # absolute tolerance = relative tolerance in SI units (rad, m, rad/s, m/s)
         self.atol = np.full(2 * self.dynamics.n, self.rtol)
         self.max_steps = int(p["max_internal_steps"])

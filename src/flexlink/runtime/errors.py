@@ -4,7 +4,7 @@ import math
 
 def number_text(value) -> str:
     """The shortest of %.15g, %.16g and %.17g that reads back as the same double: what the
-    native FMUs print (fmi2.c's number_text), so both variants word a message alike."""
+    native FMUs print (log.c's number_text), so both variants word a message alike."""
     try:
         x = float(value)
     except (TypeError, ValueError, OverflowError):

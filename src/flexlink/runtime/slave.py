@@ -24,6 +24,8 @@ from __future__ import annotations
 import functools
 import json
 import math
+import struct
+import zlib
 from typing import NamedTuple
 
 import numpy as np
@@ -36,6 +38,7 @@ from .model import MEMORY_FIELD, Model
 # A master's time may differ from ours by accumulated rounding; more than this is a mismatch.
 TIME_TOLERANCE = 1e-9
 SAVED_KEYS = ("model", "values", "state", "time", "phase", "memory")
+CRC_SIZE = 4  # the CRC-32 after a serialized state's JSON
 LOG_CATEGORY = "logAll"
 LOG_CATEGORIES = {LOG_CATEGORY: "All messages (pythonfmu delivers a message only under a "
                                 "category the master enabled, so every message has this one)."}
@@ -345,6 +348,9 @@ class SlaveCore:
                 1.0, abs(self._time)):
             return (f"currentCommunicationPoint {current_time!r} does not match the FMU time "
                     f"{self._time!r}")
+        if not math.isfinite(current_time + step_size):
+            return (f"the step would end at t + h = {number_text(current_time)} + {number_text(step_size)}, "
+                    "which overflows to infinity; the state is kept")
         return None
 
     # --- FMU state: the independent state only, every field checked on the way in ------
@@ -467,19 +473,33 @@ class SlaveCore:
         return numbers
 
 
+def _sealed(text: bytes) -> bytes:
+    """`text` and its CRC-32 (ISO-HDLC, as the native state layout: zlib.crc32, u32
+    little-endian), which catches accidental damage before the fields are checked."""
+    return text + struct.pack("<I", zlib.crc32(text))
+
+
 def state_to_bytes(state: dict) -> bytes:
-    # repr-exact floats: JSON round-trips doubles bit for bit
+    """A serialized FMU state: the state as JSON (repr-exact floats round-trip doubles bit
+    for bit), then its CRC-32."""
     try:
-        return json.dumps(state, allow_nan=False).encode("utf-8")
+        return _sealed(json.dumps(state, allow_nan=False).encode("utf-8"))
     except Exception:  # never raise into pythonfmu; set_fmu_state refuses the marker
-        return b'{"model": "<unserialisable state>"}'
+        return _sealed(b'{"model": "<unserialisable state>"}')
 
 
 def state_from_bytes(blob: bytes):
     """The saved state, or a marker that set_fmu_state rejects with a message."""
     try:
+        blob = bytes(blob)
+        if len(blob) < CRC_SIZE:
+            return Unreadable(f"{len(blob)} bytes are too few for an FMU state and its CRC-32")
+        text, (stored,) = blob[:-CRC_SIZE], struct.unpack("<I", blob[-CRC_SIZE:])
+        if zlib.crc32(text) != stored:
+            return Unreadable(f"the FMU state is damaged: its CRC-32 is {stored:08x}, the bytes give "
+                              f"{zlib.crc32(text):08x}")
         # integers are read as floats: a 400-digit integer becomes inf (refused as not
         # finite) instead of an int that no float conversion or repr can take
-        return json.loads(bytes(blob).decode("utf-8"), parse_int=float)
+        return json.loads(text.decode("utf-8"), parse_int=float)
     except Exception as error:  # bad UTF-8 or JSON, nesting too deep, ...
         return Unreadable(described(error))
