@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: venv system-packages fmus validate test bench fuzz clean
+.PHONY: venv system-packages fmus validate test test-fast bench fuzz clean
 
 venv: $(STAMP)
 
@@ -40,9 +40,14 @@ fmus: $(STAMP)
 validate: fmus
 	$(BIN)/flexlink validate --dist dist --report report --junit report/junit.xml
 
-# system-packages first: the venv itself needs python3-venv
+# system-packages first: the venv itself needs python3-venv. `test` is the whole suite and
+# lists its slowest tests; `test-fast` leaves out the tests marked slow (pyproject.toml), for
+# the edit loop.
 test: system-packages $(STAMP)
-	$(BIN)/pytest -q
+	$(BIN)/pytest -q --durations=15
+
+test-fast: system-packages $(STAMP)
+	$(BIN)/pytest -q -m "not slow"
 
 bench: fmus
 	$(BIN)/python bench/run.py

@@ -1,47 +1,80 @@
-"""Shared fixtures: the FMUs are built once per test session into a temporary folder, so the
-tests never depend on (or overwrite) dist/."""
+"""Shared fixtures: the FMUs and C test hosts of the current sources, from the test cache
+(tests/fmu_cache.py) or built into it, so the tests never depend on (or overwrite) dist/;
+the Wine prefix that runs the Windows host; the native binaries unpacked."""
 from __future__ import annotations
 
+import os
+import subprocess
+from functools import partial
 from pathlib import Path
 
 import pytest
+from fmu_cache import FmuCache, fmi3_targets
+from host_support import run
 
 from flexlink.build import build_python_fmu
 from flexlink.catalog import MODELS
-from flexlink.native import build_native_fmu, build_native_fmu_fmi3, compile_host
+from flexlink.native import build_native_fmu, build_native_fmu_fmi3, compile_host, unpack
+from flexlink.paths import CHECKOUT
 
 
 @pytest.fixture(scope="session")
-def python_fmus(tmp_path_factory) -> dict[str, Path]:
-    """model identifier -> path of a freshly built pythonfmu FMU."""
-    out = tmp_path_factory.mktemp("dist") / "python"
-    return {model: build_python_fmu(model, out) for model in MODELS}
+def fmu_cache() -> FmuCache:
+    return FmuCache()
 
 
 @pytest.fixture(scope="session")
-def native_fmus(tmp_path_factory) -> dict[str, Path]:
-    """model identifier -> path of a freshly built native (C) FMU."""
-    out = tmp_path_factory.mktemp("dist") / "native"
-    return {model: build_native_fmu(model, out) for model in MODELS}
-
-
-CROSS_COMPILED = "flexlink_tlfm_amm"
+def python_fmus(fmu_cache) -> dict[str, Path]:
+    """model identifier -> path of a pythonfmu FMU of the current sources."""
+    return {model: fmu_cache.get(f"python-{model}", partial(build_python_fmu, model)) for model in MODELS}
 
 
 @pytest.fixture(scope="session")
-def fmi3_fmus(tmp_path_factory) -> dict[str, Path]:
-    """model identifier -> path of a freshly built FMI 3.0 native FMU. Only the AMM's carries
-    every platform tuple (test_fmi3.py runs it on each); the others only x86_64-linux, which
-    saves the test session about 50 s of cross-compiling."""
-    out = tmp_path_factory.mktemp("dist") / "fmi3"
-    return {model: build_native_fmu_fmi3(model, out, None if model == CROSS_COMPILED else ("x86_64-linux",))
+def native_fmus(fmu_cache) -> dict[str, Path]:
+    """model identifier -> path of a native (C) FMU of the current sources."""
+    return {model: fmu_cache.get(f"native-{model}", partial(build_native_fmu, model)) for model in MODELS}
+
+
+@pytest.fixture(scope="session")
+def fmi3_fmus(fmu_cache) -> dict[str, Path]:
+    """model identifier -> path of an FMI 3.0 native FMU of the current sources."""
+    return {model: fmu_cache.get(f"fmi3-{model}", lambda out, m=model: build_native_fmu_fmi3(m, out, fmi3_targets(m)))
             for model in MODELS}
 
 
 @pytest.fixture(scope="session")
-def host(tmp_path_factory) -> Path:
+def host(fmu_cache) -> Path:
     """The C test host (native/host/host.c) for this machine."""
-    return compile_host(tmp_path_factory.mktemp("host") / "host")
+    return fmu_cache.get("host-x86_64-linux", lambda out: compile_host(out / "host"))
+
+
+@pytest.fixture(scope="session")
+def windows_host(fmu_cache) -> Path:
+    return fmu_cache.get("host-x86_64-windows", lambda out: compile_host(out / "host.exe", "x86_64-windows"))
+
+
+@pytest.fixture(scope="session")
+def aarch64_host(fmu_cache) -> Path:
+    return fmu_cache.get("host-aarch64-linux", lambda out: compile_host(out / "host", "aarch64-linux"))
+
+
+@pytest.fixture(scope="session")
+def wine():
+    """The environment of one Wine prefix, kept in build/ across sessions: creating it takes
+    10-25 s, using it a second. The wineserver is stopped at the end."""
+    env = {**os.environ, "WINEPREFIX": str(CHECKOUT / "build" / "wine-prefix"), "WINEDEBUG": "-all",
+           "WINEDLLOVERRIDES": "mscoree,mshtml="}  # no Mono or Gecko installer on first start
+    (CHECKOUT / "build").mkdir(exist_ok=True)  # a fresh clone has none; wine makes only the last level
+    run(["wineboot", "--init"], env=env)
+    yield env
+    subprocess.run(["wineserver", "-k"], env=env, capture_output=True)
+
+
+@pytest.fixture(scope="session")
+def unpacked(native_fmus, tmp_path_factory):
+    """model -> (binary, GUID) of each native FMU, extracted once."""
+    root = tmp_path_factory.mktemp("unpacked")
+    return {model: unpack(fmu, root / model)[:2] for model, fmu in native_fmus.items()}
 
 
 @pytest.fixture

@@ -14,10 +14,9 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi3 import FMU3Model, FMU3Slave
 from fmpy.validation import validate_fmu
 from native_support import assert_matches_reference, pulse_scenario
-from test_model_exchange import CASES, case, cvode_errors, input_table
-from test_native_host import run_host
-from test_platforms import (AARCH64_SYSROOT, MACHO_LINKER_SYMBOLS, aarch64_host, exports,  # noqa: F401
-                            header_functions, llvm, mach_header, run, table, windows_host, windows_path, wine)
+from host_support import (AARCH64_SYSROOT, MACHO_LINKER_SYMBOLS, exports, header_functions, llvm, mach_header, run,
+                          run_host, table, windows_path)
+from shared_cases import CASES, case, cvode_errors, input_table
 
 from flexlink.catalog import MODELS
 from flexlink.harness.cases import dist_fmus
@@ -152,7 +151,7 @@ def test_the_harness_runs_fmi3_in_both_interfaces(fmi3_fmus, tmp_path):
         ("fmi3/flexlink_slfm_native FMI 3.0 ME", "ModelExchange")]
 
 
-# --- every FMI 3.0 platform tuple (the fixtures and checks of test_platforms.py) -----------
+# --- every FMI 3.0 platform tuple (the checks of test_platforms.py) -----------------------
 
 def fmi3_functions() -> set[str]:
     """Every function fmi3Functions.h declares: the standard's list."""
@@ -196,6 +195,7 @@ def test_darwin_dylibs_export_the_fmi_functions_and_use_only_libsystem(target, a
     assert [line.split()[0] for line in used[1:]] == [dylib.name, "/usr/lib/libSystem.B.dylib"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("model", sorted(MODELS))
 def test_c_host_drives_the_fmi3_functions_under_valgrind(model, fmi3_fmus, host, tmp_path):
     """The C host's fmi3 mode: instantiate, initialise, step the pulse, then replay a rollback,
@@ -205,6 +205,7 @@ def test_c_host_drives_the_fmi3_functions_under_valgrind(model, fmi3_fmus, host,
     assert_matches_reference(model, times, outputs)
 
 
+@pytest.mark.slow
 def test_windows_dll_in_the_windows_host_under_wine(fmi3_fmus, wine, windows_host, tmp_path):
     """The AMM, the most numerics, through its fmi3 functions."""
     model = "flexlink_tlfm_amm"
@@ -214,6 +215,7 @@ def test_windows_dll_in_the_windows_host_under_wine(fmi3_fmus, wine, windows_hos
     assert_matches_reference(model, times, outputs)
 
 
+@pytest.mark.slow
 def test_aarch64_binary_in_the_aarch64_host_under_qemu(fmi3_fmus, aarch64_host, tmp_path):
     model = "flexlink_tlfm_amm"
     library, token, _ = unpack(fmi3_fmus[model], tmp_path / "fmu", "aarch64-linux")

@@ -9,6 +9,8 @@ import pytest
 from flexlink.catalog import MODELS
 from fuzz_targets import native_targets, run
 
+pytestmark = pytest.mark.slow  # a fuzz campaign
+
 # About 25 s on this 2-core machine for the three models together, the sanitized build included.
 EXAMPLES = {"flexlink_slfm": 150, "flexlink_tlfm_decoupled": 120, "flexlink_tlfm_amm": 150}
 STEPS = 40

@@ -8,6 +8,8 @@ import pytest
 from flexlink.catalog import MODELS
 from fuzz_targets import python_targets, run
 
+pytestmark = pytest.mark.slow  # a fuzz campaign
+
 EXAMPLES = 25
 STEPS = 25
 

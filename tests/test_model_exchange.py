@@ -12,49 +12,12 @@ import numpy as np
 import pytest
 from fmpy import simulate_fmu
 from fmpy.validation import validate_fmu
+from host_support import FMI_ERROR, FMI_OK, run_host
+from host_support import table as host_table
 from native_support import pulse_scenario
-from test_native_host import FMI_ERROR, FMI_OK, run_host, unpacked  # noqa: F401 (fixture)
-from test_platforms import table as host_table
+from shared_cases import CASES, case, cvode_errors, input_table
 
 from flexlink.catalog import MODELS
-from flexlink.harness.refdata import load_reference
-from flexlink.harness.scenario import load_scenario
-from flexlink.paths import HARNESS
-
-CASES = [(model, f"{model.removeprefix('flexlink_')}_{shape}") for model in sorted(MODELS)
-         for shape in ("pulse", "square")]
-
-# CVode (BDF) keeps each step's local error below rtol |x| + atol with atol = rtol * nominal
-# (fmpy's setting); the global error of these damped systems stays within two orders of
-# magnitude of that, so an output may differ from the reference by 100 rtol (max|ref| + 1)
-# in SI units. At rtol = 1e-9 that is 1e-7 to 3e-7: a 1 % parameter change moves some
-# output by 1e-6 or more in every model (test_a_one_percent_change_fails_the_bound).
-CVODE_RTOL = 1e-9
-CVODE_FACTOR = 100.0
-
-
-def case(name: str, model: str):
-    scenario = load_scenario(HARNESS / name / "scenario.toml")
-    return scenario, load_reference(scenario, model).data
-
-
-def input_table(scenario, model: str) -> np.ndarray:
-    return np.genfromtxt(scenario.folder / f"{model}_in.csv", delimiter=",", names=True)
-
-
-def cvode_errors(fmu, model, name, start_values=None, fmi_type="ModelExchange"):
-    """max |FMU - reference| of each output, and the bound each must meet."""
-    scenario, reference = case(name, model)
-    outputs = [v.name for v in MODELS[model].interface.outputs]
-    result = simulate_fmu(str(fmu), fmi_type=fmi_type, solver="CVode", relative_tolerance=CVODE_RTOL,
-                          input=input_table(scenario, model), output=outputs,
-                          output_interval=scenario.grid.step, stop_time=scenario.grid.stop,
-                          start_values=start_values or {}, **({"record_events": False} if fmi_type == "ModelExchange" else {}))
-    assert np.allclose(result["time"], reference["time"], rtol=0, atol=1e-9)
-    errors = {n: np.max(np.abs(result[n] - reference[n])) for n in outputs}
-    bounds = {n: CVODE_FACTOR * CVODE_RTOL * (np.max(np.abs(reference[n])) + 1.0) for n in outputs}
-    return errors, bounds
-
 
 @pytest.mark.parametrize("model", sorted(MODELS))
 def test_validate_fmu_reports_nothing(model, native_fmus):
@@ -158,6 +121,7 @@ def me_scenario(model, unpacked):
     return scenario
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("model", sorted(MODELS))
 def test_host_rk4_is_the_rk4_recursion_of_the_python_model(model, host, unpacked, tmp_path):
     """RK4 at a fixed step is not exact (the decoupled elbow has a 521 1/s eigenvalue), so
@@ -174,6 +138,7 @@ ME_MISUSE = {"me_set_states_before_initialisation", "me_set_time_before_initiali
              "me_set_states_in_event_mode", "me_completed_step_in_event_mode", "me_get_states_of_cosimulation"}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("model", sorted(MODELS))
 def test_host_model_exchange_misuse_is_refused_with_a_message(model, host, unpacked, tmp_path):
     output = run_host(host, me_scenario(model, unpacked), "me_misuse", tmp_path)

@@ -1,6 +1,6 @@
 """The native FMUs as files: what a tool reads before it runs anything, their independence
-from Python, reproducibility, recompilation from the shipped sources, and agreement with
-the pythonfmu variant."""
+from Python, recompilation from the shipped sources, and agreement with the pythonfmu
+variant (reproducibility: tests/test_fmu_cache.py)."""
 from __future__ import annotations
 
 import re
@@ -15,7 +15,7 @@ from fmpy.validation import validate_fmu
 
 from flexlink.catalog import MODELS
 from flexlink.harness.signals import input_table
-from flexlink.native import build_native_fmu, native_identifier, unpack
+from flexlink.native import native_identifier, unpack
 from native_support import pulse_case
 
 C_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
@@ -72,12 +72,6 @@ def test_binary_needs_no_python(model, native_fmus, tmp_path):
     assert "python" not in linked.lower()
     libraries = {line.split()[0] for line in linked.splitlines() if line.strip()}
     assert {name.split(".so")[0] for name in libraries} <= {"linux-vdso", "libm", "libc", "/lib64/ld-linux-x86-64"}
-
-
-def test_build_is_reproducible(native_fmus, tmp_path):
-    model = "flexlink_slfm"
-    again = build_native_fmu(model, tmp_path)
-    assert again.read_bytes() == native_fmus[model].read_bytes()
 
 
 def test_guid_follows_the_sources(native_fmus, tmp_path):

@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 from fmi_session import FmuSession
 from fmpy.fmi1 import FMICallException
+from shared_cases import AMM, DECOUPLED, SLFM, UNUSABLE
 from state_blob import Blob
 
 from flexlink.catalog import MODELS
 from flexlink.runtime import slfm, tlfm_decoupled
 from flexlink.runtime.errors import ParameterError, StepError, number_text
 
-SLFM, DECOUPLED, AMM = "flexlink_slfm", "flexlink_tlfm_decoupled", "flexlink_tlfm_amm"
 
 
 @pytest.fixture
@@ -96,23 +96,6 @@ def test_step_past_the_double_range_is_an_error_that_keeps_the_state(native, h):
 
 
 # --- parameters that pass their rules but give no usable model ---------------------------
-
-# (model, parameters, the parameter to name, why): each value is finite and inside its rule
-UNUSABLE = [
-    (SLFM, {"gear_ratio": 1e200}, "gear_ratio", "gives derived matrices or frequencies that are not finite"),
-    # J_eq + J_m K_g^2 eta_g = 1e-200 and J_l = 1e-200: p4 = K_s (J_l + J) / (J_l J) overflows
-    (SLFM, {"link_inertia": 1e-200, "hub_inertia": 1e-200, "rotor_inertia": 0.0}, "hub_inertia",
-     "gives derived matrices or frequencies that are not finite"),
-    (DECOUPLED, {"elbow_hub_acc_per_volt": 1e308, "elbow_hub_acc_per_deflection": 1e308},
-     "elbow_hub_acc_per_deflection", "gives derived matrices or frequencies that are not finite"),
-    (AMM, {"theta1_dot_start": 1e300}, "theta1_dot_start", "gives a non-finite initial energy"),
-    (AMM, {"link2_length": 1e200}, "link2_length", "gives derived matrices or frequencies that are not finite"),
-    (AMM, {"link1_density": 1e-200, "link1_length": 1e-200}, "link1_length",
-     "gives derived matrices or frequencies that are not finite"),
-    # hub 2 outweighs the links by 1e31: B0's smallest pivot is 1e-31 of its largest entry
-    (AMM, {"hub2_mass": 1e30}, "hub2_mass", "gives an inertia matrix B0 that is singular in double precision"),
-]
-
 
 @pytest.mark.parametrize("model, parameters, culprit, reason", UNUSABLE)
 def test_unusable_parameters_are_refused_alike_naming_one(native, model, parameters, culprit, reason):

@@ -7,19 +7,14 @@ every way the issue lists.
 """
 from __future__ import annotations
 
-import subprocess
-
-import numpy as np
 import pytest
+from host_support import FMI_ERROR, FMI_OK, run_host, table
 from native_support import assert_matches_reference, pulse_scenario
 
 from flexlink.catalog import MODELS
-from flexlink.native import HostScenario, unpack
+from flexlink.native import HostScenario
 from flexlink.runtime.errors import ParameterError
 
-VALGRIND = ["valgrind", "--quiet", "--error-exitcode=1", "--leak-check=full",
-            "--errors-for-leak-kinds=definite,indirect"]
-FMI_OK, FMI_ERROR = 0, 3
 
 # Non-physical parameter values; each is checked to be refused by the Python model too.
 INVALID = {
@@ -33,32 +28,13 @@ INVALID = {
 }
 
 
-@pytest.fixture(scope="session")
-def unpacked(native_fmus, tmp_path_factory):
-    """model -> (binary, GUID) of each native FMU, extracted once."""
-    root = tmp_path_factory.mktemp("unpacked")
-    return {model: unpack(fmu, root / model)[:2] for model, fmu in native_fmus.items()}
-
-
-def run_host(host, scenario: HostScenario, mode: str, folder) -> str:
-    path = scenario.write(folder / f"{mode}.txt")
-    result = subprocess.run(VALGRIND + [str(host), str(path), mode], capture_output=True, text=True)
-    assert result.returncode == 0, result.stderr[-3000:]
-    return result.stdout
-
-
+@pytest.mark.slow
 @pytest.mark.parametrize("model", sorted(MODELS))
 def test_host_run_matches_reference_and_replays(model, host, unpacked, tmp_path):
     scenario = pulse_scenario(model, *unpacked[model])
-    lines = run_host(host, scenario, "run", tmp_path).splitlines()
-    checks = [line for line in lines if line.startswith("#")]
-    assert checks == ["# rollback to the saved state replays bit for bit",
-                      "# the deserialised state replays bit for bit",
-                      "# a reset replays bit for bit"]
-    table = np.array([[float(x) for x in line.split(",")] for line in lines[1:] if not line.startswith("#")])
-    assert table.shape == (scenario.steps + 1, 1 + len(scenario.outputs))
-    outputs = {v.name: table[:, 1 + k] for k, v in enumerate(MODELS[model].interface.outputs)}
-    assert_matches_reference(model, table[:, 0], outputs)
+    times, outputs = table(run_host(host, scenario, "run", tmp_path), model)  # with the three replays
+    assert len(times) == scenario.steps + 1 and len(outputs) == len(scenario.outputs)
+    assert_matches_reference(model, times, outputs)
 
 
 def misuse_scenario(model: str, unpacked) -> HostScenario:
@@ -84,6 +60,7 @@ SUCCEEDS = {"exit_initialisation_after_correction", "deserialize_own", "set_own_
 SILENT = {"instantiate_null_callbacks", "null_instance", "do_step_without_logger"}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("model", sorted(MODELS))
 def test_host_misuse_is_refused_with_a_message(model, host, unpacked, tmp_path):
     scenario = misuse_scenario(model, unpacked)

@@ -13,92 +13,22 @@ harness bounds, and the host's rollback, deserialisation and reset replays must 
 """
 from __future__ import annotations
 
-import os
 import re
-import subprocess
 import zipfile
 
-import numpy as np
 import pytest
-from fmpy import read_model_description
+from host_support import (AARCH64_SYSROOT, MACHO_LINKER_SYMBOLS, expected_exports, exports, llvm, mach_header,
+                          run, table, windows_path)
 from native_support import assert_matches_reference, pulse_scenario
 
 from flexlink.catalog import MODELS
-from flexlink.native import FMI_HEADERS, compile_host, native_identifier, stage_sources, unpack
-from flexlink.paths import CHECKOUT
+from flexlink.native import FMI_HEADERS, native_identifier, stage_sources, unpack
 from flexlink.toolchain import TARGETS, compile_native
-
-REPLAYS = ["# rollback to the saved state replays bit for bit",
-           "# the deserialised state replays bit for bit",
-           "# a reset replays bit for bit"]
-AARCH64_SYSROOT = "/usr/aarch64-linux-gnu"  # Debian's libc6-arm64-cross
-# The Mach-O linker (zig's) defines these two in every dylib and exports them; they are the
-# image's own header and DSO handle, not code, and it ignores -exported_symbols_list.
-MACHO_LINKER_SYMBOLS = {"__mh_dylib_header", "___dso_handle"}
-
-
-def header_functions(section: str) -> set[str]:
-    """The fmi2 functions fmi2Functions.h declares in one section ("Common", "Model
-    Exchange", "Co-Simulation"): the standard's list, read from the header fmpy ships."""
-    text = (FMI_HEADERS / "fmi2Functions.h").read_text()
-    declarations = text[text.index("FMI2_Export fmi2"):]  # the #defines above repeat the titles
-    common, rest = declarations.split("Functions for FMI2 for Model Exchange", 1)
-    model_exchange, co_simulation = rest.split("Functions for FMI2 for Co-Simulation", 1)
-    body = {"Common": common, "Model Exchange": model_exchange, "Co-Simulation": co_simulation}[section]
-    return set(re.findall(r"FMI2_Export\s+fmi2\w+TYPE\s+(fmi2\w+);", body))
-
-
-def expected_exports(fmu) -> set[str]:
-    description = read_model_description(str(fmu))
-    names = header_functions("Common")
-    names |= header_functions("Co-Simulation") if description.coSimulation else set()
-    names |= header_functions("Model Exchange") if description.modelExchange else set()
-    return names
-
-
-def table(stdout: str, model: str):
-    """The host's CSV (time, then every output) as times and outputs by name."""
-    lines = stdout.splitlines()
-    assert [line for line in lines if line.startswith("#")] == REPLAYS
-    rows = np.array([[float(x) for x in line.split(",")] for line in lines[1:]
-                     if not line.startswith("#")])
-    return rows[:, 0], {v.name: rows[:, 1 + k] for k, v in enumerate(MODELS[model].interface.outputs)}
-
-
-def run(command, **kwargs) -> str:
-    result = subprocess.run(command, capture_output=True, text=True, timeout=300, **kwargs)
-    assert result.returncode == 0, result.stderr[-3000:]
-    return result.stdout
 
 
 # --- win64 under Wine -----------------------------------------------------------------------
 
-@pytest.fixture(scope="session")
-def wine():
-    """The environment of one Wine prefix, kept in build/ across sessions: creating it takes
-    10-25 s, using it a second. The wineserver is stopped at the end."""
-    env = {**os.environ, "WINEPREFIX": str(CHECKOUT / "build" / "wine-prefix"), "WINEDEBUG": "-all",
-           "WINEDLLOVERRIDES": "mscoree,mshtml="}  # no Mono or Gecko installer on first start
-    (CHECKOUT / "build").mkdir(exist_ok=True)  # a fresh clone has none; wine makes only the last level
-    run(["wineboot", "--init"], env=env)
-    yield env
-    subprocess.run(["wineserver", "-k"], env=env, capture_output=True)
-
-
-@pytest.fixture(scope="session")
-def windows_host(tmp_path_factory):
-    return compile_host(tmp_path_factory.mktemp("host-win64") / "host.exe", "x86_64-windows")
-
-
-@pytest.fixture(scope="session")
-def aarch64_host(tmp_path_factory):
-    return compile_host(tmp_path_factory.mktemp("host-aarch64") / "host", "aarch64-linux")
-
-
-def windows_path(path) -> str:
-    return "Z:" + str(path).replace("/", "\\")  # Wine maps drive Z: to /
-
-
+@pytest.mark.slow
 @pytest.mark.parametrize("model", sorted(MODELS))
 def test_win64_dll_in_the_windows_host_under_wine(model, native_fmus, wine, windows_host, tmp_path):
     host = windows_host
@@ -110,6 +40,7 @@ def test_win64_dll_in_the_windows_host_under_wine(model, native_fmus, wine, wind
 
 # --- Linux aarch64 under QEMU ---------------------------------------------------------------
 
+@pytest.mark.slow
 @pytest.mark.parametrize("model", sorted(MODELS))
 def test_aarch64_linux_binary_in_the_aarch64_host_under_qemu(model, aarch64_host, tmp_path):
     host = aarch64_host
@@ -125,17 +56,6 @@ def test_aarch64_linux_binary_in_the_aarch64_host_under_qemu(model, aarch64_host
 
 
 # --- darwin64: built and inspected --------------------------------------------------------
-
-def llvm(tool: str, *args) -> str:
-    return run([f"llvm-{tool}", *args])
-
-
-def mach_header(dylib, arch: str) -> list[str]:
-    """cputype, filetype and flags of one slice's Mach header."""
-    lines = llvm("objdump", "--macho", "--private-header", f"--arch={arch}", str(dylib)).splitlines()
-    fields = lines[lines.index(next(l for l in lines if l.strip().startswith("magic"))) + 1].split()
-    return [fields[1], fields[4], *fields[7:]]
-
 
 @pytest.mark.parametrize("model", sorted(MODELS))
 def test_darwin64_dylib_is_universal_and_exports_only_fmi2(model, native_fmus, tmp_path):
@@ -162,14 +82,6 @@ def test_darwin64_dylib_is_universal_and_exports_only_fmi2(model, native_fmus, t
 
 
 # --- every platform: exports and warnings --------------------------------------------------
-
-def exports(binary, platform: str) -> set[str]:
-    if platform == "linux64":
-        symbols = llvm("nm", "--dynamic", "--defined-only", "--extern-only", str(binary))
-        return {line.split()[-1] for line in symbols.splitlines() if line.strip()}
-    table = llvm("objdump", "-p", str(binary)).split("Export Table:", 1)[1].split("\n\n", 1)[0]
-    return set(re.findall(r"^\s+\d+\s+0x[0-9a-f]+\s+(\w+)$", table, re.M))
-
 
 @pytest.mark.parametrize("platform", ["linux64", "win64"])
 def test_linux64_and_win64_export_exactly_the_fmi2_functions(platform, native_fmus, tmp_path):

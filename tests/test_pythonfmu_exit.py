@@ -11,10 +11,13 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import pytest
+from host_support import table
 from native_support import assert_matches_reference, pulse_scenario, pythonfmu_host_environment
-from test_platforms import table
 
 from flexlink.native import unpack
+
+pytestmark = pytest.mark.slow  # valgrind
 
 VALGRIND = ["valgrind", "--error-limit=no"]
 DEFECT = "finalizePythonInterpreter"  # the frame valgrind reports the use of freed memory in

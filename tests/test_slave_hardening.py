@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmpy import read_model_description
-from test_native_hardening import UNUSABLE
+from shared_cases import UNUSABLE
 
 from flexlink.catalog import MODELS
 from flexlink.runtime import slave as slave_module

@@ -226,6 +226,7 @@ def dask_cluster():
             process.wait()
 
 
+@pytest.mark.slow
 def test_cli_on_an_external_scheduler(tmp_path, capsys, native_fmus, dask_cluster):
     path = amm_spec(tmp_path, native_fmus["flexlink_tlfm_amm"], PAYLOAD_LHS.replace("24", "10"))
     code, out, err = run_cli(capsys, "sweep", path, "--out", tmp_path / "out", "--scheduler",
@@ -244,6 +245,7 @@ def test_cli_on_an_external_scheduler(tmp_path, capsys, native_fmus, dask_cluste
         assert f'src="{image}"' in page and (tmp_path / "out" / image).stat().st_size > 5000
 
 
+@pytest.mark.slow
 def test_worker_killed_mid_sweep_loses_and_duplicates_no_row(tmp_path, native_fmus, dask_cluster):
     from distributed import Client
     path = amm_spec(tmp_path, native_fmus["flexlink_tlfm_amm"], PAYLOAD_LHS.replace("24", "40"))
@@ -295,6 +297,7 @@ def crashing_fmu(folder: Path) -> Path:
     return Path(FmuBuilder.build_FMU(script, dest=folder / "sweep_crasher.fmu"))
 
 
+@pytest.mark.slow
 def test_run_that_crashes_its_worker_is_a_failed_row(tmp_path, dask_cluster):
     path = write_spec(tmp_path, f"""
         start = 0.0
@@ -314,6 +317,7 @@ def test_run_that_crashes_its_worker_is_a_failed_row(tmp_path, dask_cluster):
     assert table["y.final"][0] == pytest.approx(1.01)  # u + t + h at the last step, t = 0.009
 
 
+@pytest.mark.slow
 def test_local_cluster_with_one_worker_gives_the_same_rows(tmp_path, native_fmus):
     path = amm_spec(tmp_path, native_fmus["flexlink_tlfm_amm"], PAYLOAD_LHS.replace("24", "8"))
     spec = load_spec(path)

@@ -15,10 +15,14 @@ import sys
 import sysconfig
 from pathlib import Path
 
+import pytest
+
 from flexlink import __version__
 from flexlink.catalog import MODELS
 from flexlink.paths import CHECKOUT
 from flexlink.harness.scenario import find_scenarios
+
+pytestmark = pytest.mark.slow  # builds and installs a wheel
 
 
 def run(command, cwd, env, expect=0) -> subprocess.CompletedProcess:

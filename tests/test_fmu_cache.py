@@ -1,0 +1,54 @@
+"""The test cache (tests/fmu_cache.py) holds what a build of the current sources gives: one
+FMU of each kind and the C host, built here for real, equal the cached ones. This also
+proves the builds reproducible (same sources, same bytes), and that the cache's digest
+covers what the builders read."""
+from __future__ import annotations
+
+import inspect
+import subprocess
+import zipfile
+from pathlib import Path
+
+from fmu_cache import builder_files, fmi3_targets
+
+from flexlink.build import build_python_fmu
+from flexlink.catalog import MODELS
+from flexlink.native import build_native_fmu, build_native_fmu_fmi3, compile_host
+from flexlink.paths import CHECKOUT
+
+MODEL = "flexlink_slfm"
+
+
+def members(fmu: Path) -> dict[str, bytes]:
+    with zipfile.ZipFile(fmu) as archive:
+        return {name: archive.read(name) for name in archive.namelist()}
+
+
+def test_a_fresh_native_build_is_the_cached_fmu_byte_for_byte(native_fmus, tmp_path):
+    assert build_native_fmu(MODEL, tmp_path).read_bytes() == native_fmus[MODEL].read_bytes()
+
+
+def test_a_fresh_fmi3_build_is_the_cached_fmu_byte_for_byte(fmi3_fmus, tmp_path):
+    fresh = build_native_fmu_fmi3(MODEL, tmp_path, fmi3_targets(MODEL))
+    assert fresh.read_bytes() == fmi3_fmus[MODEL].read_bytes()
+
+
+def test_a_fresh_pythonfmu_build_has_the_cached_contents(python_fmus, tmp_path):
+    """pythonfmu stamps its zip entries with the build time: the entries are compared."""
+    assert members(build_python_fmu(MODEL, tmp_path)) == members(python_fmus[MODEL])
+
+
+def test_a_fresh_host_is_the_cached_host(host, tmp_path):
+    assert compile_host(tmp_path / "host").read_bytes() == host.read_bytes()
+
+
+def test_the_digest_covers_the_builders_sources_and_templates():
+    covered = set(builder_files())
+    builders = {Path(inspect.getsourcefile(f)) for f in (build_python_fmu, build_native_fmu, build_native_fmu_fmi3)}
+    models = {Path(inspect.getsourcefile(MODELS[m])) for m in MODELS}
+    # the C sources of the FMUs and the host, and the slave template, wherever they live
+    tracked = subprocess.run(["git", "ls-files", "--", "src", "native", "fmus", "dev"], cwd=CHECKOUT,
+                             capture_output=True, text=True, check=True).stdout.split()
+    c_sources_and_templates = {CHECKOUT / name for name in tracked if name.endswith((".c", ".h", ".in"))}
+    assert any(p.suffix == ".in" for p in c_sources_and_templates)
+    assert builders | models | c_sources_and_templates <= covered
