@@ -7,7 +7,10 @@ import textwrap
 import zipfile
 from pathlib import Path
 
+import numpy as np
+
 from flexlink.cli import main
+from flexlink.harness.csvio import read_csv
 
 REPO = Path(__file__).resolve().parents[1]
 HARNESS = REPO / "harness"
@@ -62,3 +65,26 @@ def misbehaving_fmu(folder: Path, name: str, do_step_body: str) -> Path:
     script = folder / f"{name}.py"
     script.write_text("\n".join(lines))
     return Path(FmuBuilder.build_FMU(script, dest=folder / f"{name}.fmu"))
+
+
+# Regenerated references differ from the committed ones in the last bits (BLAS/LAPACK and
+# numpy's SIMD kernels vary by processor), so values are compared within this fraction of
+# each output's range: far below every harness bound (1e-9 rad and looser).
+SAME_NUMBER_RELATIVE = 1e-12
+
+
+def assert_same_reference_csv(fresh: Path, committed: Path) -> None:
+    """The same reference file up to rounding: the same header (names, order, quoting) and
+    row count byte for byte, every field written as the shortest repr of its float (the
+    number format), and every value within SAME_NUMBER_RELATIVE of its column's range."""
+    fresh_lines = Path(fresh).read_text().splitlines()
+    committed_lines = Path(committed).read_text().splitlines()
+    assert fresh_lines[0] == committed_lines[0], "header differs"
+    assert len(fresh_lines) == len(committed_lines), "row count differs"
+    for line in fresh_lines[1:]:
+        assert all(repr(float(field)) == field for field in line.split(",")), line
+    new, old = read_csv(fresh), read_csv(committed)
+    for name in old.dtype.names:
+        scale = max(np.ptp(old[name]), np.max(np.abs(old[name])), np.finfo(float).tiny)
+        worst = np.max(np.abs(new[name] - old[name]))
+        assert worst <= SAME_NUMBER_RELATIVE * scale, f"{name}: {worst:.3g} of range {scale:.3g}"

@@ -14,7 +14,7 @@ from flexlink.harness.csvio import read_csv
 from flexlink.harness.reference import continuous_model
 from flexlink.harness.scenario import find_scenarios, load_scenario
 from flexlink.harness.signals import input_table, sampled_inputs
-from harness_support import HARNESS, run_cli
+from harness_support import HARNESS, assert_same_reference_csv, copy_case, run_cli
 
 SCENARIOS = [load_scenario(p) for p in find_scenarios(HARNESS)]
 
@@ -152,10 +152,8 @@ def test_reference_without_update_leaves_harness_alone(tmp_path, capsys):
     before = tree_digest(HARNESS)
     code, out, _ = run_cli(capsys, "reference", "--scenario", HARNESS / "slfm_pulse", "--out", tmp_path)
     assert code == 0 and tree_digest(HARNESS) == before
-    fresh = read_csv(tmp_path / "slfm_pulse" / "flexlink_slfm_ref.csv")
-    committed = read_csv(HARNESS / "slfm_pulse" / "flexlink_slfm_ref.csv")
-    for name in committed.dtype.names:
-        np.testing.assert_allclose(fresh[name], committed[name], rtol=0, atol=1e-12)
+    assert_same_reference_csv(tmp_path / "slfm_pulse" / "flexlink_slfm_ref.csv",
+                              HARNESS / "slfm_pulse" / "flexlink_slfm_ref.csv")
     printed = re.search(r"max difference from the committed reference (\S+)", out)
     assert printed and float(printed.group(1)) <= 1e-12, out
 
@@ -167,12 +165,12 @@ def test_reference_refuses_to_write_into_harness_without_update(capsys):
 
 
 def test_update_reference_rewrites_the_case_folder(tmp_path, capsys):
-    from harness_support import copy_case
     case = copy_case("slfm_pulse", tmp_path)
     (case / "flexlink_slfm_ref.csv").write_text('"time","theta"\n0.0,0.0\n')
     code, _, _ = run_cli(capsys, "reference", "--update-reference", "--scenario", case)
     assert code == 0
-    assert (case / "flexlink_slfm_ref.csv").read_bytes() == (HARNESS / "slfm_pulse" / "flexlink_slfm_ref.csv").read_bytes()
+    assert_same_reference_csv(case / "flexlink_slfm_ref.csv", HARNESS / "slfm_pulse" / "flexlink_slfm_ref.csv")
+    # The README holds no computed number (its tolerances are settings), so its text is exact.
     assert (case / "README.md").read_text() == (HARNESS / "slfm_pulse" / "README.md").read_text()
 
 
