@@ -28,11 +28,13 @@ from hypothesis.stateful import run_state_machine_as_test  # noqa: E402
 from flexlink.build import build_python_fmu  # noqa: E402
 from flexlink.catalog import MODELS  # noqa: E402
 from flexlink.native import build_native_fmu  # noqa: E402
+from flexlink.native import build_native_fmu_fmi3  # noqa: E402
+from fuzz_phases import PhaseTarget, phase_targets  # noqa: E402
 from fuzz_process import FINDINGS  # noqa: E402
 from fuzz_targets import machine_for, native_targets  # noqa: E402
 
-EXAMPLES_PER_ROUND = {"native": 50, "python": 5}
-STEPS = {"native": 50, "python": 25}
+EXAMPLES_PER_ROUND = {"native": 50, "python": 5, "phases": 20}
+STEPS = {"native": 50, "python": 25, "phases": 40}
 
 
 def signature(error: BaseException) -> str:
@@ -48,7 +50,8 @@ def run_round(target, variant: str, shrink: bool, database) -> BaseException | N
                       deadline=None, database=database, phases=phases, print_blob=False,
                       report_multiple_bugs=False, suppress_health_check=list(HealthCheck))
     try:
-        run_state_machine_as_test(machine_for(target), settings=config)
+        machine = target.machine() if isinstance(target, PhaseTarget) else machine_for(target)
+        run_state_machine_as_test(machine, settings=config)
     except BaseException as error:  # noqa: BLE001 - every failure is a finding
         if isinstance(error, KeyboardInterrupt):
             raise
@@ -79,6 +82,11 @@ def build_targets(variants: list[str], folder: Path) -> dict[str, object]:
         fmus = {m: build_native_fmu(m, folder / "dist" / "native") for m in MODELS}
         for model, target in native_targets(fmus, folder / "native").items():
             targets[f"native {model}"] = target
+    if "phases" in variants:
+        fmus2 = {m: build_native_fmu(m, folder / "dist" / "native") for m in MODELS}
+        fmus3 = {m: build_native_fmu_fmi3(m, folder / "dist" / "fmi3", targets=["x86_64-linux"]) for m in MODELS}
+        for name, target in phase_targets(fmus2, fmus3).items():
+            targets[f"phases {name}"] = target
     if "python" in variants:
         from fuzz_targets import python_targets
         fmus = {m: build_python_fmu(m, folder / "dist" / "python") for m in MODELS}
@@ -89,7 +97,7 @@ def build_targets(variants: list[str], folder: Path) -> dict[str, object]:
 
 def main() -> int:
     seconds = float(os.environ.get("FUZZ_SECONDS", "3600"))
-    variants = os.environ.get("FUZZ_VARIANTS", "native,python").split(",")
+    variants = os.environ.get("FUZZ_VARIANTS", "native,phases,python").split(",")
     report = Path(os.environ.get("FUZZ_REPORT", "fuzz-report.json"))
     # The builds stay beside the reproducers, whose `load` lines name them.
     targets = build_targets(variants, FINDINGS / "build")
@@ -110,13 +118,14 @@ def main() -> int:
     elapsed = time.monotonic() - started
     summary = {
         "seconds": round(elapsed),
-        "targets": {name: {"sequences": t.sequences, "accepted_mutated_blobs": t.accepted_mutations}
+        "targets": {name: {"sequences": t.sequences, "accepted_mutated_blobs": getattr(t, "accepted_mutations", 0)}
                     for name, t in targets.items()},
-        "calls": {variant: sum({id(t.driver): t.driver.calls for n, t in targets.items()
-                                if n.startswith(variant)}.values()) for variant in variants},
+        "calls": {variant: sum({id(getattr(t, "driver", t)): getattr(t, "driver", t).calls
+                                for n, t in targets.items() if n.startswith(variant)}.values())
+                  for variant in variants},
         "findings": [{"kind": kind, **entry} for kind, entry in findings.items()],
     }
-    for target in {id(t.driver): t for t in targets.values()}.values():
+    for target in {id(t.driver): t for t in targets.values() if hasattr(t, "driver")}.values():
         leaks = target.driver.close()
         if leaks:
             summary["findings"].append({"kind": f"{target.name}: sanitizer report at exit", "count": 1,

@@ -225,7 +225,7 @@ class FmiSequences(RuleBasedStateMachine):
     # --- lifecycle rules ----------------------------------------------------------------------
 
     @rule(tolerance=st.one_of(st.none(), st.sampled_from((1e-6, 1e-8, 1e-300, 0.0, -1.0, math.nan, math.inf))),
-          start=st.sampled_from((0.0, 0.0, 1.5, -2.0, 1e6, math.nan, math.inf)),
+          start=st.sampled_from((0.0, 0.0, 1.5, -2.0, 1e6, 1e308, math.nan, math.inf)),
           stop=st.one_of(st.none(), st.sampled_from((10.0, -5.0, math.nan))))
     def setup_experiment(self, tolerance, start, stop):
         line = (f"setup {{i}} {int(tolerance is not None)} {hexf(tolerance or 0.0)} {hexf(start)} "
@@ -419,6 +419,8 @@ class FmiSequences(RuleBasedStateMachine):
             offset_class = "mismatch"
         elif offset_class == "mismatch":
             offset_class = "rounding"  # a small offset at a large time is within the tolerance
+        if offset_class != "mismatch" and not math.isfinite(t + h):
+            step_class = "refused"  # its end overflows: no OK with an infinite time
         benign = self.benign and step_class == "normal" and offset_class != "mismatch"
         allowed = self.any_if_lenient(self.rules.do_step(self.phase, step_class, offset_class, benign))
         before = self.last
@@ -447,6 +449,8 @@ class FmiSequences(RuleBasedStateMachine):
     def after_step(self, reply, before: Snapshot, h: float, t: float | None = None):
         t = self.time if t is None else t
         self.time = t + h
+        if not math.isfinite(self.time):
+            self.fail(f"doStep(t = {t!r}, h = {h!r}) answered OK with an infinite end time")
         self.time_since_start += h
         if self.rules.has_time_status and not self.lenient:
             reported = float.fromhex(self.last.time)

@@ -15,6 +15,8 @@ from fmpy.fmi1 import FMICallException  # noqa: E402
 
 from fmi_session import STATUS, FmuSession  # noqa: E402
 
+from flexlink.runtime.slave import CRC_SIZE, seal  # noqa: E402
+
 fatal: list[str] = []
 statuses: dict[str, list[str]] = {}
 messages: dict[str, list[str]] = {}
@@ -55,10 +57,10 @@ def restored(*damages):
         blob = call("serializeFMUstate", session.slave.serializeFMUstate,
                     session.slave.getFMUstate())
         for damage in damages:
-            saved = json.loads(bytes(blob).decode())
+            saved = json.loads(bytes(blob)[:-CRC_SIZE].decode())
             damage(saved)
             state = call("deSerializeFMUstate", session.slave.deSerializeFMUstate,
-                         json.dumps(saved).encode())
+                         seal(json.dumps(saved).encode()))
             call("setFMUstate", session.slave.setFMUstate, state)
         return [session.step_status(1e-3), session.step_status(1e-3)]
     return run

@@ -12,6 +12,7 @@ from fmpy.validation import validate_fmu
 from fmi_session import FmuSession
 from flexlink.harness.reference import integrate_held
 from flexlink.runtime.amm import INTERFACE, TLFMAmm
+from flexlink.runtime.slave import CRC_SIZE, seal
 
 MODEL = "flexlink_tlfm_amm"
 STOP = 5.0
@@ -116,7 +117,7 @@ def test_rollback_and_serialised_state_replay_bit_identically(session):
     run(fmu, times[:301], square)
     state = fmu.slave.getFMUstate()
     blob = fmu.slave.serializeFMUstate(state)
-    assert json.loads(bytes(blob).decode())["memory"], "the integrator memory is saved"
+    assert json.loads(bytes(blob)[:-CRC_SIZE].decode())["memory"], "the integrator memory is saved"
     first = run(fmu, times[300:], square)
     fmu.slave.setFMUstate(state)
     fmu.time = times[300]
@@ -196,9 +197,9 @@ def test_non_finite_state_is_refused_and_the_state_kept(session):
     fmu.initialize()
     fmu.step(1e-3, {"tau1": 0.2, "tau2": 0.2})
     before = fmu.get(*OUTPUTS)
-    saved = json.loads(bytes(fmu.slave.serializeFMUstate(fmu.slave.getFMUstate())).decode())
+    saved = json.loads(bytes(fmu.slave.serializeFMUstate(fmu.slave.getFMUstate()))[:-CRC_SIZE].decode())
     saved["state"][3] = float("nan")  # a corrupt state from a file
-    fmu.slave.setFMUstate(fmu.slave.deSerializeFMUstate(json.dumps(saved).encode()))
+    fmu.slave.setFMUstate(fmu.slave.deSerializeFMUstate(seal(json.dumps(saved).encode())))
     np.testing.assert_array_equal(fmu.get(*OUTPUTS), before)
     assert fmu.step_status(1e-3) == "discard"  # reports the refused restore
     assert any("field delta12 = nan is invalid: must be a finite number" in m for m in fmu.errors()), fmu.errors()

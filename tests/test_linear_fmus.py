@@ -13,6 +13,7 @@ from flexlink.catalog import MODELS
 from flexlink.harness.reference import integrate_held
 from flexlink.runtime import slfm, tlfm_decoupled
 from flexlink.runtime.errors import number_text
+from flexlink.runtime.slave import CRC_SIZE, seal
 
 
 LINEAR = {"flexlink_slfm": slfm, "flexlink_tlfm_decoupled": tlfm_decoupled}
@@ -248,9 +249,9 @@ def test_malformed_saved_state_is_rejected_by_name_and_the_state_kept(session, d
     fmu.initialize()
     fmu.step(1e-3, {"V_m": 1.0})
     before = fmu.get("theta", "theta_dot")
-    saved = json.loads(bytes(fmu.slave.serializeFMUstate(fmu.slave.getFMUstate())).decode())
+    saved = json.loads(bytes(fmu.slave.serializeFMUstate(fmu.slave.getFMUstate()))[:-CRC_SIZE].decode())
     damage(saved)
-    fmu.slave.setFMUstate(fmu.slave.deSerializeFMUstate(json.dumps(saved).encode()))
+    fmu.slave.setFMUstate(fmu.slave.deSerializeFMUstate(seal(json.dumps(saved).encode())))
     assert fmu.step_status(1e-3) == "discard"  # an error, not fmi2Fatal
     assert any(cause in m for m in fmu.errors()), fmu.errors()
     np.testing.assert_array_equal(fmu.get("theta", "theta_dot"), before)

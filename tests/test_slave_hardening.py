@@ -8,7 +8,6 @@ through fmpy, some in a subprocess so that a host crash is a failed test.
 """
 from __future__ import annotations
 
-import ctypes
 import json
 import math
 import subprocess
@@ -24,34 +23,11 @@ from flexlink.catalog import MODELS
 from flexlink.runtime import slave as slave_module
 from flexlink.runtime.amm import TLFMAmm
 from flexlink.runtime.errors import number_text
-from flexlink.runtime.slave import SlaveCore, printf_safe, state_from_bytes, state_to_bytes
+from flexlink.runtime.slave import CRC_SIZE, SlaveCore, printf_safe, seal, state_from_bytes, state_to_bytes
 from flexlink.runtime.slfm import SLFM
+from slave_support import RecordingSlave, printed
 
 HERE = Path(__file__).resolve().parent
-LIBC = ctypes.CDLL(None)
-
-
-def printed(format_text: str) -> str:
-    """What C's printf makes of `format_text` with no arguments (only safe for formats
-    without conversions, which is what printf_safe must produce)."""
-    buffer = ctypes.create_string_buffer(4096)
-    LIBC.snprintf(buffer, len(buffer), format_text.encode("utf-8"))
-    return buffer.value.decode("utf-8")
-
-
-class RecordingSlave:
-    """Stands in for pythonfmu's Fmi2Slave: records what SlaveCore logs."""
-
-    def __init__(self):
-        self.messages: list[tuple[str, str, str]] = []
-
-    def log(self, message, status, category=None):
-        self.messages.append((status.name, category, message))
-
-    def texts(self) -> list[str]:
-        return [printed(message) for _, _, message in self.messages]
-
-
 def ref(model, name: str) -> int:
     return model.interface[name].value_reference
 
@@ -150,7 +126,7 @@ def test_serialisation_never_raises(monkeypatch):
     core = stepping_core()
     before = snapshot(core)
     for blob in (deep, b"\xff\xfe", b'{"model": "flexlink_slfm", "values": {'):
-        core.set_fmu_state(state_from_bytes(blob))
+        core.set_fmu_state(state_from_bytes(seal(blob)))  # intact: the content is what is wrong
         assert core.slave.texts()[-1].startswith("fmi2SetFMUstate: cannot restore the FMU state "
                                                  "into flexlink_slfm: the serialized state is "
                                                  "unreadable (")
@@ -244,10 +220,10 @@ CORRUPT_AMM_STATES = [
 @pytest.mark.parametrize("damage, cause", CORRUPT_AMM_STATES)
 def test_a_corrupt_state_is_refused_by_field_and_the_state_kept(damage, cause):
     core = stepping_core(TLFMAmm)
-    saved = json.loads(state_to_bytes(core.get_fmu_state()))
+    saved = json.loads(state_to_bytes(core.get_fmu_state())[:-CRC_SIZE])
     before = snapshot(core)
     damage(saved)
-    core.set_fmu_state(state_from_bytes(json.dumps(saved).encode()))
+    core.set_fmu_state(state_from_bytes(seal(json.dumps(saved).encode())))
     assert snapshot(core) == before
     message = core.slave.texts()[-1]
     assert message.startswith("fmi2SetFMUstate: cannot restore the FMU state into "
@@ -259,9 +235,9 @@ def test_a_corrupt_state_is_refused_by_field_and_the_state_kept(damage, cause):
 
 def test_a_restored_state_shows_outputs_of_its_own_state_not_of_the_file():
     source, target = stepping_core(TLFMAmm), SlaveCore(RecordingSlave(), TLFMAmm)
-    saved = json.loads(state_to_bytes(source.get_fmu_state()))
+    saved = json.loads(state_to_bytes(source.get_fmu_state())[:-CRC_SIZE])
     saved["values"]["energy"] = 123.0  # not part of a state: recomputed on the way in
-    target.set_fmu_state(state_from_bytes(json.dumps(saved).encode()))
+    target.set_fmu_state(state_from_bytes(seal(json.dumps(saved).encode())))
     energy = ref(TLFMAmm, "energy")
     assert target.get([energy], "Real") == source.get([energy], "Real") != [123.0]
     assert not target.slave.messages

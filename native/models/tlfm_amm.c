@@ -1,11 +1,12 @@
 /* TLFM, AMM: the two-link flexible manipulator by the assumed-mode method, in C.
  *
  * The same model as flexlink.runtime.amm, amm_modes, amm_dynamics and amm_untruncated (read
- * their docstrings for the derivation): clamped-mass modes of each link from the frequency equation 2.46, normalised
- * with the tip body; the De Luca-Siciliano closed form with B(q) kept to first order in the
- * deflections and h(q, q_dot) from its Christoffel symbols (amm_dynamics.py), or, with
- * inertia_model = 1, the untruncated kinetic energy of the same kinematics
- * (amm_untruncated.py); DOPRI5 with error control over each communication step (dopri.c).
+ * their docstrings for the derivation): clamped-mass modes of each link from the frequency
+ * equation 2.46, normalised with the tip body (tlfm_amm_modes.c); the De Luca-Siciliano
+ * closed form with B(q) kept to first order in the deflections and h(q, q_dot) from its
+ * Christoffel symbols, or, with inertia_model = 1, the untruncated kinetic energy of the same
+ * kinematics (tlfm_amm_dynamics.c); DOPRI5 with error control over each communication step
+ * (dopri.c). This file holds the model hooks of fmu.h.
  * q = (theta1, theta2, delta_1, delta_2), y = (q, q_dot).
  */
 #include <math.h>
@@ -13,46 +14,14 @@
 #include <string.h>
 
 #include "dopri.h"
-#include "fmu.h"
 #include "linalg.h"
+#include "tlfm_amm.h"
 
-#define MAX_MODES 3
-#define MAX_Q (2 + 2 * MAX_MODES)
-#define MAX_Y (2 * MAX_Q)
-#define PI 3.14159265358979323846
-#define GRID_POINTS_PER_PI 2000
-#define QUADRATURE_POINTS 64
-#define ROOT_RESIDUAL_LIMIT 1e-9
 #define MIN_INTERNAL_STEP 1e-12 /* s */
-#define FIRST_ORDER 0 /* inertia_model values, as in amm.py */
-#define UNTRUNCATED 1
 #define NEAR_SINGULAR_FRACTION 0.01 /* of B's smallest eigenvalue at rest: amm.py */
-/* rows of the untruncated velocity basis: (basis function, component) of both links */
-#define MAX_ROWS (2 * (1 + MAX_MODES) + 2 * (2 + MAX_MODES))
-
-typedef struct {
-    int count;
-    double length, density, rigidity, tip_mass, tip_inertia;
-    double z[MAX_MODES], c1[MAX_MODES], c2[MAX_MODES];
-    double tip_value[MAX_MODES], tip_slope[MAX_MODES]; /* phi(l), phi'(l) */
-    double mass_integral[MAX_MODES], moment_integral[MAX_MODES]; /* int rho phi, int rho x phi */
-    double omega[MAX_MODES];
-} LinkModes;
-
-/* The constant vectors and matrices of B(q) and h(q, q_dot) (see amm_dynamics.py's docstring). */
-typedef struct {
-    int n, n1;
-    double l1, s2;
-    double P[MAX_Q], Om[MAX_Q], S2[MAX_Q], Th[MAX_Q], T1[MAX_Q], E2[MAX_Q], A_ext[MAX_Q], B_ext[MAX_Q];
-    double b0[MAX_Q * MAX_Q];
-    double stiffness[MAX_Q], damping[MAX_Q]; /* zero for the joint angles */
-    double tau[2];                           /* held over the step */
-    /* the untruncated model (amm_untruncated.py): Gram matrices of link 1's basis (x, phi1)
-     * and link 2's (1, x, phi2), the constant rotational inertia, the row count */
-    int untruncated, rows;
-    double gram1[(1 + MAX_MODES) * (1 + MAX_MODES)], gram2[(2 + MAX_MODES) * (2 + MAX_MODES)];
-    double b_rot[MAX_Q * MAX_Q];
-} Dynamics;
+#define MAX_TOLERANCE 0.1     /* the loosest relative tolerance (amm.py says why) */
+#define DOPRI5_STABILITY 3.3  /* internal steps are at most this over the fastest rate */
+#define REASON_TEXT 256
 
 typedef struct {
     LinkModes link[2];
@@ -64,6 +33,7 @@ typedef struct {
     /* first-same-as-last: f(y) at the end of the last step, valid for these y and tau */
     int fsal_valid;
     double fsal_tau[2], fsal_f[MAX_Y];
+    char reason[REASON_TEXT]; /* why model_initialize found the model unusable */
 } Data;
 
 const size_t model_data_size = sizeof(Data);
@@ -96,405 +66,6 @@ static int parameters_valid(const ModelInstance *comp) {
     return 1;
 }
 
-/* --- modes of one clamped-mass link (amm_modes.py) ------------------------------------- */
-
-/* Equation 2.46 divided by cosh z (1 + mu z + kappa z^3 + mu kappa z^4); z = beta l. */
-static double frequency_residual(double z, double mu, double kappa) {
-    double s = sin(z), c = cos(z), t = tanh(z), sech = 1.0 / cosh(z), z3 = z * z * z, z4 = z3 * z;
-    double value = (sech + c) - mu * z * (s - c * t) - kappa * z3 * (s + c * t) + mu * kappa * z4 * (sech - c);
-    return value / (1.0 + mu * z + kappa * z3 + mu * kappa * z4);
-}
-
-/* Bisection to full double precision: plain, and it cannot leave the bracket. */
-static double bisect(double lo, double hi, double mu, double kappa) {
-    double f_lo = frequency_residual(lo, mu, kappa);
-    int i;
-    for (i = 0; i < 200; i++) {
-        double mid = 0.5 * (lo + hi), f_mid;
-        if (mid <= lo || mid >= hi) break;
-        f_mid = frequency_residual(mid, mu, kappa);
-        if (f_mid == 0.0) return mid;
-        if ((f_mid < 0.0) == (f_lo < 0.0)) lo = mid, f_lo = f_mid;
-        else hi = mid;
-    }
-    return 0.5 * (lo + hi);
-}
-
-/* The first `count` roots: sign changes on a fine grid below (count + 1) pi, bisected. */
-static int frequency_roots(const ModelInstance *comp, int link, int count, double mu, double kappa, double *z) {
-    int points = GRID_POINTS_PER_PI * (count + 1), found = 0, i;
-    double z_max = (count + 1) * PI, first = z_max / points, spacing = (z_max - first) / (points - 1);
-    double previous = frequency_residual(first, mu, kappa), lo = first;
-    for (i = 1; i < points && found < count; i++) {
-        double hi = i == points - 1 ? z_max : first + i * spacing, value = frequency_residual(hi, mu, kappa);
-        if (!isfinite(value) || !isfinite(previous)) {
-            log_message(comp, STATUS_ERROR, "parameter link %d tip loads = (%.17g, %.17g) is invalid: the frequency "
-                        "equation 2.46 is not finite for these dimensionless tip mass and inertia", link + 1, mu, kappa);
-            return 0;
-        }
-        if (signbit(previous) != signbit(value)) {
-            double root = bisect(lo, hi, mu, kappa), residual = fabs(frequency_residual(root, mu, kappa));
-            if (!(residual <= ROOT_RESIDUAL_LIMIT)) {
-                log_message(comp, STATUS_ERROR, "modes of link %d: the sign change of equation 2.46 near z = %.17g "
-                            "is not a root (residual %.3g)", link + 1, root, residual);
-                return 0;
-            }
-            z[found++] = root;
-        }
-        previous = value, lo = hi;
-    }
-    if (found < count) {
-        log_message(comp, STATUS_ERROR, "parameter modes of link %d = %d is invalid: only %d roots of the frequency "
-                    "equation 2.46 found below z = %.3f", link + 1, count, found, z_max);
-        return 0;
-    }
-    return 1;
-}
-
-/* phi^(derivative)(x) = beta^d (c1 (sin - sinh)^(d) + c2 (cos - cosh)^(d)) of beta x. */
-static double shape(double beta, double c1, double c2, double x, int derivative) {
-    double bx = beta * x, s = sin(bx), c = cos(bx), sh = sinh(bx), ch = cosh(bx);
-    const double first[4] = {s - sh, c - ch, -s - sh, -c - ch};
-    const double second[4] = {c - ch, -s - sh, -c - ch, s - sh};
-    return pow(beta, derivative) * (c1 * first[derivative] + c2 * second[derivative]);
-}
-
-/* Gauss-Legendre nodes and weights on [-1, 1] by Newton's method on P_n. */
-static void gauss_legendre(int n, double *nodes, double *weights) {
-    int i, k, iteration;
-    for (i = 0; i < n; i++) {
-        double x = cos(PI * (i + 0.75) / (n + 0.5)), derivative = 1.0;
-        for (iteration = 0; iteration < 100; iteration++) {
-            double p0 = 1.0, p1 = x, dx;
-            for (k = 2; k <= n; k++) {
-                double p2 = ((2 * k - 1) * x * p1 - (k - 1) * p0) / k;
-                p0 = p1, p1 = p2;
-            }
-            derivative = n * (x * p1 - p0) / (x * x - 1.0);
-            dx = p1 / derivative;
-            x -= dx;
-            if (fabs(dx) < 1e-16) break;
-        }
-        nodes[i] = x;
-        weights[i] = 2.0 / ((1.0 - x * x) * derivative * derivative);
-    }
-}
-
-/* The null vector (C1, C2) of the tip conditions F(beta), from its better-conditioned row. */
-static void null_vector(double z, double mu, double kappa, double *c1, double *c2) {
-    double s = sin(z), c = cos(z), sh = sinh(z), ch = cosh(z), k3 = kappa * z * z * z, mz = mu * z;
-    double f0[2] = {-(s + sh) - k3 * (c - ch), -(c + ch) + k3 * (s + sh)};
-    double f1[2] = {-(c + ch) + mz * (s - sh), (s - sh) + mz * (c - ch)};
-    const double *row = fabs(f0[0]) + fabs(f0[1]) >= fabs(f1[0]) + fabs(f1[1]) ? f0 : f1;
-    *c1 = row[1], *c2 = -row[0];
-}
-
-/* Normalisation int rho phi^2 + M phi(l)^2 + J phi'(l)^2 = rho l, with int rho phi > 0; then
- * the modal constants. */
-static void normalise(LinkModes *m, int j, const double *x, const double *w) {
-    double beta = m->z[j] / m->length, c1, c2, phi_squared = 0.0, phi_sum = 0.0, tv, ts, scale;
-    int i;
-    null_vector(m->z[j], m->tip_mass / (m->density * m->length),
-                m->tip_inertia / (m->density * m->length * m->length * m->length), &c1, &c2);
-    for (i = 0; i < QUADRATURE_POINTS; i++) {
-        double phi = shape(beta, c1, c2, x[i], 0);
-        phi_squared += w[i] * phi * phi;
-        phi_sum += w[i] * phi;
-    }
-    tv = shape(beta, c1, c2, m->length, 0);
-    ts = shape(beta, c1, c2, m->length, 1);
-    scale = 1.0 / sqrt((m->density * phi_squared + m->tip_mass * tv * tv + m->tip_inertia * ts * ts) /
-                       (m->density * m->length));
-    if (m->density * phi_sum < 0.0) scale = -scale;
-    m->c1[j] = c1 * scale, m->c2[j] = c2 * scale;
-    m->tip_value[j] = shape(beta, m->c1[j], m->c2[j], m->length, 0);
-    m->tip_slope[j] = shape(beta, m->c1[j], m->c2[j], m->length, 1);
-    m->mass_integral[j] = m->moment_integral[j] = 0.0;
-    for (i = 0; i < QUADRATURE_POINTS; i++) {
-        double phi = shape(beta, m->c1[j], m->c2[j], x[i], 0);
-        m->mass_integral[j] += phi * w[i];
-        m->moment_integral[j] += phi * w[i] * x[i];
-    }
-    m->mass_integral[j] *= m->density;
-    m->moment_integral[j] *= m->density;
-    m->omega[j] = beta * beta * sqrt(m->rigidity / m->density);
-}
-
-static int link_modes(const ModelInstance *comp, int link, LinkModes *m) {
-    double nodes[QUADRATURE_POINTS], weights[QUADRATURE_POINTS], x[QUADRATURE_POINTS], w[QUADRATURE_POINTS];
-    double l = m->length;
-    int i, j;
-    if (!frequency_roots(comp, link, m->count, m->tip_mass / (m->density * l), m->tip_inertia / (m->density * l * l * l),
-                         m->z))
-        return 0;
-    gauss_legendre(QUADRATURE_POINTS, nodes, weights);
-    for (i = 0; i < QUADRATURE_POINTS; i++) x[i] = 0.5 * l * (nodes[i] + 1.0), w[i] = 0.5 * l * weights[i];
-    for (j = 0; j < m->count; j++) normalise(m, j, x, w);
-    return 1;
-}
-
-/* Tip loads (as in the De Luca-Siciliano worked example): link 1 carries hub 2, link 2 and the payload as one rigid
- * body; link 2 carries the payload. */
-static void set_links(const double *p, LinkModes *link) {
-    double l2 = p[IDX_link2_length], rho2 = p[IDX_link2_density], m_p = p[IDX_payload_mass];
-    memset(link, 0, 2 * sizeof *link);
-    link[0].length = p[IDX_link1_length], link[1].length = l2;
-    link[0].density = p[IDX_link1_density], link[1].density = rho2;
-    link[0].rigidity = p[IDX_link1_flexural_rigidity], link[1].rigidity = p[IDX_link2_flexural_rigidity];
-    link[0].count = (int)p[IDX_modes_link1], link[1].count = (int)p[IDX_modes_link2];
-    link[0].tip_mass = p[IDX_hub2_mass] + rho2 * l2 + m_p;
-    link[0].tip_inertia = p[IDX_hub2_inertia] + rho2 * l2 * l2 * l2 / 3 + p[IDX_payload_inertia] + m_p * l2 * l2;
-    link[1].tip_mass = m_p;
-    link[1].tip_inertia = p[IDX_payload_inertia];
-}
-
-/* --- dynamics (amm_dynamics.py, amm_untruncated.py) ----------------------------------- */
-
-/* B0: the part of B(q) that depends on neither theta2 nor delta (amm_dynamics.constant_inertia). */
-static void constant_inertia(const double *p, const LinkModes *link, Dynamics *d) {
-    const LinkModes *m1 = &link[0], *m2 = &link[1];
-    int n = d->n, f1 = 2, f2 = 2 + m1->count, i, j;
-    double l1 = m1->length, l2 = m2->length, m12 = m1->tip_mass, j2 = m1->tip_inertia;
-    double m_p = p[IDX_payload_mass], j_p = p[IDX_payload_inertia];
-    double *b0 = d->b0;
-    memset(b0, 0, sizeof d->b0);
-    b0[0] = p[IDX_hub1_inertia] + m1->density * l1 * l1 * l1 / 3 + m12 * l1 * l1 + j2;
-    b0[1] = b0[n] = b0[n + 1] = j2;
-    for (i = 0; i < m1->count; i++) {
-        b0[f1 + i] = b0[(f1 + i) * n] = m1->moment_integral[i] + m12 * l1 * m1->tip_value[i] + j2 * m1->tip_slope[i];
-        b0[n + f1 + i] = b0[(f1 + i) * n + 1] = j2 * m1->tip_slope[i];
-        b0[(f1 + i) * n + f1 + i] = m1->density * l1;
-    }
-    for (j = 0; j < m2->count; j++) {
-        /* joint-2 coupling of link 2's modes: link, payload translation and payload rotation */
-        double v2 = m2->moment_integral[j] + m_p * l2 * m2->tip_value[j] + j_p * m2->tip_slope[j];
-        b0[f2 + j] = b0[(f2 + j) * n] = b0[n + f2 + j] = b0[(f2 + j) * n + 1] = v2;
-        for (i = 0; i < m1->count; i++) b0[(f1 + i) * n + f2 + j] = b0[(f2 + j) * n + f1 + i] = m1->tip_slope[i] * v2;
-        b0[(f2 + j) * n + f2 + j] = m2->density * l2;
-    }
-}
-
-/* The constants of the untruncated model (amm_untruncated.py: _gram_link1, _gram_link2 and
- * the rotational inertia of hub 1, hub 2 and the payload). */
-static void init_untruncated(const double *p, const LinkModes *link, Dynamics *d) {
-    const LinkModes *m1 = &link[0], *m2 = &link[1];
-    int n = d->n, n1 = m1->count, n2 = m2->count, s1 = 1 + n1, s2 = 2 + n2, i, j;
-    double l1 = m1->length, l2 = m2->length, m_p = m2->tip_mass, j_p = m2->tip_inertia;
-    double g2[MAX_Q] = {0}, gp[MAX_Q] = {0};
-    d->untruncated = p[IDX_inertia_model] == UNTRUNCATED;
-    d->rows = 2 * s1 + 2 * s2;
-    d->gram1[0] = m1->density * l1 * l1 * l1 / 3;
-    for (i = 0; i < n1; i++) {
-        d->gram1[1 + i] = d->gram1[(1 + i) * s1] = m1->moment_integral[i];
-        for (j = 0; j < n1; j++) /* int rho phi phi^T from the normalisation */
-            d->gram1[(1 + i) * s1 + 1 + j] = (i == j ? m1->density * l1 : 0.0) -
-                                             m1->tip_mass * m1->tip_value[i] * m1->tip_value[j] -
-                                             m1->tip_inertia * m1->tip_slope[i] * m1->tip_slope[j];
-    }
-    d->gram2[0] = m2->density * l2 + p[IDX_hub2_mass] + m_p;
-    d->gram2[1] = d->gram2[s2] = m2->density * l2 * l2 / 2 + m_p * l2;
-    d->gram2[s2 + 1] = m2->density * l2 * l2 * l2 / 3 + m_p * l2 * l2;
-    for (i = 0; i < n2; i++) {
-        d->gram2[2 + i] = d->gram2[(2 + i) * s2] = m2->mass_integral[i] + m_p * m2->tip_value[i];
-        d->gram2[s2 + 2 + i] = d->gram2[(2 + i) * s2 + 1] = m2->moment_integral[i] + m_p * l2 * m2->tip_value[i];
-        for (j = 0; j < n2; j++)
-            d->gram2[(2 + i) * s2 + 2 + j] = (i == j ? m2->density * l2 : 0.0) - j_p * m2->tip_slope[i] * m2->tip_slope[j];
-    }
-    /* hub 2 turns at g2 . q_dot, the payload at gp . q_dot */
-    g2[0] = g2[1] = gp[0] = gp[1] = 1.0;
-    for (i = 0; i < n1; i++) g2[2 + i] = gp[2 + i] = m1->tip_slope[i];
-    for (i = 0; i < n2; i++) gp[2 + n1 + i] = m2->tip_slope[i];
-    for (i = 0; i < n; i++)
-        for (j = 0; j < n; j++)
-            d->b_rot[i * n + j] = (i == 0 && j == 0 ? p[IDX_hub1_inertia] : 0.0) + p[IDX_hub2_inertia] * g2[i] * g2[j] +
-                                  p[IDX_payload_inertia] * gp[i] * gp[j];
-}
-
-static void init_dynamics(const double *p, const LinkModes *link, Dynamics *d) {
-    const LinkModes *m1 = &link[0], *m2 = &link[1];
-    double zeta = p[IDX_modal_damping_ratio];
-    int f1 = 2, f2 = 2 + m1->count, i, k;
-    memset(d, 0, sizeof *d);
-    d->n1 = m1->count;
-    d->n = 2 + m1->count + m2->count;
-    d->l1 = m1->length;
-    d->s2 = m2->density * m2->length * m2->length / 2 + p[IDX_payload_mass] * m2->length;
-    d->P[0] = m1->length;
-    d->Om[0] = d->Om[1] = d->Th[0] = d->Th[1] = d->T1[0] = d->E2[1] = 1.0;
-    for (i = 0; i < m1->count; i++) {
-        d->P[f1 + i] = d->A_ext[f1 + i] = m1->tip_value[i];
-        d->Om[f1 + i] = d->B_ext[f1 + i] = m1->tip_slope[i];
-    }
-    for (i = 0; i < m2->count; i++) d->S2[f2 + i] = m2->mass_integral[i] + p[IDX_payload_mass] * m2->tip_value[i];
-    for (k = 0; k < 2; k++)
-        for (i = 0; i < link[k].count; i++) {
-            double modal_mass = link[k].density * link[k].length, omega = link[k].omega[i];
-            int q = (k == 0 ? f1 : f2) + i;
-            d->stiffness[q] = omega * omega * modal_mass;
-            d->damping[q] = 2.0 * zeta * omega * modal_mass;
-        }
-    constant_inertia(p, link, d);
-    init_untruncated(p, link, d);
-}
-
-static double dot(int n, const double *a, const double *b) {
-    double sum = 0.0;
-    int i;
-    for (i = 0; i < n; i++) sum += a[i] * b[i];
-    return sum;
-}
-
-/* The lower triangle (all that cholesky reads) of B(q) = B0 + X + X^T with
- * X = P U^T + T1 W^T, first order in the deflections. T1 = (1, 0, ..., 0) picks row 0. */
-static void inertia(const Dynamics *d, double c, double s, double w, double e, double ws, double *b) {
-    int n = d->n, i, j;
-    double u[MAX_Q], wv[MAX_Q] = {0};
-    for (j = 0; j < n; j++) {
-        u[j] = (c * d->s2 - s * ws) * d->Om[j] + (c - s * e) * d->S2[j] - s * e * d->s2 * d->Th[j];
-        wv[j] = s * w * d->s2 * d->Om[j] + s * w * d->S2[j];
-    }
-    for (i = 0; i < n; i++)
-        for (j = 0; j <= i; j++) b[i * n + j] = d->b0[i * n + j] + d->P[i] * u[j] + d->P[j] * u[i];
-    for (i = 0; i < n; i++) b[i * n] += wv[i];
-    b[0] += wv[0];
-}
-
-/* h(q, q_dot) of the truncated B by its Christoffel symbols (amm_dynamics.Dynamics.coriolis). */
-static void coriolis(const Dynamics *d, const double *y, double c, double s, double w, double e, double ws,
-                     double *h) {
-    int n = d->n, i;
-    const double *q_dot = y + n;
-    double w_dot = dot(n, d->A_ext, q_dot), e_dot = dot(n, d->B_ext, q_dot), ws_dot = dot(n, d->S2, q_dot);
-    double th1_dot = q_dot[0], th2_dot = q_dot[1], s2 = d->s2;
-    double omega = th1_dot + th2_dot + e_dot, ths_dot = th1_dot + th2_dot, p_dot = d->l1 * th1_dot + w_dot;
-    /* U_dot = ua Om + ub S2 + uc Th;  W_dot = wc (s2 Om + S2) */
-    double ua = -s * th2_dot * s2 - c * th2_dot * ws - s * ws_dot;
-    double ub = -s * th2_dot - c * th2_dot * e - s * e_dot;
-    double uc = -(c * th2_dot * e + s * e_dot) * s2;
-    double u_dot_q = ua * omega + ub * ws_dot + uc * ths_dot;
-    double wc = c * th2_dot * w + s * w_dot, wq = s2 * omega + ws_dot;
-    double gu = (-s * s2 - c * ws) * omega + (-s - c * e) * ws_dot - c * e * s2 * ths_dot;
-    const double coefficient[8] = {
-        u_dot_q, wc * wq, p_dot * ua + th1_dot * wc * s2, p_dot * ub + th1_dot * wc + p_dot * s * omega,
-        p_dot * uc, -p_dot * gu - th1_dot * c * w * wq, p_dot * s * (ws_dot + s2 * ths_dot), -th1_dot * s * wq};
-    const double *basis[8] = {d->P, d->T1, d->Om, d->S2, d->Th, d->E2, d->B_ext, d->A_ext};
-    for (i = 0; i < n; i++) {
-        int k;
-        h[i] = 0.0;
-        for (k = 0; k < 8; k++) h[i] += basis[k][i] * coefficient[k];
-    }
-}
-
-/* The untruncated model's velocity basis (amm_untruncated.UntruncatedDynamics.
- * velocity_basis): bq[r][k], the velocity column of q_dot_k over the rows r = (basis
- * function, component), link 1's first, and acc[r], the acceleration at q_ddot = 0. */
-static void velocity_basis(const Dynamics *d, const double *y, double bq[MAX_ROWS][MAX_Q], double *acc) {
-    int n = d->n, n1 = d->n1, n2 = n - 2 - n1, o = 2 * (1 + n1), i, j, k;
-    const double *q_dot = y + n, *d1 = y + 2, *d2 = y + 2 + n1, *d1_dot = q_dot + 2, *d2_dot = q_dot + 2 + n1;
-    double th1_dot = q_dot[0], th_sum = q_dot[0] + q_dot[1], l1 = d->l1;
-    double w1e = dot(n, d->A_ext, y), e = dot(n, d->B_ext, y);
-    double w1e_dot = dot(n, d->A_ext, q_dot), e_dot = dot(n, d->B_ext, q_dot), c = cos(y[1]), s = sin(y[1]);
-    /* m1, m2 = E1 R(theta2) e_x, e_y; r1, r2 = R(theta2) e_x, e_y */
-    double m1[2], m2[2], r1[2], r2[2];
-    m1[0] = c - e * s, m1[1] = s + e * c, m2[0] = -m1[1], m2[1] = m1[0];
-    r1[0] = c, r1[1] = s, r2[0] = -s, r2[1] = c;
-    memset(bq, 0, sizeof(double) * MAX_ROWS * MAX_Q);
-    memset(acc, 0, sizeof(double) * MAX_ROWS);
-    /* link 1: basis x, then its modes */
-    bq[1][0] = 1.0;
-    acc[0] = -th1_dot * th1_dot;
-    for (i = 0; i < n1; i++) {
-        bq[2 + 2 * i][0] = -d1[i];
-        bq[3 + 2 * i][2 + i] = 1.0;
-        acc[2 + 2 * i] = -2.0 * th1_dot * d1_dot[i];
-        acc[3 + 2 * i] = -th1_dot * th1_dot * d1[i];
-    }
-    /* link 2: basis 1 (joint 2 at (l1, w1e)), basis x, then its modes */
-    bq[o][0] = -w1e, bq[o + 1][0] = l1;
-    acc[o] = -th1_dot * th1_dot * l1 - 2.0 * th1_dot * w1e_dot;
-    acc[o + 1] = -th1_dot * th1_dot * w1e;
-    for (k = 0; k < 2; k++) {
-        bq[o + 2 + k][0] = bq[o + 2 + k][1] = m2[k];
-        acc[o + 2 + k] = -th_sum * th_sum * m1[k] - 2.0 * e_dot * th_sum * r1[k];
-        for (j = 0; j < n1; j++) bq[o + 2 + k][2 + j] = r2[k] * d->B_ext[2 + j];
-    }
-    for (j = 0; j < n1; j++) bq[o + 1][2 + j] = d->A_ext[2 + j];
-    for (i = 0; i < n2; i++)
-        for (k = 0; k < 2; k++) {
-            double *row = bq[o + 4 + 2 * i + k];
-            row[0] = row[1] = -d2[i] * m1[k];
-            for (j = 0; j < n1; j++) row[2 + j] = -d2[i] * d->B_ext[2 + j] * r1[k];
-            row[2 + n1 + i] = m2[k];
-            acc[o + 4 + 2 * i + k] = -d2[i] * (th_sum * th_sum * m2[k] + 2.0 * e_dot * th_sum * r2[k]) -
-                                     2.0 * d2_dot[i] * (th_sum * m1[k] + e_dot * r1[k]);
-        }
-}
-
-/* B(q) (both triangles) and h(q, q_dot) of the untruncated kinetic energy:
- * B = Q^T (G x I2) Q + B_rot, h = Q^T (G x I2) A, link by link. */
-static void untruncated_inertia(const Dynamics *d, const double *y, double *b, double *h) {
-    double bq[MAX_ROWS][MAX_Q], wq[MAX_ROWS][MAX_Q], acc[MAX_ROWS];
-    int n = d->n, size1 = 1 + d->n1, size2 = n - d->n1, o = 2 * size1, r, a, c, k, i, j;
-    velocity_basis(d, y, bq, acc);
-    for (r = 0; r < d->rows; r++) { /* wq = (G x I2) bq: row r = 2 a + c of its link */
-        int link2 = r >= o, size = link2 ? size2 : size1, first = link2 ? o : 0;
-        const double *g = link2 ? d->gram2 : d->gram1;
-        a = (r - first) / 2, c = (r - first) % 2;
-        for (k = 0; k < n; k++) {
-            double sum = 0.0;
-            int basis;
-            for (basis = 0; basis < size; basis++) sum += g[a * size + basis] * bq[first + 2 * basis + c][k];
-            wq[r][k] = sum;
-        }
-    }
-    for (i = 0; i < n; i++) {
-        h[i] = 0.0;
-        for (r = 0; r < d->rows; r++) h[i] += wq[r][i] * acc[r];
-        for (j = 0; j <= i; j++) {
-            double sum = d->b_rot[i * n + j];
-            for (r = 0; r < d->rows; r++) sum += bq[r][i] * wq[r][j];
-            b[i * n + j] = b[j * n + i] = sum;
-        }
-    }
-}
-
-/* B(q) and h(q, q_dot) of the selected inertia model (the first-order B: lower triangle). */
-static void inertia_and_h(const Dynamics *d, const double *y, double *b, double *h) {
-    int n = d->n;
-    double c, s, w, e, ws;
-    if (d->untruncated) {
-        untruncated_inertia(d, y, b, h);
-        return;
-    }
-    c = cos(y[1]), s = sin(y[1]);
-    w = dot(n, d->A_ext, y), e = dot(n, d->B_ext, y), ws = dot(n, d->S2, y); /* tip deflection terms */
-    inertia(d, c, s, w, e, ws, b);
-    coriolis(d, y, c, s, w, e, ws, h);
-}
-
-/* xdot = f(x, u) of the AMM for x = y = (q, q_dot), u = tau:
- * B(q) q_ddot = [tau; 0] - h - [0; K delta + D delta_dot], by Cholesky. Returns 0 when B is
- * not positive definite at y; overflowing terms give a non-finite dy (returned as 1), which
- * the integrator rejects as such rather than as an indefinite B. */
-static int derivative(const Dynamics *d, const double *tau, const double *y, double *dy) {
-    int n = d->n, i, j;
-    double b[MAX_Q * MAX_Q], h[MAX_Q], *force = dy + n, sum = 0.0;
-    inertia_and_h(d, y, b, h);
-    for (i = 0; i < n; i++) {
-        force[i] = (i < 2 ? tau[i] : 0.0) - h[i] - d->stiffness[i] * y[i] - d->damping[i] * y[n + i];
-        sum += force[i];
-        for (j = 0; j <= i; j++) sum += b[i * n + j];
-    }
-    if (!isfinite(sum)) {
-        for (i = 0; i < 2 * n; i++) dy[i] = NAN;
-        return 1;
-    }
-    if (!cholesky(n, b)) return 0;
-    cholesky_solve(n, b, force);
-    memcpy(dy, y + n, sizeof(double) * n);
-    return 1;
-}
-
 /* The integrator's right-hand side: the torques held in the Dynamics over the step. */
 static int rhs(const void *context, const double *y, double *dy) {
     const Dynamics *d = context;
@@ -514,20 +85,6 @@ int amm_derivative(const void *model_data, const double *x, const double *u, dou
         if (!isfinite(xdot[i])) return 0;
     return 1;
 }
-
-/* T + U of the selected inertia model (what the equations conserve without damping). */
-static double energy(const Dynamics *d, const double *y) {
-    int n = d->n, i, j;
-    double b[MAX_Q * MAX_Q], h[MAX_Q], kinetic = 0.0, potential = 0.0;
-    inertia_and_h(d, y, b, h);
-    for (i = 0; i < n; i++) {
-        kinetic += y[n + i] * b[i * n + i] * y[n + i];
-        for (j = 0; j < i; j++) kinetic += 2.0 * y[n + i] * b[i * n + j] * y[n + j];
-        potential += d->stiffness[i] * y[i] * y[i];
-    }
-    return 0.5 * kinetic + 0.5 * potential;
-}
-
 /* --- parameters that pass their rules but give no usable model (amm.py, same checks) --- */
 
 /* The tip loads and each link's rho l and rho l^3: finite, the scales positive. */
@@ -549,8 +106,47 @@ static int all_finite(int n, const double *x) {
     return 1;
 }
 
-/* The modal constants, B0, K and D finite, and B0 positive definite: NULL or why not. */
-static const char *usable_constants(const Data *m) {
+/* The largest eigenvalue of B0^-1 diag(v) (v >= 0), as that of the symmetric
+ * sqrt(v) B0^-1 sqrt(v); inf when it overflows. */
+static double largest_scaled(int n, const double *inverse, const double *v) {
+    double scaled[MAX_Q * MAX_Q], eigenvalues[MAX_Q];
+    int i, j;
+    for (i = 0; i < n; i++)
+        for (j = 0; j < n; j++) {
+            scaled[i * n + j] = sqrt(v[i]) * inverse[i * n + j] * sqrt(v[j]);
+            if (!isfinite(scaled[i * n + j])) return INFINITY;
+        }
+    symmetric_eigenvalues(n, scaled, eigenvalues);
+    return eigenvalues[n - 1];
+}
+
+/* A bound on the fastest rate (1/s) of the model linearised at rest, B0 q'' + D q' + K q = 0
+ * (amm.fastest_rate): sqrt(largest eigenvalue of B0^-1 K) + largest of B0^-1 D. `factor`
+ * is B0's Cholesky factor. */
+static double fastest_rate(const Dynamics *d, const double *factor) {
+    double inverse[MAX_Q * MAX_Q], column[MAX_Q];
+    int n = d->n, i, k;
+    for (k = 0; k < n; k++) {
+        for (i = 0; i < n; i++) column[i] = i == k;
+        cholesky_solve(n, factor, column);
+        for (i = 0; i < n; i++) inverse[i * n + k] = column[i];
+    }
+    return sqrt(fmax(largest_scaled(n, inverse, d->stiffness), 0.0)) + fmax(largest_scaled(n, inverse, d->damping), 0.0);
+}
+
+/* Why a model this stiff cannot be integrated (amm.too_stiff, the same words), or NULL. */
+static const char *too_stiff(Data *m, double rate) {
+    double limit = DOPRI5_STABILITY * (double)m->max_steps / DEFAULT_STEP_SIZE;
+    if (rate <= limit) return NULL;
+    snprintf(m->reason, sizeof m->reason, "makes the model too stiff: its fastest rate at rest is %.3g 1/s, more "
+             "than the %.3g 1/s that max_internal_steps = %ld explicit steps per %g s step can follow (DOPRI5 steps "
+             "at most %g / rate)", rate, limit, m->max_steps, DEFAULT_STEP_SIZE, DOPRI5_STABILITY);
+    return m->reason;
+}
+
+/* The modal constants, B0, K and D finite, B0 positive definite, and the model not too
+ * stiff to integrate: NULL or why not. */
+static const char *usable_constants(Data *m) {
     const Dynamics *d = &m->dyn;
     double factor[MAX_Q * MAX_Q], largest = 0.0;
     int k;
@@ -568,18 +164,7 @@ static const char *usable_constants(const Data *m) {
     for (k = 0; k < d->n; k++) largest = fmax(largest, d->b0[k * d->n + k]);
     for (k = 0; k < d->n; k++)
         if (factor[k * d->n + k] * factor[k * d->n + k] < SMALLEST_PIVOT * largest) return SINGULAR_INERTIA;
-    return NULL;
-}
-
-/* The smallest and largest eigenvalue of B at the configuration of y. */
-static void inertia_extremes(const Dynamics *d, const double *y, double *smallest, double *largest) {
-    int n = d->n, i, j;
-    double b[MAX_Q * MAX_Q], h[MAX_Q], eigenvalues[MAX_Q];
-    inertia_and_h(d, y, b, h);
-    for (i = 0; i < n; i++)
-        for (j = 0; j < i; j++) b[j * n + i] = b[i * n + j]; /* the first-order B fills the lower triangle */
-    symmetric_eigenvalues(n, b, eigenvalues);
-    *smallest = eigenvalues[0], *largest = eigenvalues[n - 1];
+    return too_stiff(m, fastest_rate(d, factor));
 }
 
 /* --- the model interface ---------------------------------------------------------------- */
@@ -598,10 +183,11 @@ Status model_initialize(const ModelInstance *comp, void *data, const char **unus
     for (k = 0; k < 2; k++)
         if (!link_modes(comp, k, &m->link[k])) return STATUS_ERROR;
     init_dynamics(p, m->link, &m->dyn);
+    m->max_steps = (long)p[IDX_max_internal_steps];
     *unusable = usable_constants(m);
     if (*unusable != NULL) return STATUS_ERROR;
-    m->rtol = comp->s.tolerance > 0.0 ? comp->s.tolerance : p[IDX_relative_tolerance];
-    m->max_steps = (long)p[IDX_max_internal_steps];
+    /* a looser master tolerance is tightened to MAX_TOLERANCE, as relative_tolerance's bound */
+    m->rtol = comp->s.tolerance > 0.0 ? fmin(comp->s.tolerance, MAX_TOLERANCE) : p[IDX_relative_tolerance];
     for (k = 0; k < 2; k++) m->y[k] = p[state_start[k]], m->y[m->dyn.n + k] = p[state_start[MAX_Q + k]];
     for (k = 0, q = 2; k < 2; k++)
         for (j = 0; j < m->link[k].count; j++, q++) {
@@ -712,7 +298,9 @@ Status model_step(ModelInstance *comp, double h) {
     memcpy(m->fsal_f, result.f_end, sizeof(double) * n2);
     memcpy(m->fsal_tau, d->tau, sizeof d->tau);
     m->fsal_valid = 1;
-    if (result.next_step >= MIN_INTERNAL_STEP) m->next_step = result.next_step; /* a tiny step must not poison the next */
+    /* a tiny step must not poison the next, nor an infinite one (a step of DBL_MAX from rest
+     * grows it past the largest double) make the saved state unreadable */
+    if (result.next_step >= MIN_INTERNAL_STEP && isfinite(result.next_step)) m->next_step = result.next_step;
     return STATUS_OK;
 }
 

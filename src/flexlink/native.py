@@ -143,12 +143,15 @@ def interface_table(interface: ModelInterface) -> str:
 
 
 def _hand_written_sources(model_identifier: str, fmi3: bool) -> list[Path]:
+    """The framework without the other standard's adapters, and the model's files: <model>.c
+    with its parts <model>_*.c and its header <model>.h, if it has them."""
     source = model_source(model_identifier)
     if not source.exists():
         raise FileNotFoundError(f"{model_identifier} has no native model file {source}")
     others = ADAPTERS[not fmi3]
     framework = [p for p in sorted(FRAMEWORK.glob("*.[ch]")) if p.name not in others]
-    return framework + [source]
+    parts = sorted(MODELS_DIR.glob(f"{source.stem}_*.c")) + sorted(MODELS_DIR.glob(f"{source.stem}.h"))
+    return framework + [source] + parts
 
 
 def stage_sources(model_identifier: str, sources: Path, fmi3: bool = False) -> tuple[str, list[str]]:

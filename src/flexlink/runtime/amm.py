@@ -302,7 +302,9 @@ class TLFMAmm(Model):
         except IntegrationError as error:
             raise StepError(f"{error}{self._inertia_diagnosis(error)}") from None
         # integrate accepts only finite states (a NaN or inf makes their sum non-finite)
-        if result.next_step >= MIN_INTERNAL_STEP:  # a tiny step must not poison the next
+        # a tiny step must not poison the next, nor an infinite one (a step of 1e308 from
+        # rest grows it past the largest double) make the saved state unreadable
+        if MIN_INTERNAL_STEP <= result.next_step < math.inf:
             self._next_step = result.next_step
         self._fsal = (result.y.tobytes(), key[1], result.f_end)
         return result.y

@@ -473,7 +473,7 @@ class SlaveCore:
         return numbers
 
 
-def _sealed(text: bytes) -> bytes:
+def seal(text: bytes) -> bytes:
     """`text` and its CRC-32 (ISO-HDLC, as the native state layout: zlib.crc32, u32
     little-endian), which catches accidental damage before the fields are checked."""
     return text + struct.pack("<I", zlib.crc32(text))
@@ -483,9 +483,9 @@ def state_to_bytes(state: dict) -> bytes:
     """A serialized FMU state: the state as JSON (repr-exact floats round-trip doubles bit
     for bit), then its CRC-32."""
     try:
-        return _sealed(json.dumps(state, allow_nan=False).encode("utf-8"))
+        return seal(json.dumps(state, allow_nan=False).encode("utf-8"))
     except Exception:  # never raise into pythonfmu; set_fmu_state refuses the marker
-        return _sealed(b'{"model": "<unserialisable state>"}')
+        return seal(b'{"model": "<unserialisable state>"}')
 
 
 def state_from_bytes(blob: bytes):
