@@ -20,7 +20,7 @@ EXPORT void *probe_create(const double *values, int count) {
     memset(&comp, 0, sizeof comp);
     memcpy(comp.s.values, values, sizeof comp.s.values);
     data = calloc(1, model_data_size);
-    if (data != NULL && model_initialize(&comp, data, &unusable) != fmi2OK) {
+    if (data != NULL && model_initialize(&comp, data, &unusable) != STATUS_OK) {
         free(data);
         return NULL;
     }

@@ -262,12 +262,12 @@ def _write_zip(path: Path, entries: dict[str, bytes]) -> Path:
 
 # --- the C test host (native/host/host.c): tests and benchmark drive FMUs through it ----
 
-HOST_SOURCE = NATIVE / "host" / "host.c"
+HOST_SOURCES = sorted((NATIVE / "host").glob("host*.c"))  # host.c and its parts (host.h)
 
 
 def compile_host(binary: Path, target: str = "x86_64-linux") -> Path:
     """The C host for `target`, with the same warnings-as-errors flags as the FMUs."""
-    return compile_native(target, [HOST_SOURCE], binary, [FMI_HEADERS], shared=False,
+    return compile_native(target, HOST_SOURCES, binary, [FMI_HEADERS], shared=False,
                           libraries=("dl", "m"))
 
 
