@@ -70,6 +70,23 @@ def _sweep(args) -> int:
     return 0
 
 
+def _crosscheck(args) -> int:
+    from .crosscheck import dist_fmus, write_tree
+    out = Path(args.out)
+    if (out / "fmus").exists():
+        raise UsageError(f"--out {out}: already holds a fmus/ tree; choose a new folder")
+    try:
+        fmus = dist_fmus(Path(args.dist)) if args.dist else None
+    except FileNotFoundError as error:
+        raise UsageError(f"--dist {args.dist}: {error}") from None
+    try:
+        folders = write_tree(out, fmus)
+    except OSError as error:
+        raise UsageError(f"--out {out}: {error.strerror or error} ({error.filename or out})") from None
+    print(f"wrote {len(folders)} model folders under {out / 'fmus'}")
+    return 0
+
+
 def _docs(args) -> int:
     from .docs import update_page
     changed = update_page(Path(args.page))
@@ -146,6 +163,14 @@ def parser() -> argparse.ArgumentParser:
     sweep.add_argument("--workers", type=int, help="worker processes of the local cluster (default: one per core)")
     sweep.add_argument("--batch-size", type=int, help="runs per Dask task (default: about four tasks per worker)")
     sweep.set_defaults(run=_user_errors(_sweep))
+
+    crosscheck = commands.add_parser(
+        "crosscheck", help="write every native FMU with its input, reference and options as the FMI "
+                           "cross-check repository lays them out (docs/interfaces.md)")
+    crosscheck.add_argument("--out", required=True, help="folder to write fmus/<FMI version>/... into")
+    crosscheck.add_argument("--dist", help="take the FMUs from this folder (as `flexlink build` writes it) "
+                                           "instead of building them")
+    crosscheck.set_defaults(run=_user_errors(_crosscheck))
 
     docs = commands.add_parser("docs", help="regenerate the interface tables of docs/models.md")
     docs.add_argument("--page", default="docs/models.md",
