@@ -1,10 +1,149 @@
-"""The interface tables of docs/models.md are the ones the interfaces generate."""
-from pathlib import Path
+"""The facts in README.md, CHANGELOG.md and docs/ that come from the code: the interface
+tables of docs/models.md (generated), the CHANGELOG's value-reference contract, FMU count
+and platforms, the list of cases, the accuracy bounds and the benchmark figures quoted twice.
+Each is checked against the code (or the one table it repeats), so the text cannot drift."""
+from __future__ import annotations
 
+import re
+
+import pytest
+
+from flexlink.build import fmu_builders
+from flexlink.catalog import MODELS
 from flexlink.docs import generated_block
+from flexlink.harness.scenario import find_scenarios, load_scenario
+from flexlink.paths import CHECKOUT, HARNESS
+from flexlink.toolchain import TARGETS
 
-MODELS_PAGE = Path(__file__).resolve().parents[1] / "docs" / "models.md"
+DOCS = CHECKOUT / "docs"
+CHANGELOG = (CHECKOUT / "CHANGELOG.md").read_text()
+NUMBER_WORDS = {3: "Three", 6: "Six", 9: "Nine", 12: "Twelve"}
+# the CHANGELOG's value-reference table: the causality each column holds
+COLUMNS = ("inputs", "outputs", "locals", "parameters", "start values", "Model Exchange")
+ITEM = re.compile(r"`(\w+)`(?:-`(\w+)`)? (\d+)(?:-(\d+))?")
 
 
 def test_models_page_interface_tables_are_up_to_date():
-    assert generated_block() in MODELS_PAGE.read_text(), "run `flexlink docs` to regenerate them"
+    assert generated_block() in (DOCS / "models.md").read_text(), "run `flexlink docs` to regenerate them"
+
+
+def table_rows(text: str, first_cell: str) -> list[list[str]]:
+    """The cells of every Markdown table row whose first cell matches `first_cell`."""
+    return [[cell.strip() for cell in line.strip().strip("|").split("|")] for line in text.splitlines()
+            if re.match(rf"\|\s*{first_cell}\s*\|", line)]
+
+
+def column_of(variable, model: str) -> str:
+    interface = MODELS[model].interface
+    if variable in interface.derivative_variables:
+        return "Model Exchange"
+    if variable.causality == "parameter" and variable.name.endswith("_start"):
+        return "start values"
+    return {"input": "inputs", "output": "outputs", "local": "locals", "parameter": "parameters"}[variable.causality]
+
+
+def listed(cell: str, model: str) -> dict[str, int]:
+    """name -> value reference of every variable a cell names, ranges expanded in value
+    reference order (a range must hold exactly the variables between its two ends)."""
+    interface = MODELS[model].interface
+    every = sorted(interface.variables + interface.derivative_variables, key=lambda v: v.value_reference)
+    names = {}
+    for first, last, low, high in ITEM.findall(cell):
+        if not last:
+            names[first] = int(low)
+            continue
+        inside = [v for v in every if int(low) <= v.value_reference <= int(high)]
+        assert [inside[0].name, inside[-1].name] == [first, last], (model, cell)
+        names |= {v.name: v.value_reference for v in inside}
+    return names
+
+
+@pytest.mark.parametrize("model", sorted(MODELS))
+def test_changelog_value_references_are_the_interfaces(model):
+    (row,) = table_rows(CHANGELOG, f"`{model}`")
+    interface = MODELS[model].interface
+    every = interface.variables + interface.derivative_variables
+    by_name = {v.name: v for v in every}
+    found = {}
+    for column, cell in zip(COLUMNS, row[1:], strict=True):
+        names = listed(cell, model)
+        assert all(column_of(by_name[n], model) == column for n in names), (column, cell)
+        found |= names
+    assert found == {v.name: v.value_reference for v in every}
+
+
+def test_changelog_names_the_integer_parameters():
+    sentence = re.search(r"Every variable is Real except the Integer parameters ([^.]+)\.", CHANGELOG.replace("\n", " "))
+    integers = {v.name for m in MODELS for v in MODELS[m].interface.variables if v.type == "Integer"}
+    assert sentence and set(re.findall(r"`(\w+)`", sentence.group(1))) == integers
+
+
+def test_changelog_counts_the_fmus_and_names_every_platform(tmp_path):
+    count = len(fmu_builders(tmp_path))
+    assert f"{NUMBER_WORDS[count]} FMUs, {NUMBER_WORDS[len(MODELS)].lower()} for each model" in CHANGELOG.replace("\n", " ")
+    assert all(f"`{target}`" in CHANGELOG for target in TARGETS)
+    assert all(f"`binaries/{platform}`" in CHANGELOG for platform in ("linux64", "win64", "darwin64"))
+
+
+
+def test_harness_page_lists_every_case_with_its_model_and_stop():
+    rows = [row for row in table_rows((DOCS / "harness.md").read_text(), r"`\w+_(?:pulse|square)`")
+            if row[1].startswith("`flexlink_")]  # the Cases table, not the measured errors
+    documented = {row[0].strip("`"): (row[1].strip("`"), row[3]) for row in rows}
+    cases = {path.parent.name: load_scenario(path) for path in find_scenarios(HARNESS)}
+    assert set(documented) == set(cases)
+    for name, scenario in cases.items():
+        assert documented[name] == (", ".join(scenario.models), f"{scenario.grid.stop:g} s"), name
+
+
+def bounds_of(models: set[str], unit: str) -> set[float]:
+    """Every max_abs of the bundled cases' outputs in `unit` for those models."""
+    found = set()
+    for path in find_scenarios(HARNESS):
+        scenario = load_scenario(path)
+        if set(scenario.models) <= models:
+            model = MODELS[scenario.models[0]].interface
+            found |= {t.max_abs for name, t in scenario.tolerances.items() if model[name].unit == unit}
+    return found
+
+
+LINEAR = {"flexlink_slfm", "flexlink_tlfm_decoupled"}
+AMM = {"flexlink_tlfm_amm"}
+
+
+def test_the_pass_bounds_table_is_the_scenarios():
+    rows = {row[0]: row[1:] for row in table_rows((DOCS / "harness.md").read_text(), r"(?:SLFM, TLFM decoupled|TLFM AMM)")}
+    number = lambda cell: {float(x) for x in re.findall(r"\d(?:\.\d+)?e-\d+", cell)}  # noqa: E731
+    assert number(rows["SLFM, TLFM decoupled"][0]) == bounds_of(LINEAR, "rad")
+    assert number(rows["SLFM, TLFM decoupled"][1]) == bounds_of(LINEAR, "rad/s")
+    assert number(rows["TLFM AMM"][0]) == bounds_of(AMM, "rad")
+    assert number(rows["TLFM AMM"][1]) == bounds_of(AMM, "rad/s")
+    assert number(rows["TLFM AMM"][2]) == bounds_of(AMM, "m")
+
+
+@pytest.mark.parametrize("page, sentence", [
+    ("README.md", r"within bounds of (\S+) rad for the linear models and (\S+) rad for the AMM"),
+    ("docs/interfaces.md", r"the scenario bounds, (\S+) rad on the linear models\s+and (\S+) rad on the AMM"),
+    ("docs/native.md", r"tolerances \((\S+) rad on the linear models, (\S+) rad on the AMM\)"),
+])
+def test_quoted_accuracy_is_the_scenarios_bound(page, sentence):
+    found = re.search(sentence, (CHECKOUT / page).read_text())
+    assert found, f"{page}: the sentence moved; keep it or update this test"
+    assert {float(found.group(1))} == bounds_of(LINEAR, "rad") and {float(found.group(2))} == bounds_of(AMM, "rad")
+
+
+def test_interfaces_page_claims_no_other_amm_accuracy():
+    """The per-step tolerance (1e-8) is the integrator's setting, not the result's accuracy."""
+    text = (DOCS / "interfaces.md").read_text()
+    assert not re.search(r"accurate to 1e-8", text)
+
+
+def test_native_c_host_figures_are_quoted_from_the_one_native_run():
+    text = (DOCS / "benchmarks.md").read_text()
+    # the Native FMUs table: model (the AMM at its default tolerance), C host doStep, ..., ratio
+    native_run = {row[0].split()[0]: row for row in table_rows(text, r"flexlink_\w+(?: \(tolerance 1e-8\))?")}
+    summary = {row[0].strip("`").removesuffix("_native"): row[3] for row in table_rows(text, r"`flexlink_\w+_native`")}
+    assert set(summary) == set(native_run) == set(MODELS)
+    assert all(native_run[model][1] == figure for model, figure in summary.items()), (summary, native_run)
+    ratio = re.search(r"AMM <= 5 us, (\d+) times faster", text).group(1)
+    assert native_run["flexlink_tlfm_amm"][-1] == f"{ratio}x"

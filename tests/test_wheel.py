@@ -1,6 +1,9 @@
 """The package as a user gets it: a wheel, installed (not editable) into a fresh venv and run
-from a folder outside the checkout, builds all six FMUs, validates them against the bundled
-scenarios and writes reference data into the current folder, never into site-packages.
+from a folder outside the checkout, finds every kind of data it ships. It builds one FMU of
+each kind (pythonfmu: the slave template and the runtime; native FMI 2.0 and 3.0: the C
+sources), validates them on the bundled cases of their model (the scenarios and reference
+data), regenerates one reference into the current folder, and writes nothing into
+site-packages. The installed data files are exactly the tracked files of the data folders.
 
 The fresh venv borrows the test venv's third-party packages through a .pth line (so nothing
 is downloaded); a .pth line adds a folder, not the .pth files in it, so the editable install
@@ -13,14 +16,17 @@ import os
 import subprocess
 import sys
 import sysconfig
+import tomllib
+import zipfile
 from pathlib import Path
 
 import pytest
 
+from harness_support import assert_same_reference_csv
+
 from flexlink import __version__
-from flexlink.catalog import MODELS
-from flexlink.paths import CHECKOUT
-from flexlink.harness.scenario import find_scenarios
+from flexlink.harness.scenario import find_scenarios, load_scenario
+from flexlink.paths import CHECKOUT, HARNESS
 
 pytestmark = pytest.mark.slow  # builds and installs a wheel
 
@@ -49,8 +55,30 @@ def fresh_venv(root: Path, env) -> Path:
     return venv
 
 
-def test_installed_wheel_builds_validates_and_writes_references_outside_the_checkout(tmp_path):
-    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
+MODEL = "flexlink_slfm"
+ONE_OF_EACH_KIND = [MODEL, f"{MODEL}_native", f"fmi3/{MODEL}_native"]
+
+
+def members(fmu: Path) -> dict[str, bytes]:
+    with zipfile.ZipFile(fmu) as archive:
+        return {name: archive.read(name) for name in archive.namelist()}
+
+
+def data_folders() -> dict[str, str]:
+    """flexlink/data/<name> -> the checkout folder it is mapped from (pyproject.toml)."""
+    mapping = tomllib.loads((CHECKOUT / "pyproject.toml").read_text())["tool"]["setuptools"]["package-dir"]
+    return {package.removeprefix("flexlink.data."): folder for package, folder in mapping.items()
+            if package.startswith("flexlink.data.")}
+
+
+def tracked_files(folder: str) -> set[str]:
+    listing = subprocess.run(["git", "ls-files", "--", folder], cwd=CHECKOUT, capture_output=True, text=True,
+                             check=True).stdout.split()
+    return {name.removeprefix(f"{folder}/") for name in listing}
+
+
+def installed_wheel(tmp_path: Path, env) -> Path:
+    """The flexlink package folder of a wheel of the checkout, installed into a fresh venv."""
     wheels = tmp_path / "wheels"
     run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "-w", wheels, CHECKOUT], tmp_path, env)
     wheel = next(wheels.glob("flexlink_fmu-*.whl"))
@@ -60,26 +88,39 @@ def test_installed_wheel_builds_validates_and_writes_references_outside_the_chec
     package = Path(run([venv / "bin" / "python", "-c", "import flexlink; print(flexlink.__file__)"],
                        tmp_path, env).stdout.strip()).parent
     assert package.is_relative_to(venv) and not package.is_relative_to(CHECKOUT)
+    return package
+
+
+def test_installed_wheel_finds_every_kind_of_data_outside_the_checkout(tmp_path, python_fmus, native_fmus):
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
+    package = installed_wheel(tmp_path, env)
+    for name, folder in data_folders().items():
+        shipped = {p.relative_to(package / "data" / name).as_posix() for p in (package / "data" / name).rglob("*")
+                   if p.is_file() and "__pycache__" not in p.parts}
+        assert shipped == tracked_files(folder), name
     installed = package_digest(package)
-    flexlink = venv / "bin" / "flexlink"
+    flexlink = package.parents[3] / "bin" / "flexlink"
     work = tmp_path / "work"
     work.mkdir()
 
     assert run([flexlink, "--version"], work, env).stdout == f"flexlink-fmu {__version__}\n"
-    run([flexlink, "build", "--out", "X"], work, env)
+    run([flexlink, "build", "--out", "X", *(f"--model={m}" for m in ONE_OF_EACH_KIND)], work, env)
     built = sorted(p.relative_to(work / "X").as_posix() for p in (work / "X").rglob("*.fmu"))
-    assert built == sorted([f"python/{m}.fmu" for m in MODELS] + [f"native/{m}_native.fmu" for m in MODELS]
-                           + [f"fmi3/{m}_native.fmu" for m in MODELS])
+    assert built == [f"fmi3/{MODEL}_native.fmu", f"native/{MODEL}_native.fmu", f"python/{MODEL}.fmu"]
+    # the same sources as the checkout's: the same FMUs (pythonfmu stamps its entries with the time)
+    assert (work / "X" / "native" / f"{MODEL}_native.fmu").read_bytes() == native_fmus[MODEL].read_bytes()
+    assert members(work / "X" / "python" / f"{MODEL}.fmu") == members(python_fmus[MODEL])
 
     validated = run([flexlink, "validate", "--dist", "X", "--report", "report"], work, env).stdout
-    cases = len(find_scenarios(CHECKOUT / "harness"))
+    cases = [c for c in find_scenarios(HARNESS) if MODEL in load_scenario(c).models]
     # pythonfmu CS; native FMI 2.0 CS and ME; native FMI 3.0 CS and ME
-    assert f"{5 * cases} passed, 0 failed" in validated
+    assert cases and f"{5 * len(cases)} passed, 0 failed" in validated
 
-    references = run([flexlink, "reference"], work, env).stdout
-    for case in find_scenarios(CHECKOUT / "harness"):
-        assert f"wrote {Path('build/reference') / case.parent.name}" in references
-        assert list((work / "build" / "reference" / case.parent.name).glob("*_ref.csv"))
+    case = package / "data" / "harness" / "slfm_pulse"
+    references = run([flexlink, "reference", "--scenario", case], work, env).stdout
+    assert f"wrote {Path('build/reference') / 'slfm_pulse'}" in references
+    assert_same_reference_csv(work / "build" / "reference" / "slfm_pulse" / f"{MODEL}_ref.csv",
+                              HARNESS / "slfm_pulse" / f"{MODEL}_ref.csv")
     refused = run([flexlink, "reference", "--update-reference"], work, env, expect=2)
     assert refused.stderr.startswith("error: --update-reference would rewrite the scenarios installed")
     assert package_digest(package) == installed  # nothing written into site-packages

@@ -23,9 +23,9 @@ def _value(variable: Variable) -> str:
     return f"{variable.start:.6g}"
 
 
-def _row(variable: Variable) -> str:
+def _row(variable: Variable, scope: str = "") -> str:
     unit = variable.unit + (f" ({variable.display_unit})" if variable.display_unit else "")
-    note = variable.description + (f"; *{variable.provenance}*" if variable.provenance else "")
+    note = variable.description + scope + (f"; *{variable.provenance}*" if variable.provenance else "")
     return (f"| `{variable.name}` | {variable.value_reference} | {variable.causality} | {unit} "
             f"| {_value(variable)} | {note} |")
 
@@ -38,6 +38,7 @@ def interface_table(interface: ModelInterface) -> str:
              "| variable | value ref. | causality | unit (display) | default | description; "
              "*provenance* |", "|---|---|---|---|---|---|"]
     lines += [_row(v) for v in ordered]
+    lines += [_row(v, "; native FMUs only (Model Exchange)") for v in interface.derivative_variables]
     return "\n".join(lines)
 
 
