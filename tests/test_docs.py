@@ -4,7 +4,11 @@ and platforms, the list of cases, the accuracy bounds and the benchmark figures 
 Each is checked against the code (or the one table it repeats), so the text cannot drift."""
 from __future__ import annotations
 
+import os
 import re
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
@@ -147,3 +151,71 @@ def test_native_c_host_figures_are_quoted_from_the_one_native_run():
     assert all(native_run[model][1] == figure for model, figure in summary.items()), (summary, native_run)
     ratio = re.search(r"AMM <= 5 us, (\d+) times faster", text).group(1)
     assert native_run["flexlink_tlfm_amm"][-1] == f"{ratio}x"
+
+
+# --- the snippets of README.md and docs/interfaces.md, run as written ---------------------
+
+SNIPPET_PAGES = ("README.md", "docs/interfaces.md")
+# Lines the suite does not run as written, each with what runs it instead (each must still
+# be in a page, so this list cannot go stale).
+NOT_RUN_AS_WRITTEN = {
+    "make validate": "= flexlink build --out dist, then flexlink validate --dist dist (below)",
+    "make test": "the suite itself",
+    "make test-fast": "the suite itself, without the slow tests",
+    "xdg-open report/index.html": "opens a browser",
+    "python -m pip install .": "test_wheel.py installs a wheel of the checkout into a fresh venv",
+    "flexlink build --out dist": "test_wheel.py (one FMU of each kind); the session's FMUs come from the same builders",
+    "flexlink validate --dist dist": "test_harness_run.py's full run: validate --dist over every FMU of the session",
+}
+
+
+def code_blocks(page: str) -> list[tuple[str, str]]:
+    """(language, text) of every fenced block of a page."""
+    return re.findall(r"^```(\w*)\n(.*?)^```", (CHECKOUT / page).read_text(), re.S | re.M)
+
+
+def command(line: str) -> str:
+    return line.split("  #", 1)[0].strip()
+
+
+@pytest.fixture
+def checkout_like(tmp_path, python_fmus, native_fmus, fmi3_fmus):
+    """A folder like a checkout after `make validate`: .venv, and dist/ of the session's FMUs."""
+    (tmp_path / ".venv").symlink_to(Path(sys.prefix))
+    for variant, fmus in (("python", python_fmus), ("native", native_fmus), ("fmi3", fmi3_fmus)):
+        (tmp_path / "dist" / variant).mkdir(parents=True)
+        for fmu in fmus.values():
+            (tmp_path / "dist" / variant / fmu.name).symlink_to(fmu)
+    return tmp_path
+
+
+def run_in(folder: Path, script: str, shell: bool) -> subprocess.CompletedProcess:
+    """A snippet in `folder`, in a shell whose venv is active (the README's second block
+    assumes one); .venv/bin/ paths work as well."""
+    env = os.environ | {"PATH": f"{folder / '.venv' / 'bin'}:{os.environ['PATH']}", "VIRTUAL_ENV": str(folder / ".venv")}
+    command_line = ["bash", "-euo", "pipefail", "-c", script] if shell else [".venv/bin/python", "snippet.py"]
+    if not shell:
+        (folder / "snippet.py").write_text(script)
+    return subprocess.run(command_line, cwd=folder, env=env, capture_output=True, text=True, timeout=600)
+
+
+@pytest.mark.parametrize("page", SNIPPET_PAGES)
+def test_every_snippet_runs_as_written(page, checkout_like):
+    blocks = [(language, text) for language, text in code_blocks(page) if language in ("sh", "python")]
+    assert blocks
+    for language, text in blocks:
+        if language == "sh":
+            text = "\n".join(line for line in text.splitlines() if command(line) not in NOT_RUN_AS_WRITTEN)
+        result = run_in(checkout_like, text, shell=language == "sh")
+        assert result.returncode == 0, (page, text, result.stdout[-2000:], result.stderr[-3000:])
+
+
+def test_every_line_not_run_as_written_is_in_a_page():
+    lines = {command(line) for page in SNIPPET_PAGES for language, text in code_blocks(page) if language == "sh"
+             for line in text.splitlines()}
+    assert set(NOT_RUN_AS_WRITTEN) <= lines
+
+
+def test_readme_says_how_to_run_its_python_block():
+    text = (CHECKOUT / "README.md").read_text()
+    assert "run `.venv/bin/python sine.py`" in text and "source .venv/bin/activate" in text
