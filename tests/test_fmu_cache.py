@@ -34,7 +34,8 @@ def test_a_fresh_fmi3_build_is_the_cached_fmu_byte_for_byte(fmi3_fmus, tmp_path)
 
 
 def test_a_fresh_pythonfmu_build_has_the_cached_contents(python_fmus, tmp_path):
-    """pythonfmu stamps its zip entries with the build time: the entries are compared."""
+    """pythonfmu stamps its zip entries with the build time: the entries are compared (the
+    modelDescription's GUID among them: it is a hash of the sources)."""
     assert members(build_python_fmu(MODEL, tmp_path)) == members(python_fmus[MODEL])
 
 

@@ -47,16 +47,19 @@ def expected_cases(python_fmus, native_fmus):
             if m in variants for interface in interfaces}
 
 
+@pytest.mark.slow  # a full validation run
 def test_committed_reference_passes_for_every_fmu(full_run):
     assert full_run["code"] == 0
 
 
+@pytest.mark.slow  # a full validation run
 def test_every_scenario_ran_on_both_variants(full_run, python_fmus, native_fmus):
     index = (full_run["root"] / "report" / "index.html").read_text()
     ran = set(re.findall(r'<h2 id="[^"]+" class="pass">(\w+)\[\w+/(\w+) FMI 2\.0 (CS|ME)\]: PASS</h2>', index))
     assert ran == expected_cases(python_fmus, native_fmus)
 
 
+@pytest.mark.slow  # a full validation run
 def test_matrix_has_a_cell_for_every_case(full_run, python_fmus, native_fmus):
     """One column per variant and interface, so a native FMU's co-simulation and Model
     Exchange cases each keep their cell; every cell of a scenario's models links its case."""
@@ -68,6 +71,7 @@ def test_matrix_has_a_cell_for_every_case(full_run, python_fmus, native_fmus):
     assert len(linked) == len(set(linked)) == len(expected_cases(python_fmus, native_fmus))
 
 
+@pytest.mark.slow  # a full validation run
 def test_junit_has_one_testcase_per_scenario_fmu_and_output(full_run, python_fmus, native_fmus):
     suites = ET.parse(full_run["root"] / "junit.xml").getroot()
     cases = suites.findall("./testsuite/testcase")
@@ -79,6 +83,7 @@ def test_junit_has_one_testcase_per_scenario_fmu_and_output(full_run, python_fmu
     assert {c.get("name") for c in cases} == {n for s in SCENARIOS for n in s.tolerances}
 
 
+@pytest.mark.slow  # a full validation run
 def test_html_references_existing_plots_and_files(full_run):
     report = full_run["root"] / "report"
     index = (report / "index.html").read_text()
@@ -91,6 +96,7 @@ def test_html_references_existing_plots_and_files(full_run):
     assert all(link.endswith(".png") for link in images)
 
 
+@pytest.mark.slow  # a full validation run
 def test_result_csv_holds_the_simulated_outputs(full_run):
     report = full_run["root"] / "report"
     for scenario in SCENARIOS:
@@ -99,6 +105,7 @@ def test_result_csv_holds_the_simulated_outputs(full_run):
             assert len(result) == scenario.grid.count + 1
 
 
+@pytest.mark.slow  # a full validation run
 def test_a_run_writes_nothing_into_harness_or_dist(full_run):
     assert (tree_digest(HARNESS), tree_digest(full_run["dist"])) == full_run["before"]
 

@@ -84,14 +84,6 @@ def test_model_description_is_valid_and_complete(python_fmus, model):
     assert 'canGetAndSetFMUstate="true"' in xml and 'canSerializeFMUstate="true"' in xml
 
 
-def test_guid_is_deterministic(python_fmus, tmp_path):
-    from flexlink.build import build_python_fmu
-    rebuilt = build_python_fmu("flexlink_slfm", tmp_path)
-    from fmpy import read_model_description
-    assert read_model_description(str(rebuilt)).guid == read_model_description(
-        str(python_fmus["flexlink_slfm"])).guid
-
-
 @pytest.mark.parametrize("model", LINEAR)
 def test_rollback_and_serialised_state_replay_bit_identically(session, model):
     module = LINEAR[model]
