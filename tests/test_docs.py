@@ -100,6 +100,20 @@ def test_harness_page_lists_every_case_with_its_model_and_stop():
         assert documented[name] == (", ".join(scenario.models), f"{scenario.grid.stop:g} s"), name
 
 
+def test_measured_errors_table_covers_every_case_within_its_bounds():
+    rows = [row for row in table_rows((DOCS / "harness.md").read_text(), r"`\w+_(?:pulse|square)`")
+            if row[1].endswith("rad")]  # the measured worst errors: angles, rates, positions
+    cases = {path.parent.name: load_scenario(path) for path in find_scenarios(HARNESS)}
+    assert {row[0].strip("`") for row in rows} == set(cases)
+    for row in rows:
+        scenario = cases[row[0].strip("`")]
+        interface = MODELS[scenario.models[0]].interface
+        for cell, unit in zip(row[1:], ("rad", "rad/s", "m")):
+            bounds = [t.max_abs for name, t in scenario.tolerances.items() if interface[name].unit == unit]
+            if cell != "-":
+                assert float(cell.split()[0]) < min(bounds), (row, unit)
+
+
 def bounds_of(models: set[str], unit: str) -> set[float]:
     """Every max_abs of the bundled cases' outputs in `unit` for those models."""
     found = set()

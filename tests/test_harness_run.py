@@ -25,11 +25,19 @@ def tree_digest(folder: Path) -> dict[str, str]:
 
 
 @pytest.fixture(scope="module")
-def full_run(python_fmus, native_fmus, tmp_path_factory):
-    """One validation of every FMU variant on every scenario, from a dist-like folder."""
+def variants(python_fmus, native_fmus, fmi3_fmus):
+    """dist folder -> (FMUs by model, FMI version, interfaces the harness runs)."""
+    return {"python": (python_fmus, "2.0", ("CS",)), "native": (native_fmus, "2.0", ("CS", "ME")),
+            "fmi3": (fmi3_fmus, "3.0", ("CS", "ME"))}
+
+
+@pytest.fixture(scope="module")
+def full_run(variants, tmp_path_factory):
+    """One validation of every FMU variant (pythonfmu, native FMI 2.0 and 3.0) on every
+    scenario, from a dist-like folder."""
     root = tmp_path_factory.mktemp("validate")
     dist = root / "dist"
-    for variant, fmus in (("python", python_fmus), ("native", native_fmus)):
+    for variant, (fmus, _, _) in variants.items():
         (dist / variant).mkdir(parents=True)
         for path in fmus.values():
             (dist / variant / path.name).symlink_to(path)
@@ -40,11 +48,11 @@ def full_run(python_fmus, native_fmus, tmp_path_factory):
     return dict(code=code, root=root, dist=dist, before=before)
 
 
-def expected_cases(python_fmus, native_fmus):
-    """(scenario, FMU, interface): the native FMUs run as co-simulation and Model Exchange."""
-    return {(s.name, variants[m].stem, interface) for s in SCENARIOS for m in s.models
-            for variants, interfaces in ((python_fmus, ("CS",)), (native_fmus, ("CS", "ME")))
-            if m in variants for interface in interfaces}
+def expected_cases(variants):
+    """(scenario, folder, FMU, FMI version, interface): the native FMUs run as co-simulation
+    and Model Exchange."""
+    return {(s.name, folder, fmus[m].stem, version, interface) for s in SCENARIOS for m in s.models
+            for folder, (fmus, version, interfaces) in variants.items() if m in fmus for interface in interfaces}
 
 
 @pytest.mark.slow  # a full validation run
@@ -53,31 +61,32 @@ def test_committed_reference_passes_for_every_fmu(full_run):
 
 
 @pytest.mark.slow  # a full validation run
-def test_every_scenario_ran_on_both_variants(full_run, python_fmus, native_fmus):
+def test_every_scenario_ran_on_every_variant(full_run, variants):
     index = (full_run["root"] / "report" / "index.html").read_text()
-    ran = set(re.findall(r'<h2 id="[^"]+" class="pass">(\w+)\[\w+/(\w+) FMI 2\.0 (CS|ME)\]: PASS</h2>', index))
-    assert ran == expected_cases(python_fmus, native_fmus)
+    ran = set(re.findall(r'<h2 id="[^"]+" class="pass">(\w+)\[(\w+)/(\w+) FMI (2\.0|3\.0) (CS|ME)\]: PASS</h2>', index))
+    assert ran == expected_cases(variants)
 
 
 @pytest.mark.slow  # a full validation run
-def test_matrix_has_a_cell_for_every_case(full_run, python_fmus, native_fmus):
+def test_matrix_has_a_cell_for_every_case(full_run, variants):
     """One column per variant and interface, so a native FMU's co-simulation and Model
     Exchange cases each keep their cell; every cell of a scenario's models links its case."""
     index = (full_run["root"] / "report" / "index.html").read_text()
     matrix = index[index.index("<th>case \\ variant</th>"):index.index("</table>")]
     columns = re.findall(r"<th>([^<]+)</th>", matrix.split("</tr>", 1)[0])
-    assert columns == ["case \\ variant", "native FMI 2.0 CS", "native FMI 2.0 ME", "python FMI 2.0 CS"]
+    assert columns == ["case \\ variant", "fmi3 FMI 3.0 CS", "fmi3 FMI 3.0 ME", "native FMI 2.0 CS",
+                       "native FMI 2.0 ME", "python FMI 2.0 CS"]
     linked = re.findall(r'<td><a class="pass" href="#([^"]+)">PASS</a>', matrix)
-    assert len(linked) == len(set(linked)) == len(expected_cases(python_fmus, native_fmus))
+    assert len(linked) == len(set(linked)) == len(expected_cases(variants))
 
 
 @pytest.mark.slow  # a full validation run
-def test_junit_has_one_testcase_per_scenario_fmu_and_output(full_run, python_fmus, native_fmus):
+def test_junit_has_one_testcase_per_scenario_fmu_and_output(full_run, variants):
     suites = ET.parse(full_run["root"] / "junit.xml").getroot()
     cases = suites.findall("./testsuite/testcase")
     # the native FMUs run twice, as co-simulation and as Model Exchange
-    expected = sum(len(s.tolerances) for s in SCENARIOS for m in s.models
-                   for variants in (python_fmus, native_fmus, native_fmus) if m in variants)
+    expected = sum(len(s.tolerances) * len(interfaces) for s in SCENARIOS for m in s.models
+                   for fmus, _, interfaces in variants.values() if m in fmus)
     assert len(cases) == expected
     assert not suites.findall(".//failure") and not suites.findall(".//error")
     assert {c.get("name") for c in cases} == {n for s in SCENARIOS for n in s.tolerances}
