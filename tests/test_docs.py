@@ -48,9 +48,11 @@ def column_of(variable, model: str) -> str:
 
 def listed(cell: str, model: str) -> dict[str, int]:
     """name -> value reference of every variable a cell names, ranges expanded in value
-    reference order (a range must hold exactly the variables between its two ends)."""
+    reference order (a range must hold exactly the variables between its two ends); the cell
+    prints no other number."""
     interface = MODELS[model].interface
     every = sorted(interface.variables + interface.derivative_variables, key=lambda v: v.value_reference)
+    assert not re.search(r"\d", ITEM.sub("", cell)), f"{model}: a number outside `name` N or `first`-`last` N-M: {cell}"
     names = {}
     for first, last, low, high in ITEM.findall(cell):
         if not last:
