@@ -28,7 +28,7 @@ sys.path.insert(0, str(HERE.parent / "tests"))
 from bench_native import host_bench  # noqa: E402
 from flexlink.native import build_native_fmu, compile_host, unpack  # noqa: E402
 from flexlink.sweep import plan_of  # noqa: E402
-from flexlink.sweep.execute import Cluster, default_batch_size, run_in_process, run_on_dask  # noqa: E402
+from flexlink.sweep.cluster import Cluster, default_batch_size, run_in_process, run_on_dask  # noqa: E402
 from flexlink.sweep.spec import load_spec  # noqa: E402
 from native_support import pulse_scenario  # noqa: E402
 

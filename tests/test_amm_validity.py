@@ -14,7 +14,7 @@ from fmpy import simulate_fmu
 
 from flexlink.harness.reference import reference_result
 from flexlink.harness.scenario import load_scenario
-from flexlink.harness.signals import input_table
+from flexlink.inputs.signals import input_table
 from harness_support import HARNESS, run_cli
 from flexlink.runtime.amm import INTERFACE
 from native_support import pulse_case

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from flexlink.harness.csvio import read_csv, write_csv
+from flexlink.inputs.csvio import read_csv, write_csv
 from harness_support import HARNESS, run_cli
 
 LAB_SCENARIO = """\

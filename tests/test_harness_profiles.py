@@ -98,6 +98,6 @@ def test_printed_matrix_fmu_fails_strict(tmp_path, user_fmus):
 
 
 def test_unknown_profile_is_unusable_input(tmp_path, user_fmus):
-    from flexlink.harness.errors import HarnessInputError
-    with pytest.raises(HarnessInputError, match="--profile: unknown profile 'lenient'"):
+    from flexlink.inputs.errors import InputError
+    with pytest.raises(InputError, match="--profile: unknown profile 'lenient'"):
         run(tmp_path, user_fmus[:1], ["slfm_pulse"], profile="lenient")

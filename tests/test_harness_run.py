@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from flexlink.harness.csvio import read_csv
+from flexlink.inputs.csvio import read_csv
 from flexlink.harness.reference import continuous_model
 from flexlink.harness.scenario import find_scenarios, load_scenario
-from flexlink.harness.signals import input_table, sampled_inputs
+from flexlink.inputs.signals import input_table, sampled_inputs
 from harness_support import HARNESS, run_cli
 
 SCENARIOS = [load_scenario(p) for p in find_scenarios(HARNESS)]

@@ -9,7 +9,7 @@ from fmpy import simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import fmi2LastSuccessfulTime
 
-from flexlink.harness.signals import input_table
+from flexlink.inputs.signals import input_table
 from flexlink.runtime.amm import INTERFACE, TLFMAmm
 from native_support import pulse_case
 

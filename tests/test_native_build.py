@@ -14,7 +14,7 @@ from fmpy.build import build_platform_binary
 from fmpy.validation import validate_fmu
 
 from flexlink.catalog import MODELS
-from flexlink.harness.signals import input_table
+from flexlink.inputs.signals import input_table
 from flexlink.native import build_native_fmu, native_identifier, unpack
 from native_support import pulse_case
 

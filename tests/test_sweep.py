@@ -97,7 +97,7 @@ def test_dotted_names_are_not_taken_for_metrics():
     """A foreign FMU's Modelica names hold dots: a parameter `body.mass` is no metric, and an
     output `body.phi` keeps its unit."""
     import pandas
-    from flexlink.harness.report import _metric_unit
+    from flexlink.sweep.report import _metric_unit
     from flexlink.sweep.output import metric_columns
     table = pandas.DataFrame(columns=["run", "status", "body.mass", "body.phi.max", "body.phi.peak_time",
                                       "theta.l1_error"])

@@ -10,7 +10,7 @@ from fmpy import simulate_fmu
 from native_support import pulse_case
 
 from flexlink.catalog import MODELS
-from flexlink.harness.signals import input_table
+from flexlink.inputs.signals import input_table
 
 AMM = "flexlink_tlfm_amm"
 ANGLES = [v.name for v in MODELS[AMM].interface.outputs if v.unit == "rad"]

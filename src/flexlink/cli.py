@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import zipfile
 from pathlib import Path
 
 from . import __version__
@@ -26,12 +25,20 @@ def _build(args) -> int:
     return 0
 
 
+FOLDER_LISTING = 8  # entries named when --fmu is given a folder
+
+
 def _check_fmu_paths(paths) -> None:
+    from .inputs.fmu_archive import check_archive
     for path in paths or []:
+        if Path(path).is_dir():
+            entries = sorted(p.name for p in Path(path).iterdir())
+            shown = ", ".join(entries[:FOLDER_LISTING]) + (", ..." if len(entries) > FOLDER_LISTING else "")
+            raise UsageError(f"--fmu {path}: is a folder ({f'holding {shown}' if entries else 'empty'}); "
+                             "pass an .fmu file, or --dist for a folder of built FMUs")
         if not Path(path).is_file():
             raise UsageError(f"--fmu {path}: no such file")
-        if not zipfile.is_zipfile(path):
-            raise UsageError(f"--fmu {path}: not an FMU (an FMU is a zip file)")
+        check_archive(Path(path), f"--fmu {path}")
 
 
 def _validate(args) -> int:
@@ -57,16 +64,13 @@ def _sweep(args) -> int:
     from .sweep import sweep_to
     from .sweep.output import summary_text
     from .sweep.spec import load_spec
-    from .harness.errors import HarnessInputError
+    from .inputs.errors import InputError
     for option, value in (("--workers", args.workers), ("--batch-size", args.batch_size)):
         if value is not None and value < 1:
-            raise HarnessInputError(option, f"{value!r} must be at least 1")
+            raise InputError(option, f"{value!r} must be at least 1")
     spec = load_spec(Path(args.spec))
-    try:
-        result = sweep_to(spec, args.out, args.scheduler, args.workers, args.batch_size, progress=True)
-        print(summary_text(result, Path(args.out)))
-    finally:
-        spec.cleanup()
+    result = sweep_to(spec, args.out, args.scheduler, args.workers, args.batch_size, progress=True)
+    print(summary_text(result, Path(args.out)))
     return 0
 
 
@@ -81,11 +85,11 @@ def _user_errors(run):
     """Unusable input is one clear message and exit 2."""
     def guarded(args) -> int:
         from .build import UnknownModel
-        from .harness.errors import HarnessInputError
+        from .inputs.errors import InputError
         from .toolchain import CompileError
         try:
             return run(args)
-        except (UsageError, UnknownModel, HarnessInputError, CompileError) as error:
+        except (UsageError, UnknownModel, InputError, CompileError) as error:
             print(f"error: {error}", file=sys.stderr)
             return EXIT_UNUSABLE_INPUT
     return guarded
@@ -98,21 +102,33 @@ def _harness_option(parser) -> None:
                              "bundled scenarios")
 
 
+def _fmu_names() -> list[str]:
+    """What `build --model` takes: each model's pythonfmu, native and FMI 3.0 native FMU."""
+    from .catalog import MODELS
+    return [name for model in MODELS for name in (model, f"{model}_native", f"fmi3/{model}_native")]
+
+
 def parser() -> argparse.ArgumentParser:
     main_parser = argparse.ArgumentParser(prog="flexlink", description=__doc__.split("\n")[0])
     main_parser.add_argument("--version", action="version", version=f"flexlink-fmu {__version__}")
     commands = main_parser.add_subparsers(dest="command", required=True)
 
     build = commands.add_parser(
-        "build", help="build every FMU: pythonfmu into OUT/python/, native C into OUT/native/")
+        "build", help="build every FMU: pythonfmu into OUT/python/, native C into OUT/native/ and OUT/fmi3/",
+        description="Build the FMUs: the pythonfmu FMI 2.0 co-simulation FMUs into OUT/python/, the "
+                    "native C FMI 2.0 (co-simulation and Model Exchange) into OUT/native/ and the "
+                    "native C FMI 3.0 into OUT/fmi3/, with binaries for every platform.")
     build.add_argument("--out", default="dist", help="output folder (default: dist)")
-    build.add_argument("--model", action="append",
-                       help="build only the FMU of this model identifier (repeatable): "
-                            "flexlink_slfm is the pythonfmu FMU, flexlink_slfm_native the C one")
+    build.add_argument("--model", action="append", metavar="NAME",
+                       help="build only this FMU (repeatable): " + ", ".join(_fmu_names()))
     build.set_defaults(run=_user_errors(_build))
 
     validate = commands.add_parser("validate", help="run every FMU on every validation scenario "
-                                   "and compare with the reference data (exit 0 pass, 1 fail, 2 unusable input)")
+                                   "and compare with the reference data (exit 0 pass, 1 fail, 2 unusable input)",
+                                   description="Run FMUs (those in --dist, or --fmu files) on validation "
+                                   "scenarios and compare every checked output with the reference data; "
+                                   "writes a report folder (index.html, plots, CSVs, FMU logs). Exit status "
+                                   "0: every case passed, 1: a case failed, 2: unusable input.")
     validate.add_argument("--fmu", action="append", help="validate this FMU (repeatable) instead of dist/")
     validate.add_argument("--scenario", action="append", help="scenario file or case folder (repeatable; default: every case of --harness)")
     _harness_option(validate)
@@ -127,7 +143,10 @@ def parser() -> argparse.ArgumentParser:
     validate.set_defaults(run=_user_errors(_validate))
 
     reference = commands.add_parser("reference", help="regenerate the reference data with the "
-                                    "independent solver")
+                                    "independent solver",
+                                    description="Compute the reference data of the scenarios with the "
+                                    "independent solver (scipy DOP853 on the continuous models) and say how "
+                                    "far they are from the committed data; --update-reference rewrites them.")
     reference.add_argument("--update-reference", action="store_true",
                            help="overwrite the reference data in the case folders of --harness")
     reference.add_argument("--scenario", action="append", help="scenario file or case folder (repeatable)")
@@ -138,19 +157,25 @@ def parser() -> argparse.ArgumentParser:
     reference.set_defaults(run=_user_errors(_reference))
 
     sweep = commands.add_parser("sweep", help="run an FMU over varied parameters on Dask and write "
-                                "a table, plots and index.html (exit 2 on a bad spec)")
+                                "a table, plots and index.html (exit 2 on a bad spec)",
+                                description="Run one FMU many times with parameters varied as the spec "
+                                "says (grids, Latin hypercube or Monte Carlo draws), on a local Dask "
+                                "cluster or a running scheduler; write the table of runs, statistics, "
+                                "plots and index.html to --out. Exit 2 on a bad spec or option.")
     sweep.add_argument("spec", help="sweep spec (TOML)")
     sweep.add_argument("--out", required=True, help="results folder")
     sweep.add_argument("--scheduler", help="address of a running Dask scheduler (default: a local "
                        "cluster started for this sweep)")
-    sweep.add_argument("--workers", type=int, help="worker processes of the local cluster (default: one per core)")
+    sweep.add_argument("--workers", type=int, help="worker processes of the local cluster (default: one per core; not with --scheduler)")
     sweep.add_argument("--batch-size", type=int, help="runs per Dask task (default: about four tasks per worker)")
     sweep.set_defaults(run=_user_errors(_sweep))
 
-    docs = commands.add_parser("docs", help="regenerate the interface tables of docs/models.md")
+    docs = commands.add_parser("docs", help="regenerate the interface tables of docs/models.md",
+                               description="Rewrite the generated interface tables of docs/models.md "
+                               "from the model interfaces (in a checkout of the project).")
     docs.add_argument("--page", default="docs/models.md",
                       help="the page holding the generated block (default: docs/models.md)")
-    docs.set_defaults(run=_docs)
+    docs.set_defaults(run=_user_errors(_docs))
     return main_parser
 
 

@@ -48,7 +48,13 @@ def generated_block() -> str:
 
 def update_page(page: Path) -> bool:
     """Rewrite the generated block; returns True when the file changed."""
-    text = page.read_text()
+    from .inputs.errors import InputError
+    if not page.is_file():
+        raise InputError(page, "not found: `flexlink docs` rewrites a page of the project's source "
+                         "tree; run it in a checkout, or name the page with --page")
+    text = page.read_text(encoding="utf-8")
+    if BEGIN not in text or END not in text:
+        raise InputError(page, f"has no generated block (the lines {BEGIN} and {END})")
     start, end = text.index(BEGIN), text.index(END) + len(END)
     updated = text[:start] + generated_block() + text[end:]
     if updated != text:

@@ -10,18 +10,19 @@ import re
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from .errors import HarnessInputError, at_key
+from ..catalog import GENERATION_TOOL_PREFIX, identifier_matches
+from ..inputs.errors import InputError, at_key
+from ..inputs.fmu_archive import check_archive
 from .refdata import ReferenceSet
 from .scenario import Scenario
 
 
-GENERATION_TOOL_PREFIX = "flexlink-fmu"  # the generationTool of both of our backends
 
-
-def default_profile(fmu: "FmuInfo") -> str:
+def default_profile(fmu: "FmuInfo", scenario: Scenario) -> str:
     """Our FMUs are exact to rounding: strict. Anyone else's FMU of the same plant is held to
-    what the printed data can resolve: engineering."""
-    return "strict" if fmu.ours else "engineering"
+    what the printed data can resolve: engineering. A scenario with one bound set (a lab
+    scenario with the user's own bounds) applies it to every FMU."""
+    return "strict" if fmu.ours or scenario.engineering is None else "engineering"
 
 
 @dataclass(frozen=True)
@@ -65,6 +66,10 @@ def fmu_info(path: Path, label: str | None = None) -> FmuInfo:
     path = Path(path)
     label = label or path.stem
     try:
+        check_archive(path)
+    except InputError as error:
+        return FmuInfo(path, label, load_error=str(error))
+    try:
         from fmpy import read_model_description
         description = read_model_description(str(path))
     except Exception as error:  # fmpy raises many kinds; the case reports the message
@@ -92,12 +97,6 @@ def dist_fmus(dist: Path) -> list[FmuInfo]:
                          label=f"{info.label} FMI {info.fmi_version} {INTERFACE_NAMES[interface]}")
                  for interface in info.interfaces] or [info]
     return fmus
-
-
-def identifier_matches(identifier: str | None, model: str) -> bool:
-    if identifier is None:
-        return False
-    return identifier == model or re.fullmatch(re.escape(model) + r"_[A-Za-z0-9]+", identifier) is not None
 
 
 def _fits(fmu: FmuInfo, scenario: Scenario, model: str) -> bool:
@@ -130,10 +129,10 @@ def pair(fmus: list[FmuInfo], scenarios: list[Scenario], explicit: bool, foreign
             if model is not None:
                 matched.append(Case(scenario, model, fmu))
         if not matched and fmu.load_error:
-            raise HarnessInputError(fmu.path, f"cannot be read ({fmu.load_error}) and no scenario "
+            raise InputError(fmu.path, f"cannot be read ({fmu.load_error}) and no scenario "
                                     "names it; pass --scenario to run it anyway")
         if not matched and foreign:
-            raise HarnessInputError(fmu.path, "no scenario applies: its variables do not cover any "
+            raise InputError(fmu.path, "no scenario applies: its variables do not cover any "
                                     "scenario's inputs and checked outputs")
         cases += matched
     for case in cases:
@@ -148,15 +147,15 @@ def check_variables(case: Case) -> None:
         return  # the case itself fails with fmpy's message
     for signal in scenario.inputs_of(case.model):
         if signal.name not in fmu.inputs:
-            raise HarnessInputError(at_key(scenario.path, f"inputs.{signal.name}"),
+            raise InputError(at_key(scenario.path, f"inputs.{signal.name}"),
                                     f"FMU {fmu.path} has no input {signal.name!r} "
                                     f"(inputs: {', '.join(sorted(fmu.inputs)) or 'none'})")
     for name in scenario.tolerances:
         if name not in fmu.outputs:
-            raise HarnessInputError(at_key(scenario.path, f"outputs.{name}"),
+            raise InputError(at_key(scenario.path, f"outputs.{name}"),
                                     f"FMU {fmu.path} has no output {name!r} "
                                     f"(outputs: {', '.join(sorted(fmu.outputs)) or 'none'})")
     for name in scenario.start_values:
         if name not in fmu.parameters:
-            raise HarnessInputError(at_key(scenario.path, "start_values", name),
+            raise InputError(at_key(scenario.path, "start_values", name),
                                     f"FMU {fmu.path} has no parameter {name!r}")

@@ -5,6 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..inputs.signals import reference_at
 from .scenario import Tolerance
 
 
@@ -19,14 +20,6 @@ class OutputMetrics:
     tube_fraction: float    # fraction of samples outside fmpy's validate_signal tube
     passed: bool
     reasons: tuple[str, ...]
-
-
-def reference_at(t: np.ndarray, t_ref: np.ndarray, y_ref: np.ndarray) -> np.ndarray:
-    """The reference at the FMU's sample times. On the same grid (our reference data) this is
-    the reference itself; a measured set on another grid is interpolated linearly."""
-    if len(t) == len(t_ref) and np.array_equal(t, t_ref):
-        return y_ref
-    return np.interp(t, t_ref, y_ref)
 
 
 def tube_fraction(t, y, t_ref, y_ref) -> float:

@@ -9,11 +9,11 @@ from pathlib import Path
 import numpy as np
 
 from ..catalog import MODELS
-from .csvio import read_csv, read_opt, write_csv, write_opt
-from .errors import HarnessInputError
+from ..inputs.csvio import read_csv, read_opt, write_csv, write_opt
+from ..inputs.errors import InputError
 from .reference import continuous_model, reference_result
 from .scenario import Scenario
-from .signals import GRID_TOLERANCE
+from ..inputs.signals import GRID_TOLERANCE
 
 
 @dataclass(frozen=True)
@@ -46,10 +46,10 @@ def _check_span(path: Path, time: np.ndarray, scenario: Scenario) -> None:
     grid = scenario.grid
     slack = GRID_TOLERANCE * grid.step
     if time[0] > grid.start + slack:
-        raise HarnessInputError(path, f"the first row is at t = {float(time[0])!r} s, after the start "
+        raise InputError(path, f"the first row is at t = {float(time[0])!r} s, after the start "
                                 f"{grid.start!r} s of {scenario.path}")
     if time[-1] < grid.stop - slack:
-        raise HarnessInputError(path, f"the last row is at t = {float(time[-1])!r} s, before the stop "
+        raise InputError(path, f"the last row is at t = {float(time[-1])!r} s, before the stop "
                                 f"{grid.stop!r} s of {scenario.path}")
 
 
@@ -58,20 +58,20 @@ def _check_opt(path: Path, scenario: Scenario) -> None:
     grid = scenario.grid
     for key, value in (("StartTime", grid.start), ("StopTime", grid.stop), ("StepSize", grid.step)):
         if abs(opt[key] - value) > 1e-12 * max(1.0, abs(value)):
-            raise HarnessInputError(path, f"{key} = {opt[key]!r} but {scenario.path} says {value!r}")
+            raise InputError(path, f"{key} = {opt[key]!r} but {scenario.path} says {value!r}")
 
 
 def _check_inputs(path: Path, scenario: Scenario, model: str) -> None:
     """The reference must have been made with the scenario's input; otherwise comparing is
     meaningless (the scenario was edited and the reference not regenerated)."""
-    from .signals import input_table
+    from ..inputs.signals import input_table
     expected = input_table(scenario.inputs_of(model), scenario.grid)
     names = [n for n in expected.dtype.names if n != "time"]
     recorded = read_csv(path, required=names)
     same = len(recorded) == len(expected) and all(np.allclose(recorded[n], expected[n], rtol=1e-12, atol=1e-12)
                                                  for n in ("time", *names))
     if not same:
-        raise HarnessInputError(path, f"inputs differ from {scenario.path}; regenerate the reference "
+        raise InputError(path, f"inputs differ from {scenario.path}; regenerate the reference "
                                 f"with `flexlink reference --update-reference`")
 
 

@@ -15,7 +15,7 @@ from scipy.integrate import solve_ivp
 
 from ..catalog import MODELS
 from .scenario import Scenario
-from .signals import input_table, sampled_inputs
+from ..inputs.signals import input_table, sampled_inputs
 
 
 @dataclass(frozen=True)

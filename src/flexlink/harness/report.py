@@ -9,13 +9,13 @@ from pathlib import Path
 import numpy as np
 
 from ..catalog import MODELS
-from .csvio import write_csv
+from ..inputs.csvio import write_csv
+from ..inputs.signals import input_table, reference_at
+from ..pages import html_page, html_table, load_pyplot, plot_unit
 
 PLOT_FILE = "plot.png"
 RESULT_FILE = "result.csv"
 LOG_FILE = "fmu.log"
-# SI unit -> (plot unit, factor): angles are shown in degrees, everything else in SI
-PLOT_UNITS = {"rad": ("deg", 180.0 / np.pi), "rad/s": ("deg/s", 180.0 / np.pi)}
 
 
 def unit_of(case, name: str) -> str:
@@ -40,8 +40,7 @@ def allowed_error(tolerance, reference_range: float) -> float:
 def plot_case(case, result: np.ndarray, path: Path) -> None:
     """The inputs (top), then for every checked output: FMU and reference, and beneath it the
     error with the bound drawn, in the spirit of the thesis's Figures 2.11 and 2.13."""
-    pyplot = _pyplot()
-    from .metrics import reference_at
+    pyplot = load_pyplot()
     names = list(case.scenario.tolerances)
     columns = 2 if len(names) > 1 else 1
     rows = -(-len(names) // columns)
@@ -91,7 +90,6 @@ def plot_case(case, result: np.ndarray, path: Path) -> None:
 
 def _plot_inputs(axis, case) -> None:
     """The input signals as the FMU holds them: piecewise constant from each edge on."""
-    from .signals import input_table
     signals = case.scenario.inputs_of(case.model)
     table = input_table(signals, case.scenario.grid)
     interface = MODELS[case.model].interface
@@ -277,198 +275,3 @@ def _case_section(r, report) -> str:
     return (f'<h2 id="{html.escape(r.case.slug)}" class="{r.status}">{html.escape(r.case.id)}: {r.status.upper()}</h2>\n'
             f"<p>{html.escape(r.case.scenario.description)} Profile: {html.escape(r.case.profile)}; "
             f"wall time {r.wall_time:.2f} s. {' '.join(links)}</p>\n{why}{message}{table}\n{image}")
-
-
-# ---- shared by the validation and the sweep report ----------------------------------------
-
-STYLE = """
-body { font-family: sans-serif; margin: 2em; max-width: 1300px; }
-table { border-collapse: collapse; margin: 0.5em 0 1em; }
-td, th { border: 1px solid #ccc; padding: 3px 8px; vertical-align: top; text-align: left; }
-td.num { text-align: right; font-variant-numeric: tabular-nums; }
-.pass, .ok { color: #060; font-weight: bold; } .fail, .error, .failed { color: #b00; font-weight: bold; }
-img { max-width: 100%; } pre { white-space: pre-wrap; font-size: small; }
-.plots { display: flex; flex-wrap: wrap; gap: 1em; align-items: flex-start; }
-.bar { display: inline-block; height: 0.7em; background: #4a4; vertical-align: middle; }
-.bar.over { background: #c33; } .track { display: inline-block; width: 60px; background: #eee; }
-dl.legend dt { font-weight: bold; } dl.legend dd { margin: 0 0 0.4em 1.5em; }
-"""
-
-
-def html_page(title: str, body: str) -> str:
-    """A self-contained page: inline style, relative links, so it opens from the file system."""
-    return (f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}'
-            f"</title>\n<style>{STYLE}</style></head><body>\n<h1>{html.escape(title)}</h1>\n{body}\n</body></html>\n")
-
-
-def html_table(header, rows, numeric=()) -> str:
-    """Cells are escaped text; columns whose index is in `numeric` are right-aligned."""
-    head = "".join(f"<th>{html.escape(str(h))}</th>" for h in header)
-    body = "\n".join("<tr>" + "".join(
-        f'<td{" class=num" if i in numeric else ""}>{html.escape(str(c))}</td>' for i, c in enumerate(row))
-        + "</tr>" for row in rows)
-    return f"<table>\n<tr>{head}</tr>\n{body}\n</table>"
-
-
-def plot_unit(unit: str) -> tuple[str, float]:
-    """How an SI unit is shown in plots: angles in degrees, everything else as it is."""
-    return PLOT_UNITS.get(unit, (unit, 1.0))
-
-
-def _pyplot():
-    import matplotlib
-    matplotlib.use("Agg")
-    from matplotlib import pyplot
-    return pyplot
-
-
-# ---- the sweep report -----------------------------------------------------------------------
-
-ENVELOPE_BANDS = ((5, 95), (25, 75))
-
-
-def plot_envelope(times, trajectories, nominal, name: str, unit: str, path: Path, title: str = "") -> None:
-    """Percentile envelopes (5-95 %, 25-75 %, median) of one output over the finished runs,
-    with the nominal run on top."""
-    pyplot = _pyplot()
-    shown, factor = plot_unit(unit)
-    finished = trajectories[np.all(np.isfinite(trajectories), axis=1)]
-    figure, axis = pyplot.subplots(figsize=(7, 3.6))
-    if len(finished):
-        p = {q: factor * np.percentile(finished, q, axis=0) for q in (5, 25, 50, 75, 95)}
-        for (low, high), alpha in zip(ENVELOPE_BANDS, (0.25, 0.45)):
-            axis.fill_between(times, p[low], p[high], color="C0", alpha=alpha, linewidth=0,
-                              label=f"{low}-{high} % of runs")
-        axis.plot(times, p[50], color="C0", linewidth=1, label="median")
-    if np.all(np.isfinite(nominal)):
-        axis.plot(times, factor * nominal, color="k", linewidth=1.2, linestyle="--", label="nominal")
-    axis.set_xlabel("time [s]")
-    axis.set_ylabel(f"{name} [{shown}]")
-    axis.grid(True, alpha=0.3)
-    axis.set_title(title or f"{name}: {len(finished)} runs", fontsize="medium")
-    axis.legend(fontsize="small", loc="best", frameon=False)
-    figure.tight_layout()
-    figure.savefig(path, dpi=90)
-    pyplot.close(figure)
-
-
-def plot_tornado(correlations, output: str, path: Path, metrics=("max", "min", "final", "settling_time")) -> None:
-    """Spearman rank correlation of each parameter with the output's metrics, parameters sorted
-    by their largest |rho|: the most influential on top."""
-    pyplot = _pyplot()
-    rows = [f"{output}.{m}" for m in metrics if f"{output}.{m}" in correlations.index]
-    data = correlations.loc[rows].fillna(0.0)
-    order = data.abs().max(axis=0).sort_values().index.tolist()
-    figure, axis = pyplot.subplots(figsize=(7, 0.6 + 0.45 * len(order) * max(1, len(rows)) ** 0.5))
-    height = 0.8 / max(1, len(rows))
-    for i, metric in enumerate(rows):
-        axis.barh(np.arange(len(order)) + (i - (len(rows) - 1) / 2) * height, data.loc[metric, order],
-                  height=height, label=metric.split(".", 1)[1], color=f"C{i}")
-    axis.set_yticks(np.arange(len(order)), order)
-    axis.set_xlim(-1, 1)
-    axis.axvline(0, color="k", linewidth=0.8)
-    axis.set_xlabel("Spearman rank correlation with the parameter")
-    axis.set_title(f"{output}: influence of each parameter", fontsize="medium")
-    # under the axes: inside, the legend would cover the bars
-    axis.legend(fontsize="small", frameon=False, loc="upper center", bbox_to_anchor=(0.5, -0.3),
-                ncol=len(rows))
-    axis.grid(True, axis="x", alpha=0.3)
-    figure.tight_layout()
-    figure.savefig(path, dpi=90, bbox_inches="tight")
-    pyplot.close(figure)
-
-
-def plot_scatter(table, output: str, unit: str, parameters: list[str], path: Path,
-                 metrics=("max", "final", "settling_time")) -> None:
-    """Each metric of one output against each parameter, finished runs only."""
-    pyplot = _pyplot()
-    ok = table[table["status"] == "ok"]
-    shown, factor = plot_unit(unit)
-    figure, axes = pyplot.subplots(len(metrics), len(parameters), squeeze=False,
-                                   figsize=(2.6 * len(parameters) + 0.8, 2.0 * len(metrics) + 0.4))
-    for i, metric in enumerate(metrics):
-        scale, label = (1.0, "s") if metric.endswith("time") else (factor, shown)
-        for j, parameter in enumerate(parameters):
-            axis = axes[i, j]
-            axis.plot(ok[parameter], scale * ok[f"{output}.{metric}"], ".", markersize=3, color="C0")
-            axis.grid(True, alpha=0.3)
-            if i == len(metrics) - 1:
-                axis.set_xlabel(parameter, fontsize="small")
-            if j == 0:
-                axis.set_ylabel(f"{metric} [{label}]", fontsize="small")
-            axis.tick_params(labelsize="x-small")
-    figure.suptitle(f"{output}: metrics against parameters", fontsize="medium")
-    figure.tight_layout()
-    figure.savefig(path, dpi=80)
-    pyplot.close(figure)
-
-
-def write_sweep_report(result, stats, correlations, out: Path) -> Path:
-    """Plots per output and index.html for a finished sweep."""
-    spec, table = result.spec, result.table
-    parameters = [p.name for p in spec.parameters]
-    sections = []
-    for j, output in enumerate(spec.outputs):
-        files = {kind: f"{kind}_{output.name}.png" for kind in ("envelope", "tornado", "scatter")}
-        plot_envelope(result.times, result.trajectories[:, :, j], result.nominal.trajectory[:, j],
-                      output.name, output.unit, out / files["envelope"])
-        plot_tornado(correlations, output.name, out / files["tornado"])
-        plot_scatter(table, output.name, output.unit, parameters, out / files["scatter"])
-        images = "".join(f'<img src="{f}" alt="{output.name}: {k}">' for k, f in files.items())
-        sections.append(f'<h3>{html.escape(output.name)} [{html.escape(output.unit)}]</h3>\n<div class="plots">{images}</div>')
-    failed = table[table["status"] != "ok"]
-    failures = html_table(["run", *parameters, "error"],
-                          [[r["run"], *(f"{r[p]:.6g}" for p in parameters), r["error"]] for _, r in failed.iterrows()],
-                          numeric=range(len(parameters) + 1)) if len(failed) else "<p>No run failed.</p>"
-    units = {o.name: o.unit for o in spec.outputs}
-    stat_columns = ["metric", "unit", "runs", "mean", "std", "min", "p5", "p50", "p95", "max"]
-    stat_rows = [[r["metric"], _metric_unit(r["metric"], units), r["runs"],
-                  *(f"{r[c]:.5g}" if c in r and r[c] == r[c] else "-" for c in stat_columns[3:])]
-                 for _, r in stats.iterrows()]
-    source = f"scenario {spec.scenario_name}" if spec.scenario_name else "inputs given in the spec"
-    body = f"""<p>{html.escape(spec.description)}</p>
-<p>FMU {html.escape(spec.fmu.identifier)}; {html.escape(source)}; {spec.grid.start:g} to {spec.grid.stop:g} s
-at {spec.grid.step:g} s. {len(table)} runs ({len(table) - len(failed)} ok, {len(failed)} failed) in
-{result.wall_time:.1f} s. Metrics are in SI units; plots show angles in degrees.
-Tables: <a href="samples.parquet">samples.parquet</a>, <a href="samples.csv">samples.csv</a>,
-<a href="summary.csv">summary.csv</a>; trajectories: <a href="trajectories.npz">trajectories.npz</a>.</p>
-<h2>Parameters</h2>
-{html_table(["parameter", "how it varies"], [[p.name, _varies(p)] for p in spec.parameters])}
-{_sweep_legend()}
-<h2>Summary of the finished runs</h2>
-{html_table(stat_columns, stat_rows, numeric=range(2, len(stat_columns)))}
-<h2>Failed runs</h2>
-{failures}
-<h2>Outputs</h2>
-{"".join(sections)}"""
-    path = out / "index.html"
-    path.write_text(html_page(f"flexlink sweep: {spec.path.stem}", body))
-    return path
-
-
-def _metric_unit(column: str, units: dict[str, str]) -> str:
-    """Times are in s; every other metric (L1 too: a sum of errors) in its output's unit."""
-    output, _, metric = column.rpartition(".")
-    return "s" if metric.endswith("_time") else units.get(output, "")
-
-
-def _varies(parameter) -> str:
-    if not parameter.is_random:
-        return "grid: " + ", ".join(f"{v:g}" for v in parameter.values)
-    a, b = parameter.arguments
-    names = {"uniform": ("low", "high"), "normal": ("mean", "std"), "lognormal": ("median", "sigma")}[parameter.distribution]
-    return (f"{parameter.distribution} ({names[0]} {a:g}, {names[1]} {b:g}) truncated to "
-            f"[{parameter.low:g}, {parameter.high:g}]")
-
-
-def _sweep_legend() -> str:
-    items = (("max, min, final", "largest, smallest and last value of the output over the run"),
-             ("rms", "square root of the mean of y^2 over the communication points"),
-             ("peak_time", "time of the largest |y| (the first, if repeated)"),
-             ("settling_time", "first time from which y stays within the band (a fraction of the run's own "
-              "max - min) around its final value"),
-             ("l1_error", "sum over the communication points of |y - y_ref|, the norm of the thesis's Table 2.3"),
-             ("envelopes", "shaded: 5-95 % and 25-75 % of the finished runs at each time; line: median; dashed: nominal run"),
-             ("tornado", "Spearman rank correlation of a metric with each parameter (+1: rises with it)"))
-    entries = "".join(f"<dt>{html.escape(k)}</dt><dd>{html.escape(v)}</dd>" for k, v in items)
-    return f'<h2>Metrics</h2>\n<dl class="legend">{entries}</dl>'

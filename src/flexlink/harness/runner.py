@@ -58,8 +58,16 @@ MODEL_EXCHANGE_TOLERANCE = 1e-10
 
 
 def simulate(case: Case, log) -> np.ndarray:
+    """The case's run, from the FMU unpacked within the archive limits (inputs/fmu_archive.py)."""
+    import tempfile
+    from ..inputs.fmu_archive import extract_fmu
+    with tempfile.TemporaryDirectory(prefix="flexlink_case_") as folder:
+        return _simulate(case, extract_fmu(case.fmu.path, Path(folder)), log)
+
+
+def _simulate(case: Case, unzipped: Path, log) -> np.ndarray:
     from fmpy import simulate_fmu
-    from .signals import input_table
+    from ..inputs.signals import input_table
     grid = case.scenario.grid
 
     def logger(environment, instance, status, category, message):
@@ -72,7 +80,7 @@ def simulate(case: Case, log) -> np.ndarray:
     # communication point, as in co-simulation
     solver = ({"solver": "CVode", "relative_tolerance": MODEL_EXCHANGE_TOLERANCE, "record_events": False}
               if case.fmu.interface == "ModelExchange" else {})
-    return simulate_fmu(str(case.fmu.path), fmi_type=case.fmu.interface, start_time=grid.start, stop_time=grid.stop,
+    return simulate_fmu(str(unzipped), fmi_type=case.fmu.interface, start_time=grid.start, stop_time=grid.stop,
                         output_interval=grid.step, input=input_table(case.scenario.inputs_of(case.model), grid),
                         start_values=dict(case.scenario.start_values), output=list(case.scenario.tolerances),
                         debug_logging=True, logger=logger, **solver)
@@ -96,8 +104,11 @@ def evaluate(case: Case, result: np.ndarray) -> tuple[str, str, list]:
 def execute(case: Case, folder: Path, log) -> CaseResult:
     """Everything a worker does for one case; runs inside the worker process."""
     from .report import write_case_files
+    from ..inputs.errors import InputError
     try:
         result = simulate(case, log)
+    except InputError as error:  # the FMU could not be unpacked within the limits
+        return CaseResult(case, "error", str(error), folder=folder)
     except Exception as error:
         log.write(traceback.format_exc())
         log.flush()

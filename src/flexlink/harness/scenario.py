@@ -2,7 +2,7 @@
 
 Loading checks everything that can be checked without an FMU: TOML syntax, known keys,
 signal shapes, times and step, tolerances, and that inputs and outputs belong to the models
-named. Every problem raises HarnessInputError with the file, line and key.
+named. Every problem raises InputError with the file, line and key.
 """
 from __future__ import annotations
 
@@ -12,8 +12,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..catalog import MODELS
-from .errors import HarnessInputError, at_key
-from .signals import Grid, Signal, parse_signal
+from ..inputs.errors import InputError, at_key
+from ..inputs.signals import Grid, Signal, parse_signal, read_grid
+from ..inputs.toml_file import number, positive, read_toml, table_at
 
 SCENARIO_FILE = "scenario.toml"
 TOP_KEYS = {"description", "models", "start", "stop", "step", "timeout", "reference",
@@ -62,9 +63,9 @@ class Scenario:
         if profile == "engineering" and self.engineering is not None:
             return self.engineering
         if profile == "engineering":
-            raise HarnessInputError(at_key(self.path, "profiles.engineering"),
-                                    "this scenario has no [profiles.engineering] table")
-        raise HarnessInputError("--profile", f"unknown profile {profile!r} (known: {', '.join(PROFILES)})")
+            raise InputError(self.path, "this scenario has no [profiles.engineering] table; add one, "
+                             "or pass --profile strict to apply its [outputs.<name>] bounds")
+        raise InputError("--profile", f"unknown profile {profile!r} (known: {', '.join(PROFILES)})")
 
     def reference_stem(self, model: str) -> str:
         return self.reference or model
@@ -81,162 +82,114 @@ def find_scenarios(root: Path) -> list[Path]:
 
 def load_scenario(path: Path) -> Scenario:
     path = Path(path)
-    data = _read_toml(path)
+    data = read_toml(path)
     for key in data:
         if key not in TOP_KEYS:
-            raise HarnessInputError(at_key(path, "", key), f"unknown key (known: {', '.join(sorted(TOP_KEYS))})")
+            raise InputError(at_key(path, "", key), f"unknown key (known: {', '.join(sorted(TOP_KEYS))})")
     models = _models(path, data)
-    grid = _grid(path, data)
+    grid = read_grid(path, data)
     inputs = _inputs(path, data, grid, models)
     tolerances = _tolerances(path, data, models)
     engineering, reasoning = _engineering(path, data, tolerances)
     return Scenario(name=path.parent.name, path=path, description=str(data.get("description", "")),
                     models=models, grid=grid, inputs=inputs, tolerances=tolerances,
                     start_values=_start_values(path, data, models),
-                    timeout=_positive(path, data, "", "timeout", DEFAULT_TIMEOUT),
+                    timeout=positive(path, data, "", "timeout", DEFAULT_TIMEOUT),
                     reference=_stem(path, data), engineering=engineering, engineering_reasoning=reasoning)
 
 
 def _engineering(path, data, tolerances) -> tuple[dict[str, Tolerance] | None, str]:
     """[profiles.engineering]: one relative bound and tube for every checked output, with the
     reasoning behind it."""
-    profiles = _table(path, data, "profiles")
+    profiles = table_at(path, data, "profiles")
     for name in profiles:
         if name != "engineering":
-            raise HarnessInputError(at_key(path, "profiles", name), "unknown profile (known: engineering; "
+            raise InputError(at_key(path, "profiles", name), "unknown profile (known: engineering; "
                                     "strict is the [outputs.<name>] bounds)")
     if "engineering" not in profiles:
         return None, ""
     table = "profiles.engineering"
     spec = profiles["engineering"]
     if not isinstance(spec, dict):
-        raise HarnessInputError(at_key(path, "profiles", "engineering"), "must be a table")
+        raise InputError(at_key(path, "profiles", "engineering"), "must be a table")
     for key in spec:
         if key not in ENGINEERING_KEYS:
-            raise HarnessInputError(at_key(path, table, key), f"unknown key (known: {', '.join(sorted(ENGINEERING_KEYS))})")
+            raise InputError(at_key(path, table, key), f"unknown key (known: {', '.join(sorted(ENGINEERING_KEYS))})")
     reasoning = spec.get("reasoning")
     if not isinstance(reasoning, str) or not reasoning.strip():
-        raise HarnessInputError(at_key(path, table), "needs a 'reasoning' text: why these bounds")
-    rel = _positive(path, spec, table, "max_rel_range")
-    tube = _number(path, spec, table, "max_tube_fraction", 0.0)
+        raise InputError(at_key(path, table), "needs a 'reasoning' text: why these bounds")
+    rel = positive(path, spec, table, "max_rel_range")
+    tube = number(path, spec, table, "max_tube_fraction", 0.0)
     if not 0.0 <= tube <= 1.0:
-        raise HarnessInputError(at_key(path, table, "max_tube_fraction"), f"{tube!r} must lie in [0, 1]")
+        raise InputError(at_key(path, table, "max_tube_fraction"), f"{tube!r} must lie in [0, 1]")
     return {name: Tolerance(None, rel, tube) for name in tolerances}, " ".join(reasoning.split())
 
 
 def _stem(path, data) -> str | None:
     stem = data.get("reference")
     if stem is not None and (not isinstance(stem, str) or not stem or "/" in stem):
-        raise HarnessInputError(at_key(path, "", "reference"),
+        raise InputError(at_key(path, "", "reference"),
                                 f"{stem!r} must be a file stem such as \"measured\" (for measured_ref.csv)")
     return stem
-
-
-def _read_toml(path: Path) -> dict:
-    try:
-        text = path.read_text()
-    except OSError as error:
-        raise HarnessInputError(path, f"cannot read: {error.strerror}") from None
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as error:
-        # tomllib's message ends with "(at line L, column C)"
-        raise HarnessInputError(path, f"TOML syntax error: {error}") from None
-
-
-def _number(path, data, table, key, default=None) -> float:
-    value = data.get(key, default)
-    if value is None:
-        raise HarnessInputError(at_key(path, table), f"missing key {key!r}")
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise HarnessInputError(at_key(path, table, key), f"{value!r} is not a finite number")
-    return float(value)
-
-
-def _positive(path, data, table, key, default=None) -> float:
-    value = _number(path, data, table, key, default)
-    if value <= 0:
-        raise HarnessInputError(at_key(path, table, key), f"{value!r} must be positive")
-    return value
 
 
 def _models(path, data) -> tuple[str, ...]:
     models = data.get("models")
     if not isinstance(models, list) or not models or not all(isinstance(m, str) for m in models):
-        raise HarnessInputError(at_key(path, "", "models"), "must be a non-empty list of model identifiers")
+        raise InputError(at_key(path, "", "models"), "must be a non-empty list of model identifiers")
     for model in models:
         if model not in MODELS:
-            raise HarnessInputError(at_key(path, "", "models"),
+            raise InputError(at_key(path, "", "models"),
                                     f"unknown model {model!r} (known: {', '.join(MODELS)})")
     return tuple(models)
 
 
-def _grid(path, data) -> Grid:
-    start = _number(path, data, "", "start", 0.0)
-    stop = _number(path, data, "", "stop")
-    step = _positive(path, data, "", "step")
-    if stop <= start:
-        raise HarnessInputError(at_key(path, "", "stop"), f"stop {stop!r} must be after start {start!r}")
-    count = (stop - start) / step
-    if abs(count - round(count)) > 1e-9 * max(1.0, count):
-        raise HarnessInputError(at_key(path, "", "step"),
-                                f"stop - start = {stop - start!r} s is not a whole number of steps {step!r}")
-    return Grid(start, stop, step)
-
-
-def _table(path, data, key) -> dict:
-    value = data.get(key, {})
-    if not isinstance(value, dict):
-        raise HarnessInputError(at_key(path, "", key), "must be a table")
-    return value
-
-
 def _inputs(path, data, grid, models) -> dict[str, Signal]:
     inputs = {}
-    for name, spec in _table(path, data, "inputs").items():
+    for name, spec in table_at(path, data, "inputs").items():
         if not isinstance(spec, dict):
-            raise HarnessInputError(at_key(path, "inputs", name), "must be a table with a 'shape'")
+            raise InputError(at_key(path, "inputs", name), "must be a table with a 'shape'")
         if not any(name in MODELS[m].interface and MODELS[m].interface[name].causality == "input"
                    for m in models):
-            raise HarnessInputError(at_key(path, f"inputs.{name}"),
+            raise InputError(at_key(path, f"inputs.{name}"),
                                     f"{name!r} is not an input of {', '.join(models)}")
         inputs[name] = parse_signal(name, spec, grid, path)
     for model in models:
         for variable in MODELS[model].interface.inputs:
             if variable.name not in inputs:
                 # an undriven input would silently keep its start value in one tool and not another
-                raise HarnessInputError(at_key(path, "inputs"),
+                raise InputError(at_key(path, "inputs"),
                                         f"input {variable.name!r} of {model} is not given")
     return inputs
 
 
 def _tolerances(path, data, models) -> dict[str, Tolerance]:
     tolerances = {}
-    for name, spec in _table(path, data, "outputs").items():
+    for name, spec in table_at(path, data, "outputs").items():
         table = f"outputs.{name}"
         if not isinstance(spec, dict):
-            raise HarnessInputError(at_key(path, "outputs", name), "must be a table of bounds")
+            raise InputError(at_key(path, "outputs", name), "must be a table of bounds")
         for model in models:
             if name not in MODELS[model].interface or MODELS[model].interface[name].causality != "output":
-                raise HarnessInputError(at_key(path, table), f"{name!r} is not an output of {model}")
+                raise InputError(at_key(path, table), f"{name!r} is not an output of {model}")
         for key in spec:
             if key not in OUTPUT_KEYS:
-                raise HarnessInputError(at_key(path, table, key), f"unknown key (known: {', '.join(sorted(OUTPUT_KEYS))})")
-        rel = _positive(path, spec, table, "max_rel_range") if "max_rel_range" in spec else None
-        tube = _number(path, spec, table, "max_tube_fraction", 0.0)
+                raise InputError(at_key(path, table, key), f"unknown key (known: {', '.join(sorted(OUTPUT_KEYS))})")
+        rel = positive(path, spec, table, "max_rel_range") if "max_rel_range" in spec else None
+        tube = number(path, spec, table, "max_tube_fraction", 0.0)
         if not 0.0 <= tube <= 1.0:
-            raise HarnessInputError(at_key(path, table, "max_tube_fraction"), f"{tube!r} must lie in [0, 1]")
-        tolerances[name] = Tolerance(_positive(path, spec, table, "max_abs"), rel, tube)
+            raise InputError(at_key(path, table, "max_tube_fraction"), f"{tube!r} must lie in [0, 1]")
+        tolerances[name] = Tolerance(positive(path, spec, table, "max_abs"), rel, tube)
     if not tolerances:
-        raise HarnessInputError(path, "no [outputs.<name>] table: nothing would be checked")
+        raise InputError(path, "no [outputs.<name>] table: nothing would be checked")
     return tolerances
 
 
 def _start_values(path, data, models) -> dict[str, float]:
     values = {}
-    for name, value in _table(path, data, "start_values").items():
+    for name, value in table_at(path, data, "start_values").items():
         for model in models:
             if name not in MODELS[model].interface or MODELS[model].interface[name].causality != "parameter":
-                raise HarnessInputError(at_key(path, "start_values", name), f"{name!r} is not a parameter of {model}")
-        values[name] = _number(path, {name: value}, "start_values", name)
+                raise InputError(at_key(path, "start_values", name), f"{name!r} is not a parameter of {model}")
+        values[name] = number(path, {name: value}, "start_values", name)
     return values

@@ -7,8 +7,9 @@ from pathlib import Path
 import numpy as np
 
 from .cases import default_profile, dist_fmus, fmu_info, pair
-from .csvio import read_csv
-from .errors import HarnessInputError
+from ..inputs.csvio import read_csv
+from ..inputs.errors import InputError
+from ..inputs.files import make_folder
 from .junit import write_junit
 from .progress import Progress
 from .refdata import load_reference, write_reference
@@ -16,7 +17,7 @@ from .report import failure_details, side_by_side, summary_table, write_index
 from .runner import run_cases
 from .scenario import PROFILES, Scenario, find_scenarios, load_scenario
 from ..paths import HARNESS
-EXIT_PASS, EXIT_FAIL = 0, 1  # unusable input raises HarnessInputError: exit 2 in the CLI
+EXIT_PASS, EXIT_FAIL = 0, 1  # unusable input raises InputError: exit 2 in the CLI
 
 
 def load_scenarios(paths: list[str] | None, root: Path = HARNESS) -> list[Scenario]:
@@ -26,7 +27,7 @@ def load_scenarios(paths: list[str] | None, root: Path = HARNESS) -> list[Scenar
     else:
         files = find_scenarios(root)
         if not files:
-            raise HarnessInputError(root, "no */scenario.toml found")
+            raise InputError(root, "no */scenario.toml found")
     return [load_scenario(f) for f in files]
 
 
@@ -38,7 +39,7 @@ def check_output_location(path: Path, protected: list[Path], what: str) -> None:
     """A validation run never writes into harness/, dist/, a reference set or onto an FMU."""
     for folder in protected:
         if _inside(path, folder):
-            raise HarnessInputError(path, f"{what} would be written inside {folder}, which a "
+            raise InputError(path, f"{what} would be written inside {folder}, which a "
                                     "validation run never modifies; choose another folder")
 
 
@@ -56,12 +57,12 @@ def plan(scenarios, fmu_paths, dist: Path, reference_root: Path | None, named_sc
     else:
         fmus = dist_fmus(dist)
         if not fmus:
-            raise HarnessInputError(dist, "no FMUs found; run `flexlink build` first or pass --fmu")
+            raise InputError(dist, "no FMUs found; run `flexlink build` first or pass --fmu")
     cases = pair(fmus, scenarios, explicit=named_scenarios, foreign=bool(fmu_paths))
     if not cases:
-        raise HarnessInputError(dist, "no FMU applies to any selected scenario")
+        raise InputError(dist, "no FMU applies to any selected scenario")
     cases = [replace(c, reference=load_reference(c.scenario, c.model, reference_root),
-                     profile=profile or default_profile(c.fmu)) for c in cases]
+                     profile=profile or default_profile(c.fmu, c.scenario)) for c in cases]
     for case in cases:
         case.bounds  # a missing profile is unusable input before anything runs
     return cases
@@ -70,9 +71,9 @@ def plan(scenarios, fmu_paths, dist: Path, reference_root: Path | None, named_sc
 def validate(scenario_paths=None, fmu_paths=None, dist="dist", reference=None, report="report",
              junit=None, jobs=2, timeout=None, harness=HARNESS, out=print, profile=None) -> int:
     if jobs < 1:
-        raise HarnessInputError("--jobs", f"{jobs!r} must be at least 1")
+        raise InputError("--jobs", f"{jobs!r} must be at least 1")
     if timeout is not None and not timeout > 0:
-        raise HarnessInputError("--timeout", f"{timeout!r} must be a positive number of seconds")
+        raise InputError("--timeout", f"{timeout!r} must be a positive number of seconds")
     scenarios = load_scenarios(scenario_paths, Path(harness))
     reference_root = Path(reference) if reference else None
     report = Path(report)
@@ -83,17 +84,20 @@ def validate(scenario_paths=None, fmu_paths=None, dist="dist", reference=None, r
     if junit:
         check_output_location(Path(junit), protected, "the JUnit file")
     if profile is not None and profile not in PROFILES:
-        raise HarnessInputError("--profile", f"unknown profile {profile!r} (known: {', '.join(PROFILES)})")
+        raise InputError("--profile", f"unknown profile {profile!r} (known: {', '.join(PROFILES)})")
     cases = plan(scenarios, fmu_paths, Path(dist), reference_root, named_scenarios=bool(scenario_paths),
                  profile=profile)
-    report.mkdir(parents=True, exist_ok=True)
+    make_folder(report, "--report")
+    if junit:
+        make_folder(Path(junit).parent, "--junit")
     results = run_cases(cases, report, jobs=jobs, timeout=timeout, progress=Progress(len(cases)))
     index = write_index(results, report)
     if junit:
         write_junit(results, Path(junit))
     out(summary_table(results))
-    # the thesis's Table 2.3: several models against one measured set
-    comparison = side_by_side(results) if reference_root else ""
+    # the thesis's Table 2.3: several FMUs against one measured set (--reference, or a
+    # scenario's own reference file); not our committed references, which every FMU matches
+    comparison = side_by_side([r for r in results if reference_root or r.case.scenario.reference])
     for text in (failure_details(results), comparison):
         if text:
             out("\n" + text)
@@ -119,6 +123,7 @@ def regenerate(scenario_paths=None, update=False, out_dir="build/reference", har
     if not update:
         check_output_location(Path(out_dir), [Path(harness)] + [s.folder for s in scenarios],
                               "regenerated reference data (without --update-reference)")
+        make_folder(Path(out_dir), "--out")
     for scenario in scenarios:
         for model in scenario.models:
             folder = scenario.folder if update else Path(out_dir) / scenario.name

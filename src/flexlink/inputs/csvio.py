@@ -6,53 +6,65 @@ and names the file and row of the first violation.
 """
 from __future__ import annotations
 
+import array
 import csv
+import io
 import math
 from pathlib import Path
 
 import numpy as np
 
-from .errors import HarnessInputError
+from .errors import InputError
+from .files import read_text
+from .limits import check
 
 TIME = "time"
 
 
 def read_csv(path: Path, required: list[str] = (), strictly_increasing: bool = False):
     """Structured array with a float column per header name. Row numbers in messages are the
-    file's line numbers (the header is line 1)."""
+    file's line numbers (the header is line 1). The file's size and row count are bounded
+    (inputs/limits.py)."""
     path = Path(path)
-    if not path.is_file():
-        raise HarnessInputError(path, "file not found")
-    with path.open(newline="") as handle:
-        rows = list(csv.reader(handle))
-    if not rows or not rows[0]:
-        raise HarnessInputError(f"{path}:1", "empty file, expected a header row")
-    header = [name.strip() for name in rows[0]]
+    if not path.exists():
+        raise InputError(path, "file not found")
+    text = read_text(path, "csv_bytes", "CSV")
+    # lines after the header, counted before any is parsed: at least the data rows
+    check("csv_rows", text.count("\n", text.find("\n") + 1), path)
+    rows = csv.reader(io.StringIO(text, newline=""))
+    header = [name.strip() for name in next(rows, [])]
+    if not header:
+        raise InputError(f"{path}:1", "empty file, expected a header row")
     if header[0] != TIME:
-        raise HarnessInputError(f"{path}:1", f"the first column must be 'time', found {header[0]!r}")
+        raise InputError(f"{path}:1", f"the first column must be 'time', found {header[0]!r}")
     for name in required:
         if name not in header:
-            raise HarnessInputError(f"{path}:1", f"missing column {name!r} (columns: {', '.join(header)})")
-    values = [_parse_row(path, number, row, header) for number, row in enumerate(rows[1:], start=2)
-              if row]
-    if not values:
-        raise HarnessInputError(path, "no data rows")
-    table = np.array([tuple(v) for v in values], dtype=[(name, float) for name in header])
+            raise InputError(f"{path}:1", f"missing column {name!r} (columns: {', '.join(header)})")
+    values = array.array("d")   # 8 bytes a value, however many rows
+    count = 0
+    for number, row in enumerate(rows, start=2):
+        if row:
+            count += 1
+            values.extend(_parse_row(path, number, row, header))
+    if not count:
+        raise InputError(path, "no data rows")
+    table = np.frombuffer(values, dtype=float).reshape(count, len(header)).copy()
+    table = table.view([(name, float) for name in header]).reshape(count)
     _check_time(path, table[TIME], strictly_increasing)
     return table
 
 
 def _parse_row(path, number, row, header):
     if len(row) != len(header):
-        raise HarnessInputError(f"{path}:{number}", f"{len(row)} cells, the header has {len(header)}")
+        raise InputError(f"{path}:{number}", f"{len(row)} cells, the header has {len(header)}")
     parsed = []
     for name, cell in zip(header, row):
         try:
             value = float(cell)
         except ValueError:
-            raise HarnessInputError(f"{path}:{number}", f"column {name!r}: {cell!r} is not a number") from None
+            raise InputError(f"{path}:{number}", f"column {name!r}: {cell!r} is not a number") from None
         if not math.isfinite(value):
-            raise HarnessInputError(f"{path}:{number}", f"column {name!r}: {cell!r} is not finite")
+            raise InputError(f"{path}:{number}", f"column {name!r}: {cell!r} is not finite")
         parsed.append(value)
     return parsed
 
@@ -64,7 +76,7 @@ def _check_time(path, time, strictly_increasing):
         row = int(bad[0]) + 3  # header is line 1, first data row line 2; bad[0] indexes the earlier row
         kind = "increasing" if strictly_increasing else "non-decreasing"
         later, earlier = float(time[bad[0] + 1]), float(time[bad[0]])  # numpy's repr is np.float64(..)
-        raise HarnessInputError(f"{path}:{row}", f"time {later!r} after {earlier!r}: "
+        raise InputError(f"{path}:{row}", f"time {later!r} after {earlier!r}: "
                                 f"time must be {kind}")
 
 
@@ -88,4 +100,4 @@ def read_opt(path: Path) -> dict[str, float]:
     try:
         return read_ref_opt_file(str(path))
     except Exception as error:  # fmpy raises plain Exception for a missing or bad element
-        raise HarnessInputError(path, str(error)) from None
+        raise InputError(path, str(error)) from None

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 
-class HarnessInputError(Exception):
+class InputError(Exception):
     """A scenario, CSV or option the harness cannot use. `where` is 'file:line' or 'file: key'."""
 
     def __init__(self, where: str | Path, message: str):
@@ -17,7 +17,7 @@ def line_of_key(path: Path, table: str, key: str | None = None) -> int | None:
     semantic errors point at a line like syntax errors do. None when it cannot be found (for
     example a key written in dotted or inline form)."""
     try:
-        lines = Path(path).read_text().splitlines()
+        lines = Path(path).read_text(encoding="utf-8", errors="replace").splitlines()
     except OSError:
         return None
     current = ""

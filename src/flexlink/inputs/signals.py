@@ -14,7 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import HarnessInputError, at_key
+from .errors import InputError, at_key
+from .limits import check
+from .toml_file import number, positive
 
 # How far (in steps) an edge may sit from a communication point and still count as on it.
 GRID_TOLERANCE = 1e-6
@@ -66,24 +68,42 @@ class Signal:
         return self.values[max(i, 0)]
 
 
+def read_grid(path: Path, data: dict) -> Grid:
+    """The time grid of a scenario or inline sweep spec: start (default 0), stop and step, with
+    a whole number of steps, no more of them than the time-point limit."""
+    start = number(path, data, "", "start", 0.0)
+    stop = number(path, data, "", "stop")
+    step = positive(path, data, "", "step")
+    if stop <= start:
+        raise InputError(at_key(path, "", "stop"), f"stop {stop!r} must be after start {start!r}")
+    count = (stop - start) / step   # inf for a subnormal step
+    if not math.isfinite(count):
+        raise InputError(at_key(path, "", "step"), f"{step!r} s gives more steps than a number can hold")
+    check("time_points", math.ceil(count), at_key(path, "", "step"))
+    if abs(count - round(count)) > 1e-9 * max(1.0, count):
+        raise InputError(at_key(path, "", "step"),
+                         f"stop - start = {stop - start!r} s is not a whole number of steps {step!r}")
+    return Grid(start, stop, step)
+
+
 def parse_signal(name: str, spec: dict, grid: Grid, scenario: Path) -> Signal:
     table = f"inputs.{name}"
     shape = spec.get("shape")
     if shape not in SHAPES:
         known = ", ".join(SHAPES)
-        raise HarnessInputError(at_key(scenario, table, "shape"),
+        raise InputError(at_key(scenario, table, "shape"),
                                 f"unknown signal shape {shape!r} (known: {known})")
     rules = SHAPES[shape]
     for key in spec:
         if key != "shape" and key not in rules["required"] and key not in rules["optional"]:
-            raise HarnessInputError(at_key(scenario, table, key), f"unknown key for shape {shape!r}")
+            raise InputError(at_key(scenario, table, key), f"unknown key for shape {shape!r}")
     for key in rules["required"]:
         if key not in spec:
-            raise HarnessInputError(at_key(scenario, table), f"shape {shape!r} needs key {key!r}")
+            raise InputError(at_key(scenario, table), f"shape {shape!r} needs key {key!r}")
     p = {**rules["optional"], **spec}
     for key, value in p.items():
         if key not in ("shape", "file", "column", "first") and not _is_number(value):
-            raise HarnessInputError(at_key(scenario, table, key), f"{value!r} is not a finite number")
+            raise InputError(at_key(scenario, table, key), f"{value!r} is not a finite number")
     breakpoints = _BUILDERS[shape](p, grid, scenario, name)
     return _on_grid(name, breakpoints, grid, scenario)
 
@@ -115,12 +135,20 @@ def _doublet(p, grid, scenario, name):
 def _square(p, grid, scenario, name):
     _require_positive(p, "frequency", scenario, name)
     if p["first"] not in ("high", "low"):
-        raise HarnessInputError(at_key(scenario, f"inputs.{name}", "first"),
+        raise InputError(at_key(scenario, f"inputs.{name}", "first"),
                                 f"{p['first']!r} must be 'high' or 'low'")
     half = 0.5 / p["frequency"]
+    if half < grid.step * (1 - GRID_TOLERANCE):
+        # edges closer than a step cannot all lie on communication points
+        raise InputError(at_key(scenario, f"inputs.{name}", "frequency"),
+                         f"{p['frequency']!r} Hz: a half period of {half!r} s is shorter than the step {grid.step!r} s")
     sign = 1.0 if p["first"] == "high" else -1.0
     points = [(grid.start, p["offset"])]
-    n = 0
+    # from the last edge at or before the grid's start: earlier ones are overwritten by it
+    before = (grid.start - p["start"]) / half
+    if not math.isfinite(before):
+        raise InputError(at_key(scenario, f"inputs.{name}", "start"), f"{p['start']!r} s is too far from the grid")
+    n = max(0, math.floor(before))
     while p["start"] + n * half < grid.stop:
         # edge n from start + n * half, computed by multiplication so that it does not drift
         points.append((p["start"] + n * half, p["offset"] + sign * (-1) ** n * p["amplitude"]))
@@ -143,7 +171,7 @@ _BUILDERS = {"constant": _constant, "step": _step, "pulse": _pulse, "doublet": _
 
 def _require_positive(p, key, scenario, name):
     if p[key] <= 0:
-        raise HarnessInputError(at_key(scenario, f"inputs.{name}", key), f"{p[key]!r} must be positive")
+        raise InputError(at_key(scenario, f"inputs.{name}", key), f"{p[key]!r} must be positive")
 
 
 def _on_grid(name, breakpoints, grid, scenario) -> Signal:
@@ -152,14 +180,14 @@ def _on_grid(name, breakpoints, grid, scenario) -> Signal:
     for t, value in breakpoints:
         k = grid.index(t)
         if k is None:
-            raise HarnessInputError(at_key(scenario, f"inputs.{name}"),
+            raise InputError(at_key(scenario, f"inputs.{name}"),
                                     f"edge at t = {t!r} s is not on a communication point "
                                     f"(start {grid.start!r} + k * step {grid.step!r})")
         k = min(max(k, 0), grid.count)
         if edges and k == edges[-1]:
             values[-1] = float(value)
         elif edges and k < edges[-1]:
-            raise HarnessInputError(at_key(scenario, f"inputs.{name}"),
+            raise InputError(at_key(scenario, f"inputs.{name}"),
                                     f"edge at t = {t!r} s comes before an earlier edge")
         else:
             edges.append(k)
@@ -189,3 +217,11 @@ def sampled_inputs(table: np.ndarray, grid: Grid) -> np.ndarray:
     t = np.asarray(table["time"], dtype=float)
     return np.array([Input.interpolate(grid.time(k), t, values, after_event=True)[0]
                      for k in range(grid.count)]).reshape(grid.count, len(names))
+
+
+def reference_at(t: np.ndarray, t_ref: np.ndarray, y_ref: np.ndarray) -> np.ndarray:
+    """The reference at the FMU's sample times. On the same grid (our reference data) this is
+    the reference itself; a measured set on another grid is interpolated linearly."""
+    if len(t) == len(t_ref) and np.array_equal(t, t_ref):
+        return y_ref
+    return np.interp(t, t_ref, y_ref)

@@ -9,6 +9,7 @@
 from __future__ import annotations
 
 import math
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,8 +17,8 @@ from pathlib import Path
 import numpy as np
 
 from .batch import RunPlan, RunResult, metric_columns
-from .execute import Cluster, Progress, default_batch_size, run_in_process, run_on_dask
-from .spec import SweepSpec, load_spec
+from .cluster import Cluster, Progress, check_options, default_batch_size, run_in_process, run_on_dask
+from .spec import SweepSpec, build_fmu, load_spec
 
 NOMINAL = -1  # run number of the run with every parameter at its nominal value
 
@@ -60,8 +61,12 @@ def nominal_values(spec: SweepSpec) -> tuple[float, ...]:
 def execute(spec: SweepSpec, scheduler: str | None = None, workers: int | None = None,
             batch_size: int | None = None, in_process: bool = False, progress=None) -> SweepResult:
     """Run every sample and the nominal run. `in_process`: no Dask (the reference the Dask
-    runs are checked against, and the benchmark's bare loop)."""
+    runs are checked against, and the benchmark's bare loop). An FMU the spec names by model
+    is built first, into a temporary folder that goes when the runs are done."""
     import pandas
+    if spec.fmu.path is None:
+        with tempfile.TemporaryDirectory(prefix="flexlink_sweep_") as folder:
+            return execute(build_fmu(spec, Path(folder)), scheduler, workers, batch_size, in_process, progress)
     plan = plan_of(spec)
     values = spec.samples
     samples = [(run, tuple(row)) for run, row in enumerate(values.tolist())]
@@ -94,6 +99,7 @@ def sweep_to(spec: SweepSpec, out: str | Path | None = None, scheduler: str | No
     """Run a loaded spec and, with `out` (checked before anything runs), write the results
     folder there. The CLI and `run` both come through here."""
     from .output import check_out_folder, write_results
+    check_options(scheduler, workers)
     if out is not None:
         check_out_folder(Path(out), spec)
     bar = Progress(spec.runs + 1) if progress else None  # and the nominal run
@@ -107,11 +113,6 @@ def run(spec, out: str | Path | None = None, scheduler: str | None = None, worke
         batch_size: int | None = None, progress: bool = False):
     """Run a sweep (a SweepSpec or the path of its TOML file); returns the table of runs as a
     pandas DataFrame and, with `out`, writes the full results folder there."""
-    owned = not isinstance(spec, SweepSpec)
-    spec = load_spec(Path(spec)) if owned else spec
-    try:
-        return sweep_to(spec, out, scheduler, workers, batch_size, progress).table
-    finally:
-        if owned:
-            spec.cleanup()
+    spec = spec if isinstance(spec, SweepSpec) else load_spec(Path(spec))
+    return sweep_to(spec, out, scheduler, workers, batch_size, progress).table
 

@@ -13,13 +13,13 @@ import ctypes
 import hashlib
 import math
 import tempfile
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..fmilog import point_proxy_at
+from ..inputs.fmu_archive import extract_fmu
 from .metrics import output_metrics
 
 STATUS_NAMES = {1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
@@ -83,9 +83,7 @@ def unpacked(plan: RunPlan) -> Path:
         folder = Path(tempfile.mkdtemp(prefix=f"flexlink_sweep_{digest[:12]}_"))
         archive = folder / "model.fmu"
         archive.write_bytes(plan.fmu_bytes)
-        with zipfile.ZipFile(archive) as fmu:
-            fmu.extractall(folder / "unzipped")
-        _UNPACKED[digest] = folder / "unzipped"
+        _UNPACKED[digest] = extract_fmu(archive, folder / "unzipped")
     return _UNPACKED[digest]
 
 

@@ -58,8 +58,15 @@ def _check_reachable(address: str) -> None:
     try:
         socket.create_connection((parts.hostname, parts.port or 8786), timeout=5).close()
     except (OSError, ValueError) as error:
-        from ..harness.errors import HarnessInputError
-        raise HarnessInputError("--scheduler", f"cannot reach a Dask scheduler at {address!r}: {error}") from None
+        from ..inputs.errors import InputError
+        raise InputError("--scheduler", f"cannot reach a Dask scheduler at {address!r}: {error}") from None
+
+
+def check_options(scheduler: str | None, workers: int | None) -> None:
+    if workers is not None and scheduler:
+        from ..inputs.errors import InputError
+        raise InputError("--workers", "sizes the local cluster only; the workers of a --scheduler "
+                         "are those started there (dask worker ADDRESS --nworkers N)")
 
 
 class Cluster:
@@ -67,14 +74,15 @@ class Cluster:
 
     def __init__(self, scheduler: str | None = None, workers: int | None = None):
         from distributed import Client, LocalCluster
+        check_options(scheduler, workers)
         self.cluster = None
         if scheduler:
             _check_reachable(scheduler)
             try:
                 self.client = Client(scheduler, timeout="20s")
             except (OSError, TimeoutError, ValueError) as error:
-                from ..harness.errors import HarnessInputError
-                raise HarnessInputError("--scheduler", f"cannot reach a Dask scheduler at {scheduler!r}: "
+                from ..inputs.errors import InputError
+                raise InputError("--scheduler", f"cannot reach a Dask scheduler at {scheduler!r}: "
                                         f"{type(error).__name__}: {error}") from None
         else:
             self.cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,

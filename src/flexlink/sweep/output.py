@@ -2,27 +2,31 @@
 trajectories, plots and index.html; and the one-screen summary for the terminal."""
 from __future__ import annotations
 
+import hashlib
+import json
 from pathlib import Path
 
 import numpy as np
 
-from ..harness.errors import HarnessInputError
+from ..inputs.errors import InputError
+from ..inputs.files import check_creatable
 
 TABLE = "samples.parquet"
 TABLE_CSV = "samples.csv"
 SUMMARY = "summary.csv"
 TRAJECTORIES = "trajectories.npz"
+SPEC_COPY = "spec.toml"
+PROVENANCE = "provenance.json"
 PERCENTILES = (5, 25, 50, 75, 95)
 
 
 def check_out_folder(out: Path, spec) -> None:
     """Before anything runs: the folder must be creatable and must not hold the spec or FMU."""
     out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise HarnessInputError("--out", f"{out} exists and is not a folder")
-    for path in (spec.path, spec.fmu.path):
+    check_creatable(out, "--out")
+    for path in (p for p in (spec.path, spec.fmu.path) if p is not None):
         if Path(path).resolve().parent == out.resolve():
-            raise HarnessInputError("--out", f"{out} holds {path}; choose a folder of its own for the results")
+            raise InputError("--out", f"{out} holds {path}; choose a folder of its own for the results")
 
 
 def metric_columns(table) -> list[str]:
@@ -39,6 +43,7 @@ def summary(table):
     rows = []
     for column in metric_columns(table):
         values = ok[column].to_numpy(dtype=float)
+        values = values[np.isfinite(values)]   # a settling time is NaN in a run that did not settle
         stats = {"metric": column, "runs": len(values)}
         if len(values):
             stats.update(mean=np.mean(values), std=np.std(values), min=np.min(values),
@@ -57,13 +62,14 @@ def spearman(table, parameters: list[str]):
     for metric in result.index:
         for parameter in parameters:
             x, y = ok[parameter].to_numpy(float), ok[metric].to_numpy(float)
+            x, y = x[np.isfinite(y)], y[np.isfinite(y)]
             if len(x) > 2 and np.ptp(x) > 0 and np.ptp(y) > 0:
                 result.loc[metric, parameter] = spearmanr(x, y).statistic
     return result
 
 
 def write_results(result, out: Path) -> Path:
-    from ..harness.report import write_sweep_report
+    from .report import write_sweep_report
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     table = result.table
@@ -76,7 +82,35 @@ def write_results(result, out: Path) -> Path:
                         nominal=result.nominal.trajectory,
                         **{name: result.trajectories[:, :, j] for j, name in enumerate(names)})
     correlations = spearman(table, [p.name for p in result.spec.parameters])
-    return write_sweep_report(result, stats, correlations, out)
+    made = write_provenance(result.spec, out)
+    return write_sweep_report(result, stats, correlations, out, made)
+
+
+def provenance(spec) -> dict:
+    """How the results were made: enough to run the same sweep again and to know which FMU
+    gave them."""
+    from .. import __version__
+    fmu = spec.fmu
+    return {
+        "flexlink_version": __version__,
+        "spec": str(spec.path), "spec_copy": SPEC_COPY,
+        "scenario": spec.scenario_name,
+        "fmu": {"file": str(fmu.path), "model_identifier": fmu.identifier, "guid": fmu.guid,
+                "sha256": hashlib.sha256(fmu.path.read_bytes()).hexdigest(),
+                **({"built_from": {"model": fmu.model, "variant": fmu.variant}} if fmu.variant else {})},
+        "grid": {"start": spec.grid.start, "stop": spec.grid.stop, "step": spec.grid.step},
+        "sampling": {"method": spec.method, "count": spec.count, "seed": spec.seed},
+        "runs": spec.runs,
+        "start_values": spec.start_values,
+    }
+
+
+def write_provenance(spec, out: Path) -> dict:
+    """A copy of the spec and provenance.json beside the results."""
+    (out / SPEC_COPY).write_bytes(Path(spec.path).read_bytes())
+    made = provenance(spec)
+    (out / PROVENANCE).write_text(json.dumps(made, indent=2) + "\n")
+    return made
 
 
 def summary_text(result, out: Path | None = None) -> str:

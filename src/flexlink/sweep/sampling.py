@@ -13,7 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..harness.errors import HarnessInputError, at_key
+from ..inputs.errors import InputError, at_key
+from ..inputs.limits import check
 
 DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std"), "lognormal": ("median", "sigma")}
 GRID_KEYS = ("values", "linspace")
@@ -55,19 +56,19 @@ class Parameter:
 
 def _finite(path, table, key, value) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise HarnessInputError(at_key(path, table, key), f"{value!r} is not a finite number")
+        raise InputError(at_key(path, table, key), f"{value!r} is not a finite number")
     return float(value)
 
 
 def parse_parameter(path, table, name, spec: dict, valid_min, valid_max) -> Parameter:
     kinds = [k for k in (*GRID_KEYS, "distribution") if k in spec]
     if len(kinds) != 1:
-        raise HarnessInputError(at_key(path, table), "give exactly one of 'values', 'linspace' and 'distribution'")
+        raise InputError(at_key(path, table), "give exactly one of 'values', 'linspace' and 'distribution'")
     if kinds[0] == "values":
         _only(path, table, spec, {"values"})
         values = spec["values"]
         if not isinstance(values, list) or not values:
-            raise HarnessInputError(at_key(path, table, "values"), "must be a non-empty list of numbers")
+            raise InputError(at_key(path, table, "values"), "must be a non-empty list of numbers")
         return Parameter(name, tuple(_finite(path, table, "values", v) for v in values))
     if kinds[0] == "linspace":
         _only(path, table, spec, {"linspace"})
@@ -78,54 +79,55 @@ def parse_parameter(path, table, name, spec: dict, valid_min, valid_max) -> Para
 def _only(path, table, spec, allowed) -> None:
     for key in spec:
         if key not in allowed:
-            raise HarnessInputError(at_key(path, table, key), f"unknown key here (expected: {', '.join(sorted(allowed))})")
+            raise InputError(at_key(path, table, key), f"unknown key here (expected: {', '.join(sorted(allowed))})")
 
 
 def _linspace(path, table, value) -> tuple[float, ...]:
     where = at_key(path, table, "linspace")
     if not isinstance(value, list) or len(value) != 3:
-        raise HarnessInputError(where, f"{value!r} must be [first, last, count]")
+        raise InputError(where, f"{value!r} must be [first, last, count]")
     first, last = (_finite(path, table, "linspace", v) for v in value[:2])
     count = value[2]
     if isinstance(count, bool) or not isinstance(count, int) or count < 1:
-        raise HarnessInputError(where, f"count {count!r} must be a positive integer")
+        raise InputError(where, f"count {count!r} must be a positive integer")
+    check("runs", count, where)  # every point is at least one run
     return tuple(float(v) for v in np.linspace(first, last, count))
 
 
 def _distribution(path, table, name, spec, valid_min, valid_max) -> Parameter:
     kind = spec["distribution"]
     if kind not in DISTRIBUTIONS:
-        raise HarnessInputError(at_key(path, table, "distribution"),
+        raise InputError(at_key(path, table, "distribution"),
                                 f"unknown distribution {kind!r} (known: {', '.join(DISTRIBUTIONS)})")
     keys = DISTRIBUTIONS[kind]
     _only(path, table, spec, {"distribution", *keys, *TRUNCATION_KEYS})
     for key in keys:
         if key not in spec:
-            raise HarnessInputError(at_key(path, table), f"distribution {kind!r} needs key {key!r}")
+            raise InputError(at_key(path, table), f"distribution {kind!r} needs key {key!r}")
     a, b = (_finite(path, table, k, spec[k]) for k in keys)
     if kind == "uniform":
         if not a < b:
-            raise HarnessInputError(at_key(path, table, "high"), f"high {b!r} must exceed low {a!r}")
+            raise InputError(at_key(path, table, "high"), f"high {b!r} must exceed low {a!r}")
         if "min" in spec or "max" in spec:
-            raise HarnessInputError(at_key(path, table), "a uniform distribution is bounded by low and high; "
+            raise InputError(at_key(path, table), "a uniform distribution is bounded by low and high; "
                                     "min and max do not apply")
         low, high = a, b
     else:
         if b <= 0:
-            raise HarnessInputError(at_key(path, table, keys[1]), f"{b!r} must be positive")
+            raise InputError(at_key(path, table, keys[1]), f"{b!r} must be positive")
         if kind == "lognormal" and a <= 0:
-            raise HarnessInputError(at_key(path, table, "median"), f"{a!r} must be positive")
+            raise InputError(at_key(path, table, "median"), f"{a!r} must be positive")
         # truncated to the spec's range, else to the FMU's valid range (lognormal: above 0)
         default_low = valid_min if valid_min is not None else (0.0 if kind == "lognormal" else -math.inf)
         default_high = valid_max if valid_max is not None else math.inf
         low = _finite(path, table, "min", spec["min"]) if "min" in spec else default_low
         high = _finite(path, table, "max", spec["max"]) if "max" in spec else default_high
         if not low < high:
-            raise HarnessInputError(at_key(path, table, "max"), f"max {high!r} must exceed min {low!r}")
+            raise InputError(at_key(path, table, "max"), f"max {high!r} must exceed min {low!r}")
     parameter = Parameter(name, distribution=kind, arguments=(a, b), low=low, high=high)
     dist = parameter.frozen()
     if dist.cdf(high) - dist.cdf(low) < MIN_MASS:
-        raise HarnessInputError(at_key(path, table), f"the range [{low:g}, {high:g}] holds almost none "
+        raise InputError(at_key(path, table), f"the range [{low:g}, {high:g}] holds almost none "
                                 f"of the {kind} distribution's probability")
     return parameter
 
@@ -136,6 +138,11 @@ def unit_draws(method: str, count: int, dimensions: int, seed: int) -> np.ndarra
         from scipy.stats import qmc
         return qmc.LatinHypercube(d=dimensions, seed=np.random.default_rng(seed)).random(count)
     return np.random.default_rng(seed).random((count, dimensions))
+
+
+def run_count(parameters: list[Parameter], count: int) -> int:
+    """How many rows `sample_table` gives, computed without making them."""
+    return math.prod(len(p.values) for p in parameters if not p.is_random) * count
 
 
 def sample_table(parameters: list[Parameter], method: str, count: int, seed: int | None) -> np.ndarray:

@@ -3,22 +3,23 @@ how, which outputs are measured.
 
 Loading checks everything before anything runs, like scenario files: TOML syntax, known keys,
 the FMU's variables, and that every value a parameter can take lies in its valid range.
-Every problem raises HarnessInputError with the file, line and key (exit 2 in the CLI).
+Every problem raises InputError with the file, line and key (exit 2 in the CLI). Loading
+builds nothing: an FMU named by model is built when the sweep runs.
 """
 from __future__ import annotations
 
 import math
-import shutil
-import tempfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
-from ..harness.errors import HarnessInputError, at_key
-from ..harness.scenario import _grid, _number, _positive, _read_toml, _table, load_scenario
-from ..harness.signals import Grid, Signal, parse_signal
-from .sampling import Parameter, parse_parameter, sample_table
+from ..inputs.errors import InputError, at_key
+from ..inputs.limits import check
+from ..harness.scenario import load_scenario
+from ..inputs.signals import Grid, Signal, parse_signal, read_grid
+from ..inputs.toml_file import number, positive, read_toml, table_at
+from .sampling import Parameter, parse_parameter, run_count, sample_table
 
 TOP_KEYS = {"description", "fmu", "scenario", "start", "stop", "step", "inputs", "start_values",
             "parameters", "sampling", "outputs", "reference", "trajectory_points"}
@@ -47,12 +48,13 @@ class FmuVariable:
 
 @dataclass(frozen=True)
 class FmuSource:
-    path: Path                       # the FMU file (inside a temporary folder when built)
-    identifier: str                  # co-simulation model identifier
-    guid: str
+    path: Path | None                # the FMU file; None: named by model and variant, not built yet
+    identifier: str                  # co-simulation model identifier ("model (variant)" until built)
+    guid: str | None
     variables: dict[str, FmuVariable]
     tolerance: float | None          # DefaultExperiment tolerance, handed to setupExperiment
     model: str | None = None         # our model identifier when the FMU is one of ours
+    variant: str | None = None       # native or python: what to build when path is None
 
     def of(self, causality: str) -> list[FmuVariable]:
         return [v for v in self.variables.values() if v.causality == causality]
@@ -81,63 +83,62 @@ class SweepSpec:
     reference: dict | None = None          # output name -> (time, values), for the L1 metric
     trajectory_points: int = DEFAULT_TRAJECTORY_POINTS
     scenario_name: str | None = None
-    scratch: Path | None = field(default=None, compare=False)  # temporary build folder
     samples: "np.ndarray | None" = field(default=None, compare=False)  # runs x parameters
 
     @property
     def runs(self) -> int:
         return len(self.samples)
 
-    def cleanup(self) -> None:
-        if self.scratch is not None:
-            shutil.rmtree(self.scratch, ignore_errors=True)
-
 
 def load_spec(path: Path, harness: Path | None = None) -> SweepSpec:
-    """Read and check a spec. An FMU named by model and variant is built into a temporary
-    folder (`SweepSpec.cleanup` removes it)."""
+    """Read and check a spec. Nothing is built: an FMU named by model and variant is described
+    by the model's interface until a run builds it (`build_fmu`)."""
     path = Path(path)
-    data = _read_toml(path)
+    data = read_toml(path)
     for key in data:
         if key not in TOP_KEYS:
-            raise HarnessInputError(at_key(path, "", key), f"unknown key (known: {', '.join(sorted(TOP_KEYS))})")
-    scenario = _scenario(path, data, harness)
-    fmu, scratch = _fmu(path, data)
-    try:
-        return _checked_spec(path, data, scenario, fmu, scratch)
-    except BaseException:
-        if scratch is not None:
-            shutil.rmtree(scratch, ignore_errors=True)
-        raise
+            raise InputError(at_key(path, "", key), f"unknown key (known: {', '.join(sorted(TOP_KEYS))})")
+    return _checked_spec(path, data, _scenario(path, data, harness), _fmu(path, data))
 
 
-def _checked_spec(path, data, scenario, fmu: FmuSource, scratch) -> SweepSpec:
+def _checked_spec(path, data, scenario, fmu: FmuSource) -> SweepSpec:
     if scenario is not None:
         for key in ("start", "stop", "step", "inputs"):
             if key in data:
-                raise HarnessInputError(at_key(path, "", key), "give either a scenario or inline "
+                raise InputError(at_key(path, "", key), "give either a scenario or inline "
                                         "start/stop/step/inputs, not both")
         grid = scenario.grid
         signals = {s.name: s for s in scenario.inputs.values()}
         start_values = dict(scenario.start_values)
     else:
-        grid = _grid(path, data)
+        grid = read_grid(path, data)
         signals = {name: parse_signal(name, spec, grid, path) for name, spec in _input_tables(path, data)}
         start_values = {}
     inputs = _inputs(path, fmu, signals, scenario)
     start_values.update(_start_values(path, data, fmu))
     parameters = _parameters(path, data, fmu)
     method, count, seed = _sampling(path, data, parameters)
+    outputs = _outputs(path, data, fmu)
+    points = _trajectory_points(path, data)
+    _check_size(path, parameters, count, points, len(outputs))
     samples = sample_table(parameters, method, count, seed)
     _check_samples(path, fmu, parameters, samples)
-    outputs = _outputs(path, data, fmu)
     return SweepSpec(path=path, description=str(data.get("description", "")), fmu=fmu, grid=grid,
                      inputs=inputs, start_values=start_values, parameters=parameters, method=method,
                      count=count, seed=seed, outputs=outputs,
                      reference=_reference(path, data, scenario, fmu, outputs),
-                     trajectory_points=_trajectory_points(path, data),
-                     scenario_name=scenario.name if scenario else None, scratch=scratch,
+                     trajectory_points=points,
+                     scenario_name=scenario.name if scenario else None,
                      samples=samples)
+
+
+def _check_size(path, parameters, count, points, outputs) -> None:
+    """Before any sample is drawn: the runs (every grid combination times the draws, and the
+    nominal run) and the trajectories kept of them, against their limits."""
+    runs = run_count(parameters, count) + 1
+    where = at_key(path, "sampling", "count") if any(p.is_random for p in parameters) else at_key(path, "parameters")
+    check("runs", runs, where)
+    check("trajectory_values", runs * points * outputs, at_key(path, "", "trajectory_points"))
 
 
 def _check_samples(path, fmu: FmuSource, parameters, samples) -> None:
@@ -152,7 +153,7 @@ def _check_samples(path, fmu: FmuSource, parameters, samples) -> None:
         for value in samples[:, j] if variable is not None else ():
             reason = variable.problem(float(value))
             if reason is not None:
-                raise HarnessInputError(at_key(path, f"parameters.{parameter.name}"),
+                raise InputError(at_key(path, f"parameters.{parameter.name}"),
                                         f"{float(value)!r} is not a valid {parameter.name}: {reason}")
 
 
@@ -161,7 +162,7 @@ def _scenario(path, data, harness):
     if name is None:
         return None
     if not isinstance(name, str) or not name:
-        raise HarnessInputError(at_key(path, "", "scenario"), f"{name!r} must be a case name or a scenario file")
+        raise InputError(at_key(path, "", "scenario"), f"{name!r} must be a case name or a scenario file")
     if harness is None:
         from ..paths import HARNESS as harness
     candidates = [path.parent / name, Path(harness) / name]
@@ -169,49 +170,60 @@ def _scenario(path, data, harness):
         file = candidate / "scenario.toml" if candidate.is_dir() else candidate
         if file.is_file():
             return load_scenario(file)
-    raise HarnessInputError(at_key(path, "", "scenario"), f"{name!r} is neither a case under "
+    raise InputError(at_key(path, "", "scenario"), f"{name!r} is neither a case under "
                             f"{harness} nor a scenario file beside the spec")
 
 
-def _fmu(path, data) -> tuple[FmuSource, Path | None]:
+def _fmu(path, data) -> FmuSource:
     table = data.get("fmu")
     if not isinstance(table, dict):
-        raise HarnessInputError(at_key(path, "", "fmu"), "missing [fmu] table (path, or model and variant)")
+        raise InputError(at_key(path, "", "fmu"), "missing [fmu] table (path, or model and variant)")
     for key in table:
         if key not in FMU_KEYS:
-            raise HarnessInputError(at_key(path, "fmu", key), f"unknown key (known: {', '.join(sorted(FMU_KEYS))})")
+            raise InputError(at_key(path, "fmu", key), f"unknown key (known: {', '.join(sorted(FMU_KEYS))})")
     if ("path" in table) == ("model" in table):
-        raise HarnessInputError(at_key(path, "fmu"), "give exactly one of 'path' and 'model'")
+        raise InputError(at_key(path, "fmu"), "give exactly one of 'path' and 'model'")
     if "path" in table:
         if "variant" in table:
-            raise HarnessInputError(at_key(path, "fmu", "variant"), "a variant goes with 'model', not 'path'")
+            raise InputError(at_key(path, "fmu", "variant"), "a variant goes with 'model', not 'path'")
         fmu_path = path.parent / str(table["path"])
         if not fmu_path.is_file():
-            raise HarnessInputError(at_key(path, "fmu", "path"), f"{str(fmu_path)!r} is not a file")
-        return read_fmu(fmu_path, where=at_key(path, "fmu", "path")), None
-    return _built_fmu(path, table)
+            raise InputError(at_key(path, "fmu", "path"), f"{str(fmu_path)!r} is not a file")
+        return read_fmu(fmu_path, where=at_key(path, "fmu", "path"))
+    return _named_fmu(path, table)
 
 
-def _built_fmu(path, table) -> tuple[FmuSource, Path]:
+def _named_fmu(path, table) -> FmuSource:
+    """One of our models, described by its interface: the variables its modelDescription will
+    have, without building it."""
     from ..catalog import MODELS
     model, variant = table["model"], table.get("variant", "native")
     if model not in MODELS:
-        raise HarnessInputError(at_key(path, "fmu", "model"), f"unknown model {model!r} (known: {', '.join(MODELS)})")
+        raise InputError(at_key(path, "fmu", "model"), f"unknown model {model!r} (known: {', '.join(MODELS)})")
     if variant not in VARIANTS:
-        raise HarnessInputError(at_key(path, "fmu", "variant"), f"{variant!r} must be one of {', '.join(VARIANTS)}")
-    scratch = Path(tempfile.mkdtemp(prefix="flexlink_sweep_"))
-    try:
-        if variant == "native":
-            from ..native import build_native_fmu
-            fmu = build_native_fmu(model, scratch)
-        else:
-            from ..build import build_python_fmu
-            fmu = build_python_fmu(model, scratch)
-        source = read_fmu(fmu, where=at_key(path, "fmu", "model"))
-    except BaseException:
-        shutil.rmtree(scratch, ignore_errors=True)
-        raise
-    return source, scratch
+        raise InputError(at_key(path, "fmu", "variant"), f"{variant!r} must be one of {', '.join(VARIANTS)}")
+    interface = MODELS[model].interface
+    variables = {v.name: FmuVariable(v.name, v.value_reference, v.causality, v.type, v.unit, v.min, v.max,
+                                     None if v.start is None else float(v.start))
+                 for v in interface.variables}
+    return FmuSource(None, f"{model} ({variant})", None, variables, interface.default_tolerance,
+                     model=model, variant=variant)
+
+
+def build_fmu(spec: SweepSpec, folder: Path) -> SweepSpec:
+    """The spec with its model-named FMU built into `folder` (a spec that names a file is
+    returned as it is)."""
+    source = spec.fmu
+    if source.path is not None:
+        return spec
+    if source.variant == "native":
+        from ..native import build_native_fmu
+        fmu = build_native_fmu(source.model, folder)
+    else:
+        from ..build import build_python_fmu
+        fmu = build_python_fmu(source.model, folder)
+    built = read_fmu(fmu, where=at_key(spec.path, "fmu", "model"))
+    return replace(spec, fmu=replace(built, variant=source.variant))
 
 
 def _float_or_none(text) -> float | None:
@@ -219,37 +231,31 @@ def _float_or_none(text) -> float | None:
 
 
 def read_fmu(fmu: Path, where) -> FmuSource:
+    from ..inputs.fmu_archive import check_archive
+    check_archive(fmu, where)
     try:
         from fmpy import read_model_description
         description = read_model_description(str(fmu))
     except Exception as error:  # fmpy raises many kinds; the message says what is wrong
-        raise HarnessInputError(where, f"cannot read the FMU's modelDescription: {type(error).__name__}: {error}") from None
+        raise InputError(where, f"cannot read the FMU's modelDescription: {type(error).__name__}: {error}") from None
     if description.fmiVersion != "2.0" or description.coSimulation is None:
-        raise HarnessInputError(where, f"{fmu} is not an FMI 2.0 co-simulation FMU")
+        raise InputError(where, f"{fmu} is not an FMI 2.0 co-simulation FMU")
     variables = {v.name: FmuVariable(v.name, v.valueReference, v.causality, v.type, v.unit or "",
                                      _float_or_none(v.min), _float_or_none(v.max),
                                      float(v.start) if v.start is not None and v.type in ("Real", "Integer") else None)
                  for v in description.modelVariables}
     experiment = description.defaultExperiment
     identifier = description.coSimulation.modelIdentifier
+    from ..catalog import our_model
     return FmuSource(Path(fmu), identifier, description.guid, variables,
                      _float_or_none(experiment.tolerance) if experiment else None,
-                     model=_our_model(identifier, description.generationTool))
-
-
-def _our_model(identifier: str, generation_tool: str | None) -> str | None:
-    """Our model identifier when this project built the FMU, else None."""
-    from ..catalog import MODELS
-    from ..harness.cases import GENERATION_TOOL_PREFIX, identifier_matches
-    if not (generation_tool or "").startswith(GENERATION_TOOL_PREFIX):
-        return None
-    return next((m for m in MODELS if identifier_matches(identifier, m)), None)
+                     model=our_model(identifier, description.generationTool))
 
 
 def _input_tables(path, data):
-    for name, spec in _table(path, data, "inputs").items():
+    for name, spec in table_at(path, data, "inputs").items():
         if not isinstance(spec, dict):
-            raise HarnessInputError(at_key(path, "inputs", name), "must be a table with a 'shape'")
+            raise InputError(at_key(path, "inputs", name), "must be a table with a 'shape'")
         yield name, spec
 
 
@@ -257,20 +263,20 @@ def _inputs(path, fmu: FmuSource, signals: dict[str, Signal], scenario) -> list[
     where = scenario.path if scenario else path
     for name in signals:
         if name not in fmu.variables or fmu.variables[name].causality != "input":
-            raise HarnessInputError(at_key(where, f"inputs.{name}"), f"{name!r} is not an input of {fmu.identifier}")
+            raise InputError(at_key(where, f"inputs.{name}"), f"{name!r} is not an input of {fmu.identifier}")
     for variable in fmu.of("input"):
         if variable.name not in signals:
             # an undriven input would silently keep its start value
-            raise HarnessInputError(at_key(where, "inputs"), f"input {variable.name!r} of {fmu.identifier} is not given")
+            raise InputError(at_key(where, "inputs"), f"input {variable.name!r} of {fmu.identifier} is not given")
     return [signals[v.name] for v in fmu.of("input")]
 
 
 def _start_values(path, data, fmu: FmuSource) -> dict[str, float]:
     values = {}
-    for name, value in _table(path, data, "start_values").items():
+    for name, value in table_at(path, data, "start_values").items():
         where = at_key(path, "start_values", name)
         variable = _settable_parameter(where, fmu, name)
-        values[name] = _number(path, {name: value}, "start_values", name)
+        values[name] = number(path, {name: value}, "start_values", name)
         _check_whole(where, variable, [values[name]])
         check_in_range(where, variable, [values[name]])
     return values
@@ -280,9 +286,9 @@ def _settable_parameter(where, fmu: FmuSource, name: str) -> FmuVariable:
     variable = fmu.variables.get(name)
     if variable is None or variable.causality != "parameter":
         known = ", ".join(v.name for v in fmu.of("parameter"))
-        raise HarnessInputError(where, f"{name!r} is not a parameter of {fmu.identifier} (parameters: {known})")
+        raise InputError(where, f"{name!r} is not a parameter of {fmu.identifier} (parameters: {known})")
     if variable.type not in ("Real", "Integer"):
-        raise HarnessInputError(where, f"{name!r} is a {variable.type} parameter; only Real and Integer "
+        raise InputError(where, f"{name!r} is a {variable.type} parameter; only Real and Integer "
                                 "parameters can be set")
     return variable
 
@@ -290,7 +296,7 @@ def _settable_parameter(where, fmu: FmuSource, name: str) -> FmuVariable:
 def _check_whole(where, variable: FmuVariable, values) -> None:
     for value in values if variable.type == "Integer" else ():
         if value != math.floor(value):
-            raise HarnessInputError(where, f"{value!r} is not a whole number, and {variable.name} is an Integer")
+            raise InputError(where, f"{value!r} is not a whole number, and {variable.name} is an Integer")
 
 
 def check_in_range(where, variable: FmuVariable, values) -> None:
@@ -299,24 +305,24 @@ def check_in_range(where, variable: FmuVariable, values) -> None:
     high = math.inf if variable.max is None else variable.max
     for value in values:
         if not low <= value <= high:
-            raise HarnessInputError(where, f"{value!r} lies outside the valid range of {variable.name} "
+            raise InputError(where, f"{value!r} lies outside the valid range of {variable.name} "
                                     f"[{low:g}, {high:g}] {variable.unit}".rstrip())
 
 
 def _parameters(path, data, fmu: FmuSource) -> list[Parameter]:
-    tables = _table(path, data, "parameters")
+    tables = table_at(path, data, "parameters")
     if not tables:
-        raise HarnessInputError(at_key(path, "", "parameters"), "no [parameters.<name>] table: nothing varies")
+        raise InputError(at_key(path, "", "parameters"), "no [parameters.<name>] table: nothing varies")
     parameters = []
     for name, spec in tables.items():
         table = f"parameters.{name}"
         if not isinstance(spec, dict):
-            raise HarnessInputError(at_key(path, "parameters", name), "must be a table")
+            raise InputError(at_key(path, "parameters", name), "must be a table")
         variable = _settable_parameter(at_key(path, table), fmu, name)
         parameter = parse_parameter(path, table, name, spec, variable.min, variable.max)
         if variable.type == "Integer":
             if parameter.is_random:
-                raise HarnessInputError(at_key(path, table), f"{name!r} is an Integer parameter: give a grid "
+                raise InputError(at_key(path, table), f"{name!r} is an Integer parameter: give a grid "
                                         "(values = [...]), not a distribution")
             _check_whole(at_key(path, table), variable, parameter.values)
         check_in_range(at_key(path, table), variable, parameter.extremes())
@@ -325,32 +331,32 @@ def _parameters(path, data, fmu: FmuSource) -> list[Parameter]:
 
 
 def _sampling(path, data, parameters) -> tuple[str, int, int | None]:
-    table = _table(path, data, "sampling")
+    table = table_at(path, data, "sampling")
     for key in table:
         if key not in SAMPLING_KEYS:
-            raise HarnessInputError(at_key(path, "sampling", key), f"unknown key (known: {', '.join(sorted(SAMPLING_KEYS))})")
+            raise InputError(at_key(path, "sampling", key), f"unknown key (known: {', '.join(sorted(SAMPLING_KEYS))})")
     random = [p.name for p in parameters if p.is_random]
     if not random:
         if table:
-            raise HarnessInputError(at_key(path, "sampling"), "no parameter has a distribution: "
+            raise InputError(at_key(path, "sampling"), "no parameter has a distribution: "
                                     "a [sampling] table has nothing to sample")
         return "grid", 1, None
     method = table.get("method", "lhs")
     if method not in METHODS:
-        raise HarnessInputError(at_key(path, "sampling", "method"), f"{method!r} must be one of {', '.join(METHODS)}")
+        raise InputError(at_key(path, "sampling", "method"), f"{method!r} must be one of {', '.join(METHODS)}")
     for key in ("count", "seed"):
         if key not in table:
-            raise HarnessInputError(at_key(path, "sampling"), f"missing key {key!r} (needed by "
+            raise InputError(at_key(path, "sampling"), f"missing key {key!r} (needed by "
                                     f"{', '.join(random)}, which have distributions)")
         value = table[key]
         if isinstance(value, bool) or not isinstance(value, int) or value < (1 if key == "count" else 0):
-            raise HarnessInputError(at_key(path, "sampling", key), f"{value!r} must be a "
+            raise InputError(at_key(path, "sampling", key), f"{value!r} must be a "
                                     f"{'positive' if key == 'count' else 'non-negative'} integer")
     return method, table["count"], table["seed"]
 
 
 def _outputs(path, data, fmu: FmuSource) -> list[OutputSpec]:
-    tables = _table(path, data, "outputs")
+    tables = table_at(path, data, "outputs")
     if not tables:
         return [OutputSpec(v.name, v.unit) for v in fmu.of("output")]
     outputs = []
@@ -358,15 +364,15 @@ def _outputs(path, data, fmu: FmuSource) -> list[OutputSpec]:
         table = f"outputs.{name}"
         if name not in fmu.variables or fmu.variables[name].causality != "output":
             known = ", ".join(v.name for v in fmu.of("output"))
-            raise HarnessInputError(at_key(path, table), f"{name!r} is not an output of {fmu.identifier} (outputs: {known})")
+            raise InputError(at_key(path, table), f"{name!r} is not an output of {fmu.identifier} (outputs: {known})")
         if not isinstance(spec, dict):
-            raise HarnessInputError(at_key(path, "outputs", name), "must be a table (it may be empty)")
+            raise InputError(at_key(path, "outputs", name), "must be a table (it may be empty)")
         for key in spec:
             if key not in OUTPUT_KEYS:
-                raise HarnessInputError(at_key(path, table, key), f"unknown key (known: {', '.join(sorted(OUTPUT_KEYS))})")
-        band = _positive(path, spec, table, "settling_band", DEFAULT_SETTLING_BAND)
+                raise InputError(at_key(path, table, key), f"unknown key (known: {', '.join(sorted(OUTPUT_KEYS))})")
+        band = positive(path, spec, table, "settling_band", DEFAULT_SETTLING_BAND)
         if band >= 1:
-            raise HarnessInputError(at_key(path, table, "settling_band"), f"{band!r} must be a fraction of the range below 1")
+            raise InputError(at_key(path, table, "settling_band"), f"{band!r} must be a fraction of the range below 1")
         outputs.append(OutputSpec(name, fmu.variables[name].unit, band))
     return outputs
 
@@ -378,25 +384,25 @@ def _reference(path, data, scenario, fmu: FmuSource, outputs) -> dict | None:
         return None
     where = at_key(path, "", "reference")
     if not isinstance(value, str) or not value:
-        raise HarnessInputError(where, f"{value!r} must be \"scenario\" or a CSV file")
+        raise InputError(where, f"{value!r} must be \"scenario\" or a CSV file")
     if value == "scenario":
         if scenario is None:
-            raise HarnessInputError(where, "\"scenario\" needs a scenario in the spec")
+            raise InputError(where, "\"scenario\" needs a scenario in the spec")
         from ..harness.refdata import load_reference
         # an FMU that is not ours compares with the reference of the scenario's first model
         model = fmu.model if fmu.model in scenario.models else scenario.models[0]
         data_ = load_reference(scenario, model).data
     else:
-        from ..harness.csvio import read_csv
+        from ..inputs.csvio import read_csv
         data_ = read_csv(path.parent / value)
     names = [o.name for o in outputs if o.name in data_.dtype.names]
     if not names:
-        raise HarnessInputError(where, "the reference has none of the measured outputs")
+        raise InputError(where, "the reference has none of the measured outputs")
     return {n: (data_["time"].astype(float), data_[n].astype(float)) for n in names}
 
 
 def _trajectory_points(path, data) -> int:
     value = data.get("trajectory_points", DEFAULT_TRAJECTORY_POINTS)
     if isinstance(value, bool) or not isinstance(value, int) or value < 2:
-        raise HarnessInputError(at_key(path, "", "trajectory_points"), f"{value!r} must be an integer of at least 2")
+        raise InputError(at_key(path, "", "trajectory_points"), f"{value!r} must be an integer of at least 2")
     return value

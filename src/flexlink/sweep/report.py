@@ -1,0 +1,182 @@
+"""The sweep's report for people: per output an envelope of the trajectories, a tornado of
+parameter influence and scatter plots of the metrics, and index.html."""
+from __future__ import annotations
+
+import html
+from pathlib import Path
+
+import numpy as np
+
+from ..pages import html_page, html_table, load_pyplot, plot_unit
+
+ENVELOPE_BANDS = ((5, 95), (25, 75))
+
+
+def plot_envelope(times, trajectories, nominal, name: str, unit: str, path: Path, title: str = "") -> None:
+    """Percentile envelopes (5-95 %, 25-75 %, median) of one output over the finished runs,
+    with the nominal run on top."""
+    pyplot = load_pyplot()
+    shown, factor = plot_unit(unit)
+    finished = trajectories[np.all(np.isfinite(trajectories), axis=1)]
+    figure, axis = pyplot.subplots(figsize=(7, 3.6))
+    if len(finished):
+        p = {q: factor * np.percentile(finished, q, axis=0) for q in (5, 25, 50, 75, 95)}
+        for (low, high), alpha in zip(ENVELOPE_BANDS, (0.25, 0.45)):
+            axis.fill_between(times, p[low], p[high], color="C0", alpha=alpha, linewidth=0,
+                              label=f"{low}-{high} % of runs")
+        axis.plot(times, p[50], color="C0", linewidth=1, label="median")
+    if np.all(np.isfinite(nominal)):
+        axis.plot(times, factor * nominal, color="k", linewidth=1.2, linestyle="--", label="nominal")
+    axis.set_xlabel("time [s]")
+    axis.set_ylabel(f"{name} [{shown}]")
+    axis.grid(True, alpha=0.3)
+    axis.set_title(title or f"{name}: {len(finished)} runs", fontsize="medium")
+    axis.legend(fontsize="small", loc="best", frameon=False)
+    figure.tight_layout()
+    figure.savefig(path, dpi=90)
+    pyplot.close(figure)
+
+
+def plot_tornado(correlations, output: str, path: Path, metrics=("max", "min", "final", "settling_time")) -> None:
+    """Spearman rank correlation of each parameter with the output's metrics, parameters sorted
+    by their largest |rho|: the most influential on top."""
+    pyplot = load_pyplot()
+    rows = [f"{output}.{m}" for m in metrics if f"{output}.{m}" in correlations.index]
+    data = correlations.loc[rows].fillna(0.0)
+    order = data.abs().max(axis=0).sort_values().index.tolist()
+    figure, axis = pyplot.subplots(figsize=(7, 0.6 + 0.45 * len(order) * max(1, len(rows)) ** 0.5))
+    height = 0.8 / max(1, len(rows))
+    for i, metric in enumerate(rows):
+        axis.barh(np.arange(len(order)) + (i - (len(rows) - 1) / 2) * height, data.loc[metric, order],
+                  height=height, label=metric.split(".", 1)[1], color=f"C{i}")
+    axis.set_yticks(np.arange(len(order)), order)
+    axis.set_xlim(-1, 1)
+    axis.axvline(0, color="k", linewidth=0.8)
+    axis.set_xlabel("Spearman rank correlation with the parameter")
+    axis.set_title(f"{output}: influence of each parameter", fontsize="medium")
+    # under the axes: inside, the legend would cover the bars
+    axis.legend(fontsize="small", frameon=False, loc="upper center", bbox_to_anchor=(0.5, -0.3),
+                ncol=len(rows))
+    axis.grid(True, axis="x", alpha=0.3)
+    figure.tight_layout()
+    figure.savefig(path, dpi=90, bbox_inches="tight")
+    pyplot.close(figure)
+
+
+def plot_scatter(table, output: str, unit: str, parameters: list[str], path: Path,
+                 metrics=("max", "final", "settling_time")) -> None:
+    """Each metric of one output against each parameter, finished runs only."""
+    pyplot = load_pyplot()
+    ok = table[table["status"] == "ok"]
+    shown, factor = plot_unit(unit)
+    figure, axes = pyplot.subplots(len(metrics), len(parameters), squeeze=False,
+                                   figsize=(2.6 * len(parameters) + 0.8, 2.0 * len(metrics) + 0.4))
+    for i, metric in enumerate(metrics):
+        scale, label = (1.0, "s") if metric.endswith("time") else (factor, shown)
+        for j, parameter in enumerate(parameters):
+            axis = axes[i, j]
+            axis.plot(ok[parameter], scale * ok[f"{output}.{metric}"], ".", markersize=3, color="C0")
+            axis.grid(True, alpha=0.3)
+            if i == len(metrics) - 1:
+                axis.set_xlabel(parameter, fontsize="small")
+            if j == 0:
+                axis.set_ylabel(f"{metric} [{label}]", fontsize="small")
+            axis.tick_params(labelsize="x-small")
+    figure.suptitle(f"{output}: metrics against parameters", fontsize="medium")
+    figure.tight_layout()
+    figure.savefig(path, dpi=80)
+    pyplot.close(figure)
+
+
+def write_sweep_report(result, stats, correlations, out: Path, made: dict) -> Path:
+    """Plots per output and index.html for a finished sweep."""
+    spec, table = result.spec, result.table
+    parameters = [p.name for p in spec.parameters]
+    sections = []
+    for j, output in enumerate(spec.outputs):
+        files = {kind: f"{kind}_{output.name}.png" for kind in ("envelope", "tornado", "scatter")}
+        plot_envelope(result.times, result.trajectories[:, :, j], result.nominal.trajectory[:, j],
+                      output.name, output.unit, out / files["envelope"])
+        plot_tornado(correlations, output.name, out / files["tornado"])
+        plot_scatter(table, output.name, output.unit, parameters, out / files["scatter"])
+        images = "".join(f'<img src="{f}" alt="{output.name}: {k}">' for k, f in files.items())
+        sections.append(f'<h3>{html.escape(output.name)} [{html.escape(output.unit)}]</h3>\n<div class="plots">{images}</div>')
+    failed = table[table["status"] != "ok"]
+    failures = html_table(["run", *parameters, "error"],
+                          [[r["run"], *(f"{r[p]:.6g}" for p in parameters), r["error"]] for _, r in failed.iterrows()],
+                          numeric=range(len(parameters) + 1)) if len(failed) else "<p>No run failed.</p>"
+    units = {o.name: o.unit for o in spec.outputs}
+    stat_columns = ["metric", "unit", "runs", "mean", "std", "min", "p5", "p50", "p95", "max"]
+    stat_rows = [[r["metric"], _metric_unit(r["metric"], units), r["runs"],
+                  *(f"{r[c]:.5g}" if c in r and r[c] == r[c] else "-" for c in stat_columns[3:])]
+                 for _, r in stats.iterrows()]
+    source = f"scenario {spec.scenario_name}" if spec.scenario_name else "inputs given in the spec"
+    body = f"""<p>{html.escape(spec.description)}</p>
+<p>FMU {html.escape(spec.fmu.identifier)}; {html.escape(source)}; {spec.grid.start:g} to {spec.grid.stop:g} s
+at {spec.grid.step:g} s. {len(table)} runs ({len(table) - len(failed)} ok, {len(failed)} failed) in
+{result.wall_time:.1f} s. Metrics are in SI units; plots show angles in degrees.
+Tables: <a href="samples.parquet">samples.parquet</a>, <a href="samples.csv">samples.csv</a>,
+<a href="summary.csv">summary.csv</a>; trajectories: <a href="trajectories.npz">trajectories.npz</a>.</p>
+<h2>How this was made</h2>
+{_made_table(made)}
+<h2>Parameters</h2>
+{html_table(["parameter", "how it varies"], [[p.name, _varies(p)] for p in spec.parameters])}
+{_sweep_legend()}
+<h2>Summary of the finished runs</h2>
+{html_table(stat_columns, stat_rows, numeric=range(2, len(stat_columns)))}
+<h2>Failed runs</h2>
+{failures}
+<h2>Outputs</h2>
+{"".join(sections)}"""
+    path = out / "index.html"
+    path.write_text(html_page(f"flexlink sweep: {spec.path.stem}", body))
+    return path
+
+
+def _made_table(made: dict) -> str:
+    fmu, sampling = made["fmu"], made["sampling"]
+    built = fmu.get("built_from")
+    rows = [["package", f"flexlink-fmu {made['flexlink_version']}"],
+            ["spec", f"{made['spec']} (copy: {made['spec_copy']})"],
+            ["FMU", f"{fmu['model_identifier']}, GUID {fmu['guid']}, sha256 {fmu['sha256']}"
+                    + (f"; built for this sweep from {built['model']} ({built['variant']})" if built else
+                       f"; {fmu['file']}")],
+            ["inputs and time grid", f"scenario {made['scenario']}" if made["scenario"] else "given in the spec"],
+            ["sampling", "grid only" if sampling["method"] == "grid" else
+             f"{sampling['method']}, {sampling['count']} draws, seed {sampling['seed']}"],
+            ["fixed start values", ", ".join(f"{k} = {v:g}" for k, v in made["start_values"].items()) or "none"]]
+    return html_table(["", ""], rows) + '\n<p>All of it in <a href="provenance.json">provenance.json</a>.</p>'
+
+
+def _metric_unit(column: str, units: dict[str, str]) -> str:
+    """Times are in s; the L1 error, a sum over the samples, in the output's unit times
+    samples; every other metric in its output's unit."""
+    output, _, metric = column.rpartition(".")
+    if metric.endswith("_time"):
+        return "s"
+    unit = units.get(output, "")
+    return f"{unit}·samples" if metric == "l1_error" and unit else unit
+
+
+def _varies(parameter) -> str:
+    if not parameter.is_random:
+        return "grid: " + ", ".join(f"{v:g}" for v in parameter.values)
+    a, b = parameter.arguments
+    names = {"uniform": ("low", "high"), "normal": ("mean", "std"), "lognormal": ("median", "sigma")}[parameter.distribution]
+    return (f"{parameter.distribution} ({names[0]} {a:g}, {names[1]} {b:g}) truncated to "
+            f"[{parameter.low:g}, {parameter.high:g}]")
+
+
+def _sweep_legend() -> str:
+    items = (("max, min, final", "largest, smallest and last value of the output over the run"),
+             ("rms", "square root of the mean of y^2 over the communication points"),
+             ("peak_time", "time of the largest |y| (the first, if repeated)"),
+             ("settling_time", "first time from which y stays within the band (a fraction of the run's own "
+              "max - min) around its final value; not settled (NaN, left out of the statistics) when "
+              "that leaves less than the last 10 % of the run"),
+             ("l1_error", "sum over the communication points of |y - y_ref|, the norm of the thesis's Table 2.3: "
+              "in the output's unit times samples (divide by the number of points for the mean error)"),
+             ("envelopes", "shaded: 5-95 % and 25-75 % of the finished runs at each time; line: median; dashed: nominal run"),
+             ("tornado", "Spearman rank correlation of a metric with each parameter (+1: rises with it)"))
+    entries = "".join(f"<dt>{html.escape(k)}</dt><dd>{html.escape(v)}</dd>" for k, v in items)
+    return f'<h2>Metrics</h2>\n<dl class="legend">{entries}</dl>'
