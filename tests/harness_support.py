@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from flexlink.cli import main
-from flexlink.harness.csvio import read_csv
+from flexlink.inputs.csvio import read_csv
 
 REPO = Path(__file__).resolve().parents[1]
 HARNESS = REPO / "harness"
