@@ -46,7 +46,7 @@ def measured_set(folder, case):
     measured = np.empty(len(rows), dtype=[("time", float), ("theta1", float), ("theta2", float)])
     measured["time"] = rows["time"]
     measured["theta1"], measured["theta2"] = 1.05 * rows["theta1"], 1.05 * rows["theta2"]
-    (folder / case).mkdir(parents=True)
+    (folder / case).mkdir(parents=True, exist_ok=True)
     write_csv(folder / case / "measured_ref.csv", measured)
     return measured
 
@@ -83,3 +83,24 @@ def test_two_models_against_one_measured_set(python_fmus, tmp_path, capsys):
     assert code == 1
     assert "tlfm_lab_square[flexlink_tlfm_amm]        PASS" in out
     assert "tlfm_lab_square[flexlink_tlfm_decoupled]  FAIL" in out
+
+
+def test_the_side_by_side_table_for_a_measured_set_in_the_case_folder(python_fmus, tmp_path, capsys):
+    """The scenario's own `reference = "measured"` file beside it, no --reference: the same table."""
+    case = tmp_path / "cases" / "tlfm_lab_square"
+    case.mkdir(parents=True)
+    (case / "scenario.toml").write_text(LAB_SCENARIO)
+    measured_set(tmp_path / "cases", "tlfm_lab_square")
+    code, out, _ = run_cli(capsys, "validate", "--fmu", python_fmus["flexlink_tlfm_decoupled"],
+                           "--fmu", python_fmus["flexlink_tlfm_amm"], "--scenario", case,
+                           "--report", tmp_path / "report")
+    assert f"against {case / 'measured_ref.csv'}:" in out
+    assert "||e_theta1||_1" in out and code == 1
+
+
+def test_no_side_by_side_table_against_the_committed_references(python_fmus, native_fmus, tmp_path, capsys):
+    """Every FMU of a model matches the committed reference to rounding: no table to read."""
+    code, out, _ = run_cli(capsys, "validate", "--fmu", python_fmus["flexlink_slfm"], "--fmu",
+                           native_fmus["flexlink_slfm"], "--scenario", HARNESS / "slfm_pulse",
+                           "--report", tmp_path / "report")
+    assert code == 0 and "against " not in out

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from flexlink.harness.validate import validate
-from harness_support import HARNESS
+from harness_support import HARNESS, copy_case
 
 # the printed matrices of the SLFM (equation 2.21 with p1..p4 as printed)
 PRINTED_A = [[0, 0, 1, 0], [0, 0, 0, 1], [0, 212.7091, -19.6573, 0], [0, -616.9655, 19.6573, 0]]
@@ -101,3 +101,35 @@ def test_unknown_profile_is_unusable_input(tmp_path, user_fmus):
     from flexlink.inputs.errors import InputError
     with pytest.raises(InputError, match="--profile: unknown profile 'lenient'"):
         run(tmp_path, user_fmus[:1], ["slfm_pulse"], profile="lenient")
+
+
+def own_bounds_case(root: Path) -> Path:
+    """slfm_pulse as a user's lab scenario: the same run with bounds of their own for theta and
+    alpha only, and no [profiles.engineering]."""
+    case = copy_case("slfm_pulse", root)
+    text = (case / "scenario.toml").read_text()
+    text = text[:text.index("[outputs.")] + "[outputs.theta]\nmax_abs = 1e-4\n[outputs.alpha]\nmax_abs = 1e-4\n"
+    (case / "scenario.toml").write_text(text)
+    return case
+
+
+def test_a_scenario_with_only_its_own_bounds_holds_every_fmu_to_them(tmp_path, user_fmus):
+    case = own_bounds_case(tmp_path / "cases")
+    lines = []
+    code = validate(scenario_paths=[str(case)], fmu_paths=[str(user_fmus[0])], report=tmp_path / "report",
+                    out=lines.append)
+    text = "\n".join(lines)
+    # the user's own FMU, not ours, is held to the scenario's one bound set: theta's 1.8e-5 rad
+    # error (see above) is inside the user's 1e-4
+    assert code == 0 and "bounds: strict profile (1 case)" in text
+    assert verdict(text, "slfm_pulse[user_slfm]") == "PASS"
+
+
+def test_asking_for_a_profile_the_scenario_lacks_names_the_way_out(tmp_path, user_fmus):
+    from flexlink.inputs.errors import InputError
+    case = own_bounds_case(tmp_path / "cases")
+    with pytest.raises(InputError, match=r"scenario.toml: this scenario has no \[profiles.engineering\] "
+                                         r"table; add one, or pass --profile strict"):
+        validate(scenario_paths=[str(case)], fmu_paths=[str(user_fmus[0])], report=tmp_path / "report",
+                 profile="engineering", out=print)
+    assert not (tmp_path / "report").exists()

@@ -11,7 +11,7 @@ import numpy as np
 from ..catalog import MODELS
 from ..inputs.csvio import write_csv
 from ..inputs.signals import input_table, reference_at
-from ..pages import html_page, html_table, load_pyplot, plot_unit
+from ..pages import html_page, load_pyplot, plot_unit
 
 PLOT_FILE = "plot.png"
 RESULT_FILE = "result.csv"

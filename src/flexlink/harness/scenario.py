@@ -6,8 +6,6 @@ named. Every problem raises InputError with the file, line and key.
 """
 from __future__ import annotations
 
-import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 

@@ -2,7 +2,7 @@
 
     from flexlink import sweep
     table = sweep.run("examples/sweeps/amm_payload.toml")          # a pandas DataFrame
-    table = sweep.run(spec, out="build/sweep", scheduler="tcp://host:8786")
+    table = sweep.run(spec, out="results/sweep", scheduler="tcp://host:8786")
 
 `flexlink sweep SPEC.toml --out DIR` is the same from the command line.
 """
