@@ -2,7 +2,6 @@
 trajectories, plots and index.html; and the one-screen summary for the terminal."""
 from __future__ import annotations
 
-import hashlib
 import json
 from pathlib import Path
 
@@ -95,9 +94,10 @@ def provenance(spec) -> dict:
         "flexlink_version": __version__,
         "spec": str(spec.path), "spec_copy": SPEC_COPY,
         "scenario": spec.scenario_name,
-        "fmu": {"file": str(fmu.path), "model_identifier": fmu.identifier, "guid": fmu.guid,
-                "sha256": hashlib.sha256(fmu.path.read_bytes()).hexdigest(),
-                **({"built_from": {"model": fmu.model, "variant": fmu.variant}} if fmu.variant else {})},
+        "fmu": {"model_identifier": fmu.identifier, "guid": fmu.guid, "sha256": fmu.sha256,
+                # an FMU built for the sweep lived in a temporary folder: say what it was built from
+                **({"built_from": {"model": fmu.model, "variant": fmu.variant}} if fmu.variant
+                   else {"file": str(fmu.path)})},
         "grid": {"start": spec.grid.start, "stop": spec.grid.stop, "step": spec.grid.step},
         "sampling": {"method": spec.method, "count": spec.count, "seed": spec.seed},
         "runs": spec.runs,

@@ -8,6 +8,7 @@ builds nothing: an FMU named by model is built when the sweep runs.
 """
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -55,6 +56,7 @@ class FmuSource:
     tolerance: float | None          # DefaultExperiment tolerance, handed to setupExperiment
     model: str | None = None         # our model identifier when the FMU is one of ours
     variant: str | None = None       # native or python: what to build when path is None
+    sha256: str | None = None        # of the FMU file's bytes
 
     def of(self, causality: str) -> list[FmuVariable]:
         return [v for v in self.variables.values() if v.causality == causality]
@@ -249,7 +251,8 @@ def read_fmu(fmu: Path, where) -> FmuSource:
     from ..catalog import our_model
     return FmuSource(Path(fmu), identifier, description.guid, variables,
                      _float_or_none(experiment.tolerance) if experiment else None,
-                     model=our_model(identifier, description.generationTool))
+                     model=our_model(identifier, description.generationTool),
+                     sha256=hashlib.sha256(Path(fmu).read_bytes()).hexdigest())
 
 
 def _input_tables(path, data):
