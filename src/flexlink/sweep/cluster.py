@@ -63,10 +63,14 @@ def _check_reachable(address: str) -> None:
 
 
 def check_options(scheduler: str | None, workers: int | None) -> None:
+    """Before anything is built or run: the pair of options makes sense, and a scheduler
+    given by address answers."""
     if workers is not None and scheduler:
         from ..inputs.errors import InputError
         raise InputError("--workers", "sizes the local cluster only; the workers of a --scheduler "
                          "are those started there (dask worker ADDRESS --nworkers N)")
+    if scheduler:
+        _check_reachable(scheduler)
 
 
 class Cluster:
@@ -77,7 +81,6 @@ class Cluster:
         check_options(scheduler, workers)
         self.cluster = None
         if scheduler:
-            _check_reachable(scheduler)
             try:
                 self.client = Client(scheduler, timeout="20s")
             except (OSError, TimeoutError, ValueError) as error:
