@@ -9,7 +9,7 @@ import numpy as np
 from .cases import default_profile, dist_fmus, fmu_info, pair
 from ..inputs.csvio import read_csv
 from ..inputs.errors import InputError
-from ..inputs.files import make_folder
+from ..inputs.files import check_creatable
 from .junit import write_junit
 from .progress import Progress
 from .refdata import load_reference, write_reference
@@ -81,15 +81,15 @@ def validate(scenario_paths=None, fmu_paths=None, dist="dist", reference=None, r
     protected += [reference_root] if reference_root else []
     protected += [Path(p) for p in fmu_paths or []]  # an FMU given with --fmu may live anywhere
     check_output_location(report, protected, "the report")
+    check_creatable(report, "--report")
     if junit:
         check_output_location(Path(junit), protected, "the JUnit file")
+        check_creatable(Path(junit).parent, "--junit")
     if profile is not None and profile not in PROFILES:
         raise InputError("--profile", f"unknown profile {profile!r} (known: {', '.join(PROFILES)})")
     cases = plan(scenarios, fmu_paths, Path(dist), reference_root, named_scenarios=bool(scenario_paths),
                  profile=profile)
-    make_folder(report, "--report")
-    if junit:
-        make_folder(Path(junit).parent, "--junit")
+    report.mkdir(parents=True, exist_ok=True)
     results = run_cases(cases, report, jobs=jobs, timeout=timeout, progress=Progress(len(cases)))
     index = write_index(results, report)
     if junit:
@@ -123,7 +123,7 @@ def regenerate(scenario_paths=None, update=False, out_dir="build/reference", har
     if not update:
         check_output_location(Path(out_dir), [Path(harness)] + [s.folder for s in scenarios],
                               "regenerated reference data (without --update-reference)")
-        make_folder(Path(out_dir), "--out")
+        check_creatable(Path(out_dir), "--out")
     for scenario in scenarios:
         for model in scenario.models:
             folder = scenario.folder if update else Path(out_dir) / scenario.name

@@ -34,26 +34,15 @@ def read_text(path: Path, size_limit: str, kind: str) -> str:
                          f"save the {kind} file as UTF-8") from None
 
 
-def make_folder(folder: Path, option: str) -> Path:
-    """Create an output folder (and its parents) before anything runs into it."""
-    folder = Path(folder)
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        raise InputError(option, f"cannot create the folder {folder}: {error.strerror}") from None
-    return folder
-
-
 def check_creatable(folder: Path, option: str) -> None:
-    """That an output folder exists or can be made, leaving no trace: a probe folder is made
-    and removed in its nearest existing parent."""
+    """Before anything runs: that an output folder can be written, or made, leaving no trace.
+    A probe folder is made and removed in it, or in its nearest existing parent."""
     folder = Path(folder).absolute()
-    if folder.is_dir():
-        return
-    if folder.exists():
+    if folder.exists() and not folder.is_dir():
         raise InputError(option, f"{folder} exists and is not a folder")
-    parent = next(p for p in folder.parents if p.exists())
+    parent = next(p for p in (folder, *folder.parents) if p.exists())
     try:
         Path(tempfile.mkdtemp(prefix=".flexlink-probe-", dir=parent)).rmdir()
     except OSError as error:
-        raise InputError(option, f"cannot create the folder {folder}: {error.strerror} in {parent}") from None
+        what = "write into" if parent == folder else "create"
+        raise InputError(option, f"cannot {what} the folder {folder}: {error.strerror} in {parent}") from None
