@@ -93,6 +93,17 @@ def test_metrics_of_known_signals():
     assert m["l1_error"] == pytest.approx(0.5 * len(t))
 
 
+def test_a_square_wave_never_settles():
+    """A 1 Hz square wave's last edge is 0.5 s before the end of a 5 s run: that is not settling."""
+    t = np.linspace(0.0, 5.0, 5001)
+    square = np.where(np.floor(2 * t) % 2 == 0, 1.0, -1.0)
+    assert np.isnan(output_metrics(t, square, 0.02)["settling_time"])
+    # the same wave followed by a quiet second settles at its last edge
+    t6 = np.linspace(0.0, 6.0, 6001)
+    quiet = np.where(t6 < 5.0, np.where(np.floor(2 * t6) % 2 == 0, 1.0, -1.0), -1.0)
+    assert output_metrics(t6, quiet, 0.02)["settling_time"] == pytest.approx(4.5)
+
+
 def test_dotted_names_are_not_taken_for_metrics():
     """A foreign FMU's Modelica names hold dots: a parameter `body.mass` is no metric, and an
     output `body.phi` keeps its unit."""
@@ -103,7 +114,8 @@ def test_dotted_names_are_not_taken_for_metrics():
                                       "theta.l1_error"])
     assert metric_columns(table) == ["body.phi.max", "body.phi.peak_time", "theta.l1_error"]
     units = {"body.phi": "rad", "theta": "rad"}
-    assert [_metric_unit(c, units) for c in metric_columns(table)] == ["rad", "s", "rad"]
+    # the L1 error is a sum over the samples: rad times samples
+    assert [_metric_unit(c, units) for c in metric_columns(table)] == ["rad", "s", "rad·samples"]
 
 
 def test_latin_hypercube_strata_and_truncated_normal(tmp_path, native_fmus):
