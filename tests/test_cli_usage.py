@@ -9,7 +9,7 @@ import pytest
 from flexlink.cli import parser
 from harness_support import HARNESS, run_cli
 
-COMMANDS = ("build", "validate", "reference", "sweep", "docs")
+COMMANDS = ("build", "validate", "reference", "sweep", "crosscheck", "docs")
 
 
 def help_of(capsys, *argv) -> str:

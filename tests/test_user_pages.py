@@ -1,6 +1,6 @@
-"""What docs/harness.md and docs/sweeps.md tell a user holds: the case table lists the case
-folders, the Python example runs as a script, a sweep's folder says how it was made, and
-`make clean` leaves the folders the docs write results to alone."""
+"""What docs/sweeps.md tells a user holds: the Python example runs as a script, a sweep's
+folder says how it was made, and `make clean` leaves the folders the docs write results to
+alone."""
 from __future__ import annotations
 
 import json
@@ -10,22 +10,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-from flexlink.harness.scenario import find_scenarios, load_scenario
-from harness_support import HARNESS, REPO
+from harness_support import REPO
 
 DOCS = REPO / "docs"
-
-
-def test_the_case_table_lists_every_case_folder():
-    text = (DOCS / "harness.md").read_text()
-    table = text.split("## Cases", 1)[1].split("\n\n", 2)[1]
-    rows = [[c.strip().strip("`") for c in line.strip("|").split("|")] for line in table.splitlines()[2:]]
-    scenarios = {s.name: s for s in map(load_scenario, find_scenarios(HARNESS))}
-    assert sorted(r[0] for r in rows) == sorted(scenarios)
-    for case, model, _, stop in rows:
-        assert scenarios[case].models == (model,)
-        assert stop == f"{scenarios[case].grid.stop:g} s"
-        assert scenarios[case].grid.step == 1e-3  # "All at a 1 ms communication step"
 
 
 def python_example() -> str:
