@@ -1,7 +1,8 @@
 """The test cache (tests/fmu_cache.py) holds what a build of the current sources gives: one
-FMU of each kind and the C host, built here for real, equal the cached ones. This also
-proves the builds reproducible (same sources, same bytes), and that the cache's digest
-covers what the builders read."""
+FMU of each kind and the C host, built for real, equal the cached ones (the native FMI 2.0
+FMU: test_cli.py's `flexlink build --model flexlink_slfm_native`). This also proves the
+builds reproducible (same sources, same bytes), and that the cache's digest covers what the
+builders read."""
 from __future__ import annotations
 
 import inspect
@@ -22,10 +23,6 @@ MODEL = "flexlink_slfm"
 def members(fmu: Path) -> dict[str, bytes]:
     with zipfile.ZipFile(fmu) as archive:
         return {name: archive.read(name) for name in archive.namelist()}
-
-
-def test_a_fresh_native_build_is_the_cached_fmu_byte_for_byte(native_fmus, tmp_path):
-    assert build_native_fmu(MODEL, tmp_path).read_bytes() == native_fmus[MODEL].read_bytes()
 
 
 def test_a_fresh_fmi3_build_is_the_cached_fmu_byte_for_byte(fmi3_fmus, tmp_path):
