@@ -23,9 +23,9 @@ def _value(variable: Variable) -> str:
     return f"{variable.start:.6g}"
 
 
-def _row(variable: Variable) -> str:
+def _row(variable: Variable, scope: str = "") -> str:
     unit = variable.unit + (f" ({variable.display_unit})" if variable.display_unit else "")
-    note = variable.description + (f"; *{variable.provenance}*" if variable.provenance else "")
+    note = variable.description + scope + (f"; *{variable.provenance}*" if variable.provenance else "")
     return (f"| `{variable.name}` | {variable.value_reference} | {variable.causality} | {unit} "
             f"| {_value(variable)} | {note} |")
 
@@ -38,6 +38,7 @@ def interface_table(interface: ModelInterface) -> str:
              "| variable | value ref. | causality | unit (display) | default | description; "
              "*provenance* |", "|---|---|---|---|---|---|"]
     lines += [_row(v) for v in ordered]
+    lines += [_row(v, "; native FMUs only (Model Exchange)") for v in interface.derivative_variables]
     return "\n".join(lines)
 
 
@@ -48,7 +49,13 @@ def generated_block() -> str:
 
 def update_page(page: Path) -> bool:
     """Rewrite the generated block; returns True when the file changed."""
-    text = page.read_text()
+    from .inputs.errors import InputError
+    if not page.is_file():
+        raise InputError(page, "not found: `flexlink docs` rewrites a page of the project's source "
+                         "tree; run it in a checkout, or name the page with --page")
+    text = page.read_text(encoding="utf-8")
+    if BEGIN not in text or END not in text:
+        raise InputError(page, f"has no generated block (the lines {BEGIN} and {END})")
     start, end = text.index(BEGIN), text.index(END) + len(END)
     updated = text[:start] + generated_block() + text[end:]
     if updated != text:
