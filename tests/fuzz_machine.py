@@ -224,7 +224,7 @@ class FmiSequences(RuleBasedStateMachine):
 
     # --- lifecycle rules ----------------------------------------------------------------------
 
-    @rule(tolerance=st.one_of(st.none(), st.sampled_from((1e-6, 1e-8, 1e-300, 0.0, -1.0, math.nan, math.inf))),
+    @rule(tolerance=st.one_of(st.none(), st.sampled_from((1e-6, 1e-8, 0.5, 1e-300, 0.0, -1.0, math.nan, math.inf))),
           start=st.sampled_from((0.0, 0.0, 1.5, -2.0, 1e6, 1e308, math.nan, math.inf)),
           stop=st.one_of(st.none(), st.sampled_from((10.0, -5.0, math.nan))))
     def setup_experiment(self, tolerance, start, stop):

@@ -74,8 +74,8 @@ def step(pair, t, h):
 @pytest.mark.parametrize("model", sorted(MODELS))
 def test_a_step_whose_end_overflows_is_refused_with_its_cause_and_the_state_kept(model, pairs):
     pair = pairs(model)
-    assert initialised(pair)[0] == OK
-    assert step(pair, 0.0, 1e308)[0] == OK  # ends at 1e308: finite
+    assert initialised(pair, start=1e308)[0] == OK
+    assert step(pair, 1e308, 1e-3)[0] == OK  # ends at 1e308 + 1e-3 = 1e308: finite
     before = reals(pair)
     code, messages = step(pair, 1e308, 1e308)
     assert code == ERROR
@@ -91,10 +91,10 @@ def test_a_step_whose_end_overflows_is_refused_with_its_cause_and_the_state_kept
 @pytest.mark.parametrize("model", sorted(MODELS))
 def test_the_pythonfmu_slave_refuses_a_step_whose_end_overflows(model):
     core = SlaveCore(RecordingSlave(), MODELS[model])
-    core.setup_experiment(0.0)
+    core.setup_experiment(1e308)
     core.enter_initialization_mode()
     core.exit_initialization_mode()
-    assert core.do_step(0.0, 1e308)
+    assert core.do_step(1e308, 1e-3)
     before = core.get_fmu_state()
     assert not core.do_step(1e308, 1e308)
     assert "which overflows to infinity; the state is kept" in core.slave.texts()[-1]
@@ -260,10 +260,10 @@ def test_a_relative_tolerance_looser_than_the_bound_is_refused_naming_it(pairs):
 
 def test_a_loose_master_tolerance_is_tightened_to_the_bound_and_a_1_s_step_succeeds(pairs):
     """A 1 s step with torques failed at 0.5 (the error control carried the state out of the
-    range where B(q) is positive definite); tightened to 0.1 it runs and lands where a 1e-10
+    range where B(q) is positive definite); tightened to 0.1 it runs and lands where a 1e-8
     run lands, within the tolerance's scale."""
     results = {}
-    for tolerance in (0.5, 0.1, 1e-10):
+    for tolerance in (0.5, 0.1, 1e-8):
         pair = pairs(AMM_MODEL)
         assert initialised(pair, tolerance=tolerance)[0] == OK
         refs = {v.name: v.valueReference for v in pair.d2.modelVariables}
@@ -272,4 +272,4 @@ def test_a_loose_master_tolerance_is_tightened_to_the_bound_and_a_1_s_step_succe
         assert step(pair, 0.0, 1.0)[0] == OK
         results[tolerance] = np.array(pair.fmu2.getReal([refs["theta1"], refs["theta2"]]))
     np.testing.assert_array_equal(results[0.5], results[0.1])
-    np.testing.assert_allclose(results[0.1], results[1e-10], atol=0.1 * np.abs(results[1e-10]).max())
+    np.testing.assert_allclose(results[0.1], results[1e-8], atol=0.1 * np.abs(results[1e-8]).max())

@@ -144,8 +144,8 @@ INTERFACE = ModelInterface(
                   DEFAULT_TOLERANCE,
                   bounds=Bounds(0.0, MAX_TOLERANCE, low_open=True,
                                 why="a looser one lets the error control carry the state out of "
-                                    "the small-deflection range (a master's looser tolerance is "
-                                    "tightened to 0.1)"),
+                                    "the small-deflection range; a master's looser tolerance is "
+                                    "tightened to 0.1"),
                   provenance="gives < 1e-6 rad against a tight reference"),
         parameter("max_internal_steps", 115, "1",
                   "Most internal steps (accepted + rejected) in one doStep", MAX_INTERNAL_STEPS,
