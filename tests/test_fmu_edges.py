@@ -8,6 +8,7 @@ The native FMUs are driven as an FMI 2.0 and an FMI 3.0 instance side by side
 from __future__ import annotations
 
 import math
+import re
 import sys
 from ctypes import c_double
 
@@ -139,7 +140,7 @@ def test_an_amm_state_that_makes_an_output_non_finite_is_refused(value, pairs):
     assert initialised(pair)[0] == OK
     pair.fmu2.enterContinuousTimeMode()
     pair.fmu3.enterContinuousTimeMode()
-    names = [v.derivative.name for v in pair.d2.derivatives]
+    names = [unknown.variable.derivative.name for unknown in pair.d2.derivatives]
     x = (c_double * pair.states)()
     before = reals(pair)
     x[names.index("theta1_dot")] = value
@@ -202,6 +203,7 @@ def test_a_pythonfmu_state_with_two_flipped_bits_is_refused_by_its_crc():
 # --- AMM parameters inside their bounds that no step could follow ------------------------
 
 STIFF = [("link1_length", 1e-6), ("modal_damping_ratio", 1e6), ("link1_flexural_rigidity", 1e300)]
+RATE = r"fastest rate at rest is (\S+) 1/s"
 
 
 def linearised_rate(parameters) -> float:
@@ -234,8 +236,10 @@ def test_an_amm_too_stiff_for_its_integrator_is_refused_at_initialisation_naming
     assert python.startswith(f"parameter {name} = ") and "makes the model too stiff" in python
     pair = pairs(AMM_MODEL)
     code, messages = initialised(pair, **{name: value})
-    assert code == ERROR
-    assert messages == [python, python], messages
+    assert code == ERROR and len(messages) == 2
+    for native in messages:  # the same words; the rate's third digit may differ at 1e153
+        assert re.sub(RATE, "", native) == re.sub(RATE, "", python), (native, python)
+        assert float(re.search(RATE, native)[1]) == pytest.approx(float(re.search(RATE, python)[1]), rel=0.02)
 
 
 def test_a_stiff_amm_the_integrator_can_follow_runs(pairs):

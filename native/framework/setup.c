@@ -47,7 +47,7 @@ static int parameters_valid(const ModelInstance *comp) {
 }
 
 #define LOGGED "" /* the model refused and logged why itself */
-#define REASON_SIZE 160
+#define REASON_SIZE 320 /* the longest reason, the AMM's too-stiff one, has about 230 characters */
 
 /* The model from comp's parameters into `data`: NULL, LOGGED or why it is unusable. */
 static const char *set_up(const ModelInstance *comp, void *data, char reason[REASON_SIZE]) {
