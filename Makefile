@@ -42,12 +42,14 @@ validate: fmus
 
 # system-packages first: the venv itself needs python3-venv. `test` is the whole suite and
 # lists its slowest tests; `test-fast` leaves out the tests marked slow (pyproject.toml), for
-# the edit loop.
+# the edit loop. Both run one pytest worker per core (pytest-xdist); the tests that share the
+# Wine prefix stay on one worker (xdist_group "wine").
+PYTEST_PARALLEL := -n auto --dist loadgroup
 test: system-packages $(STAMP)
-	$(BIN)/pytest -q --durations=15
+	$(BIN)/pytest -q $(PYTEST_PARALLEL) --durations=15
 
 test-fast: system-packages $(STAMP)
-	$(BIN)/pytest -q -m "not slow"
+	$(BIN)/pytest -q $(PYTEST_PARALLEL) -m "not slow"
 
 bench: fmus
 	$(BIN)/python bench/run.py

@@ -206,6 +206,7 @@ def test_c_host_drives_the_fmi3_functions_under_valgrind(model, fmi3_fmus, host,
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("wine")  # one Wine prefix, one wineserver
 def test_windows_dll_in_the_windows_host_under_wine(fmi3_fmus, wine, windows_host, tmp_path):
     """The AMM, the most numerics, through its fmi3 functions."""
     model = "flexlink_tlfm_amm"

@@ -29,6 +29,7 @@ from flexlink.toolchain import TARGETS, compile_native
 # --- win64 under Wine -----------------------------------------------------------------------
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("wine")  # one Wine prefix, one wineserver
 @pytest.mark.parametrize("model", sorted(MODELS))
 def test_win64_dll_in_the_windows_host_under_wine(model, native_fmus, wine, windows_host, tmp_path):
     host = windows_host
