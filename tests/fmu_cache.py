@@ -9,10 +9,12 @@ would give the same bytes. tests/test_fmu_cache.py builds one FMU of each kind f
 compares it with the cached one, so a digest that misses an input fails a test there.
 
 Only the current digest is kept: the others are removed when a session opens the cache. The
-cached FMUs are read-only, so a test cannot change what the next one reads.
+cached FMUs are read-only, so a test cannot change what the next one reads. A lock per
+entry lets the pytest workers of one run share it: one builds, the others wait and read.
 """
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import importlib.metadata
 import json
@@ -84,23 +86,25 @@ class FmuCache:
         if root.is_dir():
             for old in root.iterdir():
                 if old != self.folder:
-                    shutil.rmtree(old)
+                    shutil.rmtree(old, ignore_errors=True)  # another worker may be at it too
         self.folder.mkdir(parents=True, exist_ok=True)
 
     def get(self, key: str, build: Callable[[Path], Path]) -> Path:
         entry = self.folder / key
-        if not entry.is_dir():
-            staging = self.folder / f".{key}.{os.getpid()}"
-            shutil.rmtree(staging, ignore_errors=True)
-            built = Path(build(staging))
-            for other in staging.iterdir():  # a compiler's side files
-                if other != built:
-                    shutil.rmtree(other) if other.is_dir() else other.unlink()
-            built.chmod(built.stat().st_mode & ~(stat.S_IWUSR | stat.S_IWGRP | stat.S_IWOTH))
-            try:
-                staging.rename(entry)  # atomic: a second session sees all of it or nothing
-            except OSError:  # that session was first
-                shutil.rmtree(staging)
+        # one builder per key: a second pytest worker (or session) waits, then reads the cache
+        with open(self.folder / f".{key}.lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            if not entry.is_dir():
+                self._build(entry, build)
         (built,) = entry.iterdir()
         return built
 
+    def _build(self, entry: Path, build: Callable[[Path], Path]) -> None:
+        staging = entry.with_name(f".{entry.name}.{os.getpid()}")
+        shutil.rmtree(staging, ignore_errors=True)
+        built = Path(build(staging))
+        for other in staging.iterdir():  # a compiler's side files
+            if other != built:
+                shutil.rmtree(other) if other.is_dir() else other.unlink()
+        built.chmod(built.stat().st_mode & ~(stat.S_IWUSR | stat.S_IWGRP | stat.S_IWOTH))
+        staging.rename(entry)  # all of it or nothing, should the build be interrupted
