@@ -10,6 +10,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from harness_support import REPO
 
 DOCS = REPO / "docs"
@@ -19,6 +21,7 @@ def python_example() -> str:
     return re.search(r"```python\n(.*?)```", (DOCS / "sweeps.md").read_text(), re.S).group(1)
 
 
+@pytest.mark.slow  # a Dask cluster
 def test_the_sweep_example_runs_as_a_script(tmp_path):
     """As a user runs it: a file, `python file.py`, from a folder holding examples/."""
     (tmp_path / "examples").symlink_to(REPO / "examples")
