@@ -17,7 +17,6 @@ from .refdata import ReferenceSet
 from .scenario import Scenario
 
 
-
 def default_profile(fmu: "FmuInfo", scenario: Scenario) -> str:
     """Our FMUs are exact to rounding: strict. Anyone else's FMU of the same plant is held to
     what the printed data can resolve: engineering. A scenario with one bound set (a lab
@@ -130,10 +129,10 @@ def pair(fmus: list[FmuInfo], scenarios: list[Scenario], explicit: bool, foreign
                 matched.append(Case(scenario, model, fmu))
         if not matched and fmu.load_error:
             raise InputError(fmu.path, f"cannot be read ({fmu.load_error}) and no scenario "
-                                    "names it; pass --scenario to run it anyway")
+                             "names it; pass --scenario to run it anyway")
         if not matched and foreign:
             raise InputError(fmu.path, "no scenario applies: its variables do not cover any "
-                                    "scenario's inputs and checked outputs")
+                             "scenario's inputs and checked outputs")
         cases += matched
     for case in cases:
         check_variables(case)
@@ -148,14 +147,14 @@ def check_variables(case: Case) -> None:
     for signal in scenario.inputs_of(case.model):
         if signal.name not in fmu.inputs:
             raise InputError(at_key(scenario.path, f"inputs.{signal.name}"),
-                                    f"FMU {fmu.path} has no input {signal.name!r} "
-                                    f"(inputs: {', '.join(sorted(fmu.inputs)) or 'none'})")
+                             f"FMU {fmu.path} has no input {signal.name!r} "
+                             f"(inputs: {', '.join(sorted(fmu.inputs)) or 'none'})")
     for name in scenario.tolerances:
         if name not in fmu.outputs:
             raise InputError(at_key(scenario.path, f"outputs.{name}"),
-                                    f"FMU {fmu.path} has no output {name!r} "
-                                    f"(outputs: {', '.join(sorted(fmu.outputs)) or 'none'})")
+                             f"FMU {fmu.path} has no output {name!r} "
+                             f"(outputs: {', '.join(sorted(fmu.outputs)) or 'none'})")
     for name in scenario.start_values:
         if name not in fmu.parameters:
             raise InputError(at_key(scenario.path, "start_values", name),
-                                    f"FMU {fmu.path} has no parameter {name!r}")
+                             f"FMU {fmu.path} has no parameter {name!r}")

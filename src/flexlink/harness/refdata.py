@@ -47,10 +47,10 @@ def _check_span(path: Path, time: np.ndarray, scenario: Scenario) -> None:
     slack = GRID_TOLERANCE * grid.step
     if time[0] > grid.start + slack:
         raise InputError(path, f"the first row is at t = {float(time[0])!r} s, after the start "
-                                f"{grid.start!r} s of {scenario.path}")
+                         f"{grid.start!r} s of {scenario.path}")
     if time[-1] < grid.stop - slack:
         raise InputError(path, f"the last row is at t = {float(time[-1])!r} s, before the stop "
-                                f"{grid.stop!r} s of {scenario.path}")
+                         f"{grid.stop!r} s of {scenario.path}")
 
 
 def _check_opt(path: Path, scenario: Scenario) -> None:
@@ -72,7 +72,7 @@ def _check_inputs(path: Path, scenario: Scenario, model: str) -> None:
                                                  for n in ("time", *names))
     if not same:
         raise InputError(path, f"inputs differ from {scenario.path}; regenerate the reference "
-                                f"with `flexlink reference --update-reference`")
+                         f"with `flexlink reference --update-reference`")
 
 
 def describe(scenario: Scenario, model: str) -> str:

@@ -103,7 +103,7 @@ def _engineering(path, data, tolerances) -> tuple[dict[str, Tolerance] | None, s
     for name in profiles:
         if name != "engineering":
             raise InputError(at_key(path, "profiles", name), "unknown profile (known: engineering; "
-                                    "strict is the [outputs.<name>] bounds)")
+                             "strict is the [outputs.<name>] bounds)")
     if "engineering" not in profiles:
         return None, ""
     table = "profiles.engineering"
@@ -127,7 +127,7 @@ def _stem(path, data) -> str | None:
     stem = data.get("reference")
     if stem is not None and (not isinstance(stem, str) or not stem or "/" in stem):
         raise InputError(at_key(path, "", "reference"),
-                                f"{stem!r} must be a file stem such as \"measured\" (for measured_ref.csv)")
+                         f"{stem!r} must be a file stem such as \"measured\" (for measured_ref.csv)")
     return stem
 
 
@@ -138,7 +138,7 @@ def _models(path, data) -> tuple[str, ...]:
     for model in models:
         if model not in MODELS:
             raise InputError(at_key(path, "", "models"),
-                                    f"unknown model {model!r} (known: {', '.join(MODELS)})")
+                             f"unknown model {model!r} (known: {', '.join(MODELS)})")
     return tuple(models)
 
 
@@ -150,14 +150,14 @@ def _inputs(path, data, grid, models) -> dict[str, Signal]:
         if not any(name in MODELS[m].interface and MODELS[m].interface[name].causality == "input"
                    for m in models):
             raise InputError(at_key(path, f"inputs.{name}"),
-                                    f"{name!r} is not an input of {', '.join(models)}")
+                             f"{name!r} is not an input of {', '.join(models)}")
         inputs[name] = parse_signal(name, spec, grid, path)
     for model in models:
         for variable in MODELS[model].interface.inputs:
             if variable.name not in inputs:
                 # an undriven input would silently keep its start value in one tool and not another
                 raise InputError(at_key(path, "inputs"),
-                                        f"input {variable.name!r} of {model} is not given")
+                                 f"input {variable.name!r} of {model} is not given")
     return inputs
 
 

@@ -40,7 +40,7 @@ def check_output_location(path: Path, protected: list[Path], what: str) -> None:
     for folder in protected:
         if _inside(path, folder):
             raise InputError(path, f"{what} would be written inside {folder}, which a "
-                                    "validation run never modifies; choose another folder")
+                             "validation run never modifies; choose another folder")
 
 
 def plan(scenarios, fmu_paths, dist: Path, reference_root: Path | None, named_scenarios: bool,

@@ -77,7 +77,7 @@ def _check_time(path, time, strictly_increasing):
         kind = "increasing" if strictly_increasing else "non-decreasing"
         later, earlier = float(time[bad[0] + 1]), float(time[bad[0]])  # numpy's repr is np.float64(..)
         raise InputError(f"{path}:{row}", f"time {later!r} after {earlier!r}: "
-                                f"time must be {kind}")
+                         f"time must be {kind}")
 
 
 def write_csv(path: Path, table: np.ndarray) -> None:

@@ -92,7 +92,7 @@ def parse_signal(name: str, spec: dict, grid: Grid, scenario: Path) -> Signal:
     if shape not in SHAPES:
         known = ", ".join(SHAPES)
         raise InputError(at_key(scenario, table, "shape"),
-                                f"unknown signal shape {shape!r} (known: {known})")
+                         f"unknown signal shape {shape!r} (known: {known})")
     rules = SHAPES[shape]
     for key in spec:
         if key != "shape" and key not in rules["required"] and key not in rules["optional"]:
@@ -136,7 +136,7 @@ def _square(p, grid, scenario, name):
     _require_positive(p, "frequency", scenario, name)
     if p["first"] not in ("high", "low"):
         raise InputError(at_key(scenario, f"inputs.{name}", "first"),
-                                f"{p['first']!r} must be 'high' or 'low'")
+                         f"{p['first']!r} must be 'high' or 'low'")
     half = 0.5 / p["frequency"]
     if half < grid.step * (1 - GRID_TOLERANCE):
         # edges closer than a step cannot all lie on communication points
@@ -181,14 +181,14 @@ def _on_grid(name, breakpoints, grid, scenario) -> Signal:
         k = grid.index(t)
         if k is None:
             raise InputError(at_key(scenario, f"inputs.{name}"),
-                                    f"edge at t = {t!r} s is not on a communication point "
-                                    f"(start {grid.start!r} + k * step {grid.step!r})")
+                             f"edge at t = {t!r} s is not on a communication point "
+                             f"(start {grid.start!r} + k * step {grid.step!r})")
         k = min(max(k, 0), grid.count)
         if edges and k == edges[-1]:
             values[-1] = float(value)
         elif edges and k < edges[-1]:
             raise InputError(at_key(scenario, f"inputs.{name}"),
-                                    f"edge at t = {t!r} s comes before an earlier edge")
+                             f"edge at t = {t!r} s comes before an earlier edge")
         else:
             edges.append(k)
             values.append(float(value))

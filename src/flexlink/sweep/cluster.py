@@ -86,7 +86,7 @@ class Cluster:
             except (OSError, TimeoutError, ValueError) as error:
                 from ..inputs.errors import InputError
                 raise InputError("--scheduler", f"cannot reach a Dask scheduler at {scheduler!r}: "
-                                        f"{type(error).__name__}: {error}") from None
+                                 f"{type(error).__name__}: {error}") from None
         else:
             self.cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
                                         processes=True, dashboard_address=":0", silence_logs=logging.ERROR)

@@ -98,7 +98,7 @@ def _distribution(path, table, name, spec, valid_min, valid_max) -> Parameter:
     kind = spec["distribution"]
     if kind not in DISTRIBUTIONS:
         raise InputError(at_key(path, table, "distribution"),
-                                f"unknown distribution {kind!r} (known: {', '.join(DISTRIBUTIONS)})")
+                         f"unknown distribution {kind!r} (known: {', '.join(DISTRIBUTIONS)})")
     keys = DISTRIBUTIONS[kind]
     _only(path, table, spec, {"distribution", *keys, *TRUNCATION_KEYS})
     for key in keys:
@@ -110,7 +110,7 @@ def _distribution(path, table, name, spec, valid_min, valid_max) -> Parameter:
             raise InputError(at_key(path, table, "high"), f"high {b!r} must exceed low {a!r}")
         if "min" in spec or "max" in spec:
             raise InputError(at_key(path, table), "a uniform distribution is bounded by low and high; "
-                                    "min and max do not apply")
+                             "min and max do not apply")
         low, high = a, b
     else:
         if b <= 0:
@@ -128,7 +128,7 @@ def _distribution(path, table, name, spec, valid_min, valid_max) -> Parameter:
     dist = parameter.frozen()
     if dist.cdf(high) - dist.cdf(low) < MIN_MASS:
         raise InputError(at_key(path, table), f"the range [{low:g}, {high:g}] holds almost none "
-                                f"of the {kind} distribution's probability")
+                         f"of the {kind} distribution's probability")
     return parameter
 
 

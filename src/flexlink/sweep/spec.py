@@ -108,7 +108,7 @@ def _checked_spec(path, data, scenario, fmu: FmuSource) -> SweepSpec:
         for key in ("start", "stop", "step", "inputs"):
             if key in data:
                 raise InputError(at_key(path, "", key), "give either a scenario or inline "
-                                        "start/stop/step/inputs, not both")
+                                 "start/stop/step/inputs, not both")
         grid = scenario.grid
         signals = {s.name: s for s in scenario.inputs.values()}
         start_values = dict(scenario.start_values)
@@ -156,7 +156,7 @@ def _check_samples(path, fmu: FmuSource, parameters, samples) -> None:
             reason = variable.problem(float(value))
             if reason is not None:
                 raise InputError(at_key(path, f"parameters.{parameter.name}"),
-                                        f"{float(value)!r} is not a valid {parameter.name}: {reason}")
+                                 f"{float(value)!r} is not a valid {parameter.name}: {reason}")
 
 
 def _scenario(path, data, harness):
@@ -173,7 +173,7 @@ def _scenario(path, data, harness):
         if file.is_file():
             return load_scenario(file)
     raise InputError(at_key(path, "", "scenario"), f"{name!r} is neither a case under "
-                            f"{harness} nor a scenario file beside the spec")
+                     f"{harness} nor a scenario file beside the spec")
 
 
 def _fmu(path, data) -> FmuSource:
@@ -292,7 +292,7 @@ def _settable_parameter(where, fmu: FmuSource, name: str) -> FmuVariable:
         raise InputError(where, f"{name!r} is not a parameter of {fmu.identifier} (parameters: {known})")
     if variable.type not in ("Real", "Integer"):
         raise InputError(where, f"{name!r} is a {variable.type} parameter; only Real and Integer "
-                                "parameters can be set")
+                         "parameters can be set")
     return variable
 
 
@@ -309,7 +309,7 @@ def check_in_range(where, variable: FmuVariable, values) -> None:
     for value in values:
         if not low <= value <= high:
             raise InputError(where, f"{value!r} lies outside the valid range of {variable.name} "
-                                    f"[{low:g}, {high:g}] {variable.unit}".rstrip())
+                             f"[{low:g}, {high:g}] {variable.unit}".rstrip())
 
 
 def _parameters(path, data, fmu: FmuSource) -> list[Parameter]:
@@ -326,7 +326,7 @@ def _parameters(path, data, fmu: FmuSource) -> list[Parameter]:
         if variable.type == "Integer":
             if parameter.is_random:
                 raise InputError(at_key(path, table), f"{name!r} is an Integer parameter: give a grid "
-                                        "(values = [...]), not a distribution")
+                                 "(values = [...]), not a distribution")
             _check_whole(at_key(path, table), variable, parameter.values)
         check_in_range(at_key(path, table), variable, parameter.extremes())
         parameters.append(parameter)
@@ -342,7 +342,7 @@ def _sampling(path, data, parameters) -> tuple[str, int, int | None]:
     if not random:
         if table:
             raise InputError(at_key(path, "sampling"), "no parameter has a distribution: "
-                                    "a [sampling] table has nothing to sample")
+                             "a [sampling] table has nothing to sample")
         return "grid", 1, None
     method = table.get("method", "lhs")
     if method not in METHODS:
@@ -350,11 +350,11 @@ def _sampling(path, data, parameters) -> tuple[str, int, int | None]:
     for key in ("count", "seed"):
         if key not in table:
             raise InputError(at_key(path, "sampling"), f"missing key {key!r} (needed by "
-                                    f"{', '.join(random)}, which have distributions)")
+                             f"{', '.join(random)}, which have distributions)")
         value = table[key]
         if isinstance(value, bool) or not isinstance(value, int) or value < (1 if key == "count" else 0):
             raise InputError(at_key(path, "sampling", key), f"{value!r} must be a "
-                                    f"{'positive' if key == 'count' else 'non-negative'} integer")
+                             f"{'positive' if key == 'count' else 'non-negative'} integer")
     return method, table["count"], table["seed"]
 
 
