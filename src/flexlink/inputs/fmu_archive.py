@@ -22,8 +22,10 @@ def check_archive(path: Path, where=None) -> list[zipfile.ZipInfo]:
     try:
         with zipfile.ZipFile(path) as archive:
             members = archive.infolist()
-    except (zipfile.BadZipFile, OSError) as error:
-        raise InputError(where, f"not an FMU (an FMU is a zip file): {error}") from None
+    except zipfile.BadZipFile:
+        raise InputError(where, "not an FMU (an FMU is a zip file)") from None
+    except OSError as error:
+        raise InputError(where, f"cannot read: {error.strerror}") from None
     check("fmu_entries", len(members), where)
     check("fmu_bytes", sum(m.file_size for m in members), where)
     for member in members:
