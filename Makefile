@@ -42,9 +42,10 @@ validate: fmus
 
 # system-packages first: the venv itself needs python3-venv. `test` is the whole suite and
 # lists its slowest tests; `test-fast` leaves out the tests marked slow (pyproject.toml), for
-# the edit loop. Both run one pytest worker per core (pytest-xdist); the tests that share the
-# Wine prefix stay on one worker (xdist_group "wine").
-PYTEST_PARALLEL := -n auto --dist loadgroup
+# the edit loop. Both run one pytest worker per core (pytest-xdist), a test file per worker,
+# so a module's fixtures (a full validation run, a Dask cluster, the Wine prefix of
+# test_platforms.py) are made once.
+PYTEST_PARALLEL := -n auto --dist loadfile
 test: system-packages $(STAMP)
 	$(BIN)/pytest -q $(PYTEST_PARALLEL) --durations=15
 

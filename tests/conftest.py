@@ -61,7 +61,8 @@ def aarch64_host(fmu_cache) -> Path:
 @pytest.fixture(scope="session")
 def wine():
     """The environment of one Wine prefix, kept in build/ across sessions: creating it takes
-    10-25 s, using it a second. The wineserver is stopped at the end."""
+    10-25 s, using it a second. The wineserver is stopped at the end. Only
+    test_platforms.py uses it, so under `make test` one pytest worker holds it."""
     env = {**os.environ, "WINEPREFIX": str(CHECKOUT / "build" / "wine-prefix"), "WINEDEBUG": "-all",
            "WINEDLLOVERRIDES": "mscoree,mshtml="}  # no Mono or Gecko installer on first start
     (CHECKOUT / "build").mkdir(exist_ok=True)  # a fresh clone has none; wine makes only the last level

@@ -15,7 +15,7 @@ from fmpy.fmi3 import FMU3Model, FMU3Slave
 from fmpy.validation import validate_fmu
 from native_support import assert_matches_reference, pulse_scenario
 from host_support import (AARCH64_SYSROOT, MACHO_LINKER_SYMBOLS, exports, header_functions, llvm, mach_header, run,
-                          run_host, table, windows_path)
+                          run_host, table)
 from shared_cases import CASES, case, cvode_errors, input_table
 
 from flexlink.catalog import MODELS
@@ -202,17 +202,6 @@ def test_c_host_drives_the_fmi3_functions_under_valgrind(model, fmi3_fmus, host,
     a deserialised state and a reset, all through fmi3 calls, memcheck-clean."""
     library, token, _ = unpack(fmi3_fmus[model], tmp_path / "fmu", "x86_64-linux")
     times, outputs = table(run_host(host, pulse_scenario(model, library, token), "fmi3", tmp_path), model)
-    assert_matches_reference(model, times, outputs)
-
-
-@pytest.mark.slow
-@pytest.mark.xdist_group("wine")  # one Wine prefix, one wineserver
-def test_windows_dll_in_the_windows_host_under_wine(fmi3_fmus, wine, windows_host, tmp_path):
-    """The AMM, the most numerics, through its fmi3 functions."""
-    model = "flexlink_tlfm_amm"
-    dll, token, _ = unpack(fmi3_fmus[model], tmp_path / "fmu", "x86_64-windows")
-    scenario = pulse_scenario(model, windows_path(dll), token).write(tmp_path / "run.txt")
-    times, outputs = table(run(["wine", str(windows_host), windows_path(scenario), "fmi3"], env=wine), model)
     assert_matches_reference(model, times, outputs)
 
 

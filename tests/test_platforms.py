@@ -29,13 +29,23 @@ from flexlink.toolchain import TARGETS, compile_native
 # --- win64 under Wine -----------------------------------------------------------------------
 
 @pytest.mark.slow
-@pytest.mark.xdist_group("wine")  # one Wine prefix, one wineserver
 @pytest.mark.parametrize("model", sorted(MODELS))
 def test_win64_dll_in_the_windows_host_under_wine(model, native_fmus, wine, windows_host, tmp_path):
     host = windows_host
     dll, guid, _ = unpack(native_fmus[model], tmp_path / "fmu", "win64")
     scenario = pulse_scenario(model, windows_path(dll), guid).write(tmp_path / "run.txt")
     times, outputs = table(run(["wine", str(host), windows_path(scenario), "run"], env=wine), model)
+    assert_matches_reference(model, times, outputs)
+
+
+@pytest.mark.slow
+def test_fmi3_windows_dll_in_the_windows_host_under_wine(fmi3_fmus, wine, windows_host, tmp_path):
+    """The FMI 3.0 AMM, the most numerics, through its fmi3 functions (here with the other
+    Wine runs: one pytest worker holds the Wine prefix)."""
+    model = "flexlink_tlfm_amm"
+    dll, token, _ = unpack(fmi3_fmus[model], tmp_path / "fmu", "x86_64-windows")
+    scenario = pulse_scenario(model, windows_path(dll), token).write(tmp_path / "run.txt")
+    times, outputs = table(run(["wine", str(windows_host), windows_path(scenario), "fmi3"], env=wine), model)
     assert_matches_reference(model, times, outputs)
 
 

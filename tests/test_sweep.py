@@ -239,7 +239,6 @@ def dask_cluster():
 
 
 @pytest.mark.slow
-@pytest.mark.xdist_group("dask")  # one Dask cluster for the module
 def test_cli_on_an_external_scheduler(tmp_path, capsys, native_fmus, dask_cluster):
     path = amm_spec(tmp_path, native_fmus["flexlink_tlfm_amm"], PAYLOAD_LHS.replace("24", "10"))
     code, out, err = run_cli(capsys, "sweep", path, "--out", tmp_path / "out", "--scheduler",
@@ -259,7 +258,6 @@ def test_cli_on_an_external_scheduler(tmp_path, capsys, native_fmus, dask_cluste
 
 
 @pytest.mark.slow
-@pytest.mark.xdist_group("dask")  # one Dask cluster for the module
 def test_worker_killed_mid_sweep_loses_and_duplicates_no_row(tmp_path, native_fmus, dask_cluster):
     from distributed import Client
     path = amm_spec(tmp_path, native_fmus["flexlink_tlfm_amm"], PAYLOAD_LHS.replace("24", "40"))
@@ -312,7 +310,6 @@ def crashing_fmu(folder: Path) -> Path:
 
 
 @pytest.mark.slow
-@pytest.mark.xdist_group("dask")  # one Dask cluster for the module
 def test_run_that_crashes_its_worker_is_a_failed_row(tmp_path, dask_cluster):
     path = write_spec(tmp_path, f"""
         start = 0.0
@@ -333,7 +330,6 @@ def test_run_that_crashes_its_worker_is_a_failed_row(tmp_path, dask_cluster):
 
 
 @pytest.mark.slow
-@pytest.mark.xdist_group("dask")  # one Dask cluster for the module
 def test_local_cluster_with_one_worker_gives_the_same_rows(tmp_path, native_fmus):
     path = amm_spec(tmp_path, native_fmus["flexlink_tlfm_amm"], PAYLOAD_LHS.replace("24", "8"))
     spec = load_spec(path)
