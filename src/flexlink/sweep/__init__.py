@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import tempfile
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -58,6 +59,17 @@ def nominal_values(spec: SweepSpec) -> tuple[float, ...]:
     return tuple(spec.start_values.get(p.name, spec.fmu.variables[p.name].start) for p in spec.parameters)
 
 
+@contextmanager
+def fmu_built(spec: SweepSpec):
+    """The spec with the FMU it names by model built, into a temporary folder that goes at
+    the end of the block (a spec that names a file, as it is)."""
+    if spec.fmu.path is not None:
+        yield spec
+        return
+    with tempfile.TemporaryDirectory(prefix="flexlink_sweep_") as folder:
+        yield build_fmu(spec, Path(folder))
+
+
 def execute(spec: SweepSpec, scheduler: str | None = None, workers: int | None = None,
             batch_size: int | None = None, in_process: bool = False, progress=None) -> SweepResult:
     """Run every sample and the nominal run. `in_process`: no Dask (the reference the Dask
@@ -65,8 +77,8 @@ def execute(spec: SweepSpec, scheduler: str | None = None, workers: int | None =
     is built first, into a temporary folder that goes when the runs are done."""
     import pandas
     if spec.fmu.path is None:
-        with tempfile.TemporaryDirectory(prefix="flexlink_sweep_") as folder:
-            return execute(build_fmu(spec, Path(folder)), scheduler, workers, batch_size, in_process, progress)
+        with fmu_built(spec) as built:
+            return execute(built, scheduler, workers, batch_size, in_process, progress)
     plan = plan_of(spec)
     values = spec.samples
     samples = [(run, tuple(row)) for run, row in enumerate(values.tolist())]
@@ -102,8 +114,9 @@ def sweep_to(spec: SweepSpec, out: str | Path | None = None, scheduler: str | No
     check_options(scheduler, workers)
     if out is not None:
         check_out_folder(Path(out), spec)
-    bar = Progress(spec.runs + 1) if progress else None  # and the nominal run
-    result = execute(spec, scheduler, workers, batch_size, progress=bar)
+    with fmu_built(spec) as built:  # before the progress line starts its clock
+        bar = Progress(built.runs + 1) if progress else None  # and the nominal run
+        result = execute(built, scheduler, workers, batch_size, progress=bar)
     if out is not None:
         write_results(result, Path(out))
     return result

@@ -145,7 +145,7 @@ def _made_table(made: dict) -> str:
             ["sampling", "grid only" if sampling["method"] == "grid" else
              f"{sampling['method']}, {sampling['count']} draws, seed {sampling['seed']}"],
             ["fixed start values", ", ".join(f"{k} = {v:g}" for k, v in made["start_values"].items()) or "none"]]
-    return html_table(["", ""], rows) + '\n<p>All of it in <a href="provenance.json">provenance.json</a>.</p>'
+    return html_table(["", "how"], rows) + '\n<p>All of it in <a href="provenance.json">provenance.json</a>.</p>'
 
 
 def _metric_unit(column: str, units: dict[str, str]) -> str:
