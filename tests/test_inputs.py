@@ -224,3 +224,26 @@ def test_a_member_outside_the_fmu_folder_is_refused(tmp_path, capsys):
     err = exit_2(capsys, "validate", "--fmu", archive, "--report", tmp_path / "report")
     assert "member '../../evil.txt' would be written outside the FMU's folder" in err
     assert not (tmp_path.parent / "evil.txt").exists()
+
+
+# ---- the sweep's own structure ---------------------------------------------------------------
+
+def test_loading_a_spec_builds_nothing():
+    """A spec naming one of our models is described by the model's interface; the FMU is built
+    only when the sweep runs."""
+    from flexlink.catalog import MODELS
+    from flexlink.sweep.spec import load_spec
+    spec = load_spec(HARNESS.parent / "examples" / "sweeps" / "amm_payload.toml")
+    assert spec.fmu.path is None and spec.fmu.guid is None
+    assert (spec.fmu.model, spec.fmu.variant, spec.runs) == ("flexlink_tlfm_amm", "native", 200)
+    interface = MODELS["flexlink_tlfm_amm"].interface
+    assert {n: v.value_reference for n, v in spec.fmu.variables.items()} == \
+           {v.name: v.value_reference for v in interface.variables}
+
+
+def test_the_cluster_module_is_a_module():
+    import importlib
+    import types
+    import flexlink.sweep
+    module = importlib.import_module("flexlink.sweep.cluster")
+    assert isinstance(module, types.ModuleType) and flexlink.sweep.cluster is module
