@@ -2,9 +2,11 @@
 FMU of each kind and the C host, built for real, equal the cached ones (the native FMI 2.0
 FMU: test_cli.py's `flexlink build --model flexlink_slfm_native`). This also proves the
 builds reproducible (same sources, same bytes), and that the cache's digest covers what the
-builders read."""
+builders read. Also: the test modules share fixtures and helpers only through conftest.py and
+support modules."""
 from __future__ import annotations
 
+import ast
 import inspect
 import subprocess
 import zipfile
@@ -50,3 +52,13 @@ def test_the_digest_covers_the_builders_sources_and_templates():
     c_sources_and_templates = {CHECKOUT / name for name in tracked if name.endswith((".c", ".h", ".in"))}
     assert any(p.suffix == ".in" for p in c_sources_and_templates)
     assert builders | models | c_sources_and_templates <= covered
+
+
+def test_no_test_module_imports_another():
+    """Fixtures live in conftest.py and shared helpers in support modules, so each test
+    module runs alone (and under any pytest worker)."""
+    for path in (CHECKOUT / "tests").glob("*.py"):
+        tree = ast.parse(path.read_text())
+        imported = {alias.name for node in ast.walk(tree) if isinstance(node, ast.Import) for alias in node.names}
+        imported |= {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.module}
+        assert not {name for name in imported if name.split(".")[0].startswith(("test_", "conftest"))}, path.name
