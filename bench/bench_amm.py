@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from flexlink.build import build_python_fmu
+from flexlink.build.python_fmu import build_python_fmu
 from flexlink.runtime.amm import FIRST_ORDER, INTERFACE, UNTRUNCATED, TLFMAmm
 from raw_fmi import lockstep_step_costs
 

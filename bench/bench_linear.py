@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 from fmpy import read_model_description, simulate_fmu
 
-from flexlink.build import build_python_fmu
+from flexlink.build.python_fmu import build_python_fmu
 from raw_fmi import lockstep_step_costs
 
 HERE = Path(__file__).resolve().parent

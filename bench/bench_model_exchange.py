@@ -1,7 +1,7 @@
 """Benchmark of Model Exchange (not a test):
 
 - the median cost of one fmi2GetDerivatives of each native FMU in the C host
-  (native/host/host.c, me_bench mode: the state after initialisation, no Python);
+  (dev/host/host.c, me_bench mode: the state after initialisation, no Python);
 - a whole run of the AMM pulse scenario (5 s, 1 ms output) through fmpy.simulate_fmu, as
   Model Exchange with fmpy's CVode and as co-simulation (the FMU's own DOPRI5), both at the
   relative tolerance 1e-8 of the AMM's DefaultExperiment: the median wall time of a few runs.
@@ -21,11 +21,12 @@ import numpy as np
 from fmpy import simulate_fmu
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO / "tests"))
+sys.path.insert(0, str(REPO / "dev"))
 
 from flexlink.catalog import MODELS  # noqa: E402
-from flexlink.native import build_native_fmu, compile_host, unpack  # noqa: E402
-from native_support import pulse_case, pulse_scenario  # noqa: E402
+from flexlink.build.native import build_native_fmu  # noqa: E402
+from c_host import compile_host, unpack  # noqa: E402
+from pulse_cases import pulse_case, pulse_scenario  # noqa: E402
 
 RUNS = 5
 TOLERANCE = 1e-8

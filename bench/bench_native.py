@@ -1,6 +1,6 @@
 """Benchmark of the native FMUs (not a test): the median cost of one doStep
 
-- in the C host (native/host/host.c, no Python in the process): doStep alone, and a full
+- in the C host (dev/host/host.c, no Python in the process): doStep alone, and a full
   master cycle (set inputs, doStep, get outputs);
 - in fmpy (raw FMI calls through ctypes from Python, no recording): doStep alone;
 - side by side, the pythonfmu variant in the same C host, with libpython preloaded and
@@ -23,12 +23,13 @@ from pathlib import Path
 from fmpy.fmi2 import FMU2Slave
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO / "tests"))
+sys.path.insert(0, str(REPO / "dev"))
 
-from flexlink.build import build_python_fmu  # noqa: E402
+from flexlink.build.python_fmu import build_python_fmu  # noqa: E402
 from flexlink.catalog import MODELS  # noqa: E402
-from flexlink.native import HostScenario, build_native_fmu, compile_host, unpack  # noqa: E402
-from native_support import pulse_scenario, pythonfmu_host_environment  # noqa: E402
+from flexlink.build.native import build_native_fmu  # noqa: E402
+from c_host import HostScenario, compile_host, unpack  # noqa: E402
+from pulse_cases import pulse_scenario, pythonfmu_host_environment  # noqa: E402
 
 PYTHONFMU_STEPS = 1000  # the pythonfmu variant is slow: a shorter run of the same scenario
 # (label, model, Integer parameters): every model, and the AMM with the untruncated inertia

@@ -23,14 +23,15 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-sys.path.insert(0, str(HERE.parent / "tests"))
+sys.path.insert(0, str(HERE.parent / "dev"))
 
 from bench_native import host_bench  # noqa: E402
-from flexlink.native import build_native_fmu, compile_host, unpack  # noqa: E402
+from flexlink.build.native import build_native_fmu  # noqa: E402
+from c_host import compile_host, unpack  # noqa: E402
 from flexlink.sweep import plan_of  # noqa: E402
 from flexlink.sweep.execute import Cluster, default_batch_size, run_in_process, run_on_dask  # noqa: E402
 from flexlink.sweep.spec import load_spec  # noqa: E402
-from native_support import pulse_scenario  # noqa: E402
+from pulse_cases import pulse_scenario  # noqa: E402
 
 RUNS = int(os.environ.get("FLEXLINK_BENCH_RUNS", "1000"))
 ROUNDS = 5

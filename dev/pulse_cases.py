@@ -1,4 +1,4 @@
-"""Helpers shared by the native-FMU tests and bench/bench_native.py: the harness's pulse
+"""Helpers shared by the native-FMU tests and the benchmarks: the harness's pulse
 scenario of each model, its reference data, the host scenario built from it and the
 comparison with the reference, and the environment a C host needs for a pythonfmu FMU."""
 from __future__ import annotations
@@ -12,8 +12,9 @@ import numpy as np
 from flexlink.catalog import MODELS
 from flexlink.harness.refdata import load_reference
 from flexlink.harness.scenario import load_scenario
-from flexlink.native import HostScenario
 from flexlink.paths import HARNESS
+
+from c_host import HostScenario
 
 
 def pulse_case(model: str):

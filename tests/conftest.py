@@ -6,9 +6,10 @@ from pathlib import Path
 
 import pytest
 
-from flexlink.build import build_python_fmu
+from flexlink.build.python_fmu import build_python_fmu
 from flexlink.catalog import MODELS
-from flexlink.native import build_native_fmu, build_native_fmu_fmi3, compile_host
+from flexlink.build.native import build_native_fmu, build_native_fmu_fmi3
+from c_host import compile_host
 
 
 @pytest.fixture(scope="session")
@@ -40,7 +41,7 @@ def fmi3_fmus(tmp_path_factory) -> dict[str, Path]:
 
 @pytest.fixture(scope="session")
 def host(tmp_path_factory) -> Path:
-    """The C test host (native/host/host.c) for this machine."""
+    """The C test host (dev/host/host.c) for this machine."""
     return compile_host(tmp_path_factory.mktemp("host") / "host")
 
 

@@ -20,14 +20,15 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
+sys.path.insert(0, str(Path(__file__).parents[1] / "dev"))  # the fuzz driver's C source
 
 from hypothesis import HealthCheck, Phase, settings  # noqa: E402
 from hypothesis.database import InMemoryExampleDatabase  # noqa: E402
 from hypothesis.stateful import run_state_machine_as_test  # noqa: E402
 
-from flexlink.build import build_python_fmu  # noqa: E402
+from flexlink.build.python_fmu import build_python_fmu  # noqa: E402
 from flexlink.catalog import MODELS  # noqa: E402
-from flexlink.native import build_native_fmu  # noqa: E402
+from flexlink.build.native import build_native_fmu  # noqa: E402
 from fuzz_process import FINDINGS  # noqa: E402
 from fuzz_targets import machine_for, native_targets  # noqa: E402
 

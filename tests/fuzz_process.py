@@ -2,7 +2,7 @@
 
 The native FMUs are compiled again from the sources inside their FMU (`sources/`), with
 AddressSanitizer and UndefinedBehaviorSanitizer, together with the C driver
-native/host/fuzz_driver.c. The pythonfmu FMUs run in tests/fuzz_fmpy_driver.py through
+dev/host/fuzz_driver.c. The pythonfmu FMUs run in tests/fuzz_fmpy_driver.py through
 fmpy. Either driver is a long-lived subprocess speaking the same line protocol (see the
 C file's comment), so a crash inside an FMU ends the driver, not the test run: `Driver`
 reports it as a `DriverCrash` carrying the commands that led to it, and starts a fresh
@@ -23,10 +23,9 @@ from pathlib import Path
 
 import fmpy
 
-from flexlink.native import NATIVE
+from c_host import FUZZ_DRIVER_SOURCE as DRIVER_SOURCE
 
 FMI_HEADERS = Path(fmpy.__file__).parent / "c-code"
-DRIVER_SOURCE = NATIVE / "host" / "fuzz_driver.c"
 FMPY_DRIVER = Path(__file__).with_name("fuzz_fmpy_driver.py")
 # float-cast-overflow is not part of -fsanitize=undefined in gcc; a double-to-int conversion
 # out of range is exactly the kind of bug the fuzzer hunts (fmi2GetInteger of a corrupt value).

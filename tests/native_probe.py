@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from flexlink.catalog import MODELS
-from flexlink.native import FMI_HEADERS, stage_sources
+from flexlink.build.native import FMI_HEADERS, stage_sources
 
 MODEL = "flexlink_tlfm_amm"
 PROBE = Path(__file__).with_name("amm_probe.c")

@@ -17,7 +17,7 @@ from flexlink.harness.scenario import load_scenario
 from flexlink.harness.signals import input_table
 from harness_support import HARNESS, run_cli
 from flexlink.runtime.amm import INTERFACE
-from native_support import pulse_case
+from pulse_cases import pulse_case
 
 MODEL = "flexlink_tlfm_amm"
 ANGLES = ["theta1", "theta2", "alpha1", "alpha2", "tip_angle1", "tip_angle2"]

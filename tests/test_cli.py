@@ -8,7 +8,7 @@ from importlib.metadata import version
 import pytest
 from harness_support import copy_case, run_cli
 
-import flexlink.native
+import flexlink.build.native
 from flexlink.catalog import MODELS
 
 
@@ -35,10 +35,10 @@ def test_a_native_identifier_builds_just_that_fmu(tmp_path, capsys):
 
 def test_a_failing_compiler_shows_its_messages(tmp_path, capsys, monkeypatch):
     models = tmp_path / "models"
-    shutil.copytree(flexlink.native.MODELS_DIR, models)
+    shutil.copytree(flexlink.build.native.MODELS_DIR, models)
     source = models / "slfm.c"
     source.write_text(source.read_text() + "\nint broken(void) { return undeclared_name; }\n")
-    monkeypatch.setattr(flexlink.native, "MODELS_DIR", models)
+    monkeypatch.setattr(flexlink.build.native, "MODELS_DIR", models)
     code, _, err = run_cli(capsys, "build", "--model", "flexlink_slfm_native", "--out", tmp_path / "dist")
     assert code == 2 and err.startswith("error: compiling flexlink_slfm_native.")
     assert "slfm.c" in err and "undeclared_name" in err and "Traceback" not in err

@@ -13,7 +13,7 @@ from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi3 import FMU3Model, FMU3Slave
 from fmpy.validation import validate_fmu
-from native_support import assert_matches_reference, pulse_scenario
+from pulse_cases import assert_matches_reference, pulse_scenario
 from test_model_exchange import CASES, case, cvode_errors, input_table
 from test_native_host import run_host
 from test_platforms import (AARCH64_SYSROOT, MACHO_LINKER_SYMBOLS, aarch64_host, exports,  # noqa: F401
@@ -21,8 +21,9 @@ from test_platforms import (AARCH64_SYSROOT, MACHO_LINKER_SYMBOLS, aarch64_host,
 
 from flexlink.catalog import MODELS
 from flexlink.harness.cases import dist_fmus
-from flexlink.native import FMI_HEADERS, native_identifier, unpack
-from flexlink.toolchain import TARGETS
+from flexlink.build.native import FMI_HEADERS, native_identifier
+from c_host import unpack
+from flexlink.build.toolchain import TARGETS
 
 
 @pytest.mark.parametrize("model", sorted(MODELS))

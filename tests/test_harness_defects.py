@@ -59,7 +59,7 @@ def test_amm_with_payload_inertia_one_percent_higher_fails(python_fmus, tmp_path
 
 
 def test_native_fmu_with_a_start_value_changed_by_one_percent_fails(tmp_path, capsys):
-    from flexlink.native import build_native_fmu
+    from flexlink.build.native import build_native_fmu
     fmu = build_native_fmu("flexlink_slfm", tmp_path / "native")
     case = copy_case("slfm_square", tmp_path / "cases")
     text = (case / "scenario.toml").read_text()

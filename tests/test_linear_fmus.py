@@ -85,7 +85,7 @@ def test_model_description_is_valid_and_complete(python_fmus, model):
 
 
 def test_guid_is_deterministic(python_fmus, tmp_path):
-    from flexlink.build import build_python_fmu
+    from flexlink.build.python_fmu import build_python_fmu
     rebuilt = build_python_fmu("flexlink_slfm", tmp_path)
     from fmpy import read_model_description
     assert read_model_description(str(rebuilt)).guid == read_model_description(

@@ -59,8 +59,8 @@ def test_descriptions_cite_the_thesis_not_private_names(descriptions):
 
 
 def test_pages_a_user_reads_have_no_private_references():
-    """The docs, and the sources that ship in the wheel and in the FMUs."""
-    shipped = [p for pattern in ("src/**/*.py", "fmus/*", "native/**/*.[ch]", "harness/**/*.toml", "harness/**/*.md")
+    """The docs, the sources that ship in the wheel and in the FMUs, and the C test host."""
+    shipped = [p for pattern in ("src/**/*.py", "src/**/*.in", "native/**/*.[ch]", "dev/**/*.[ch]", "harness/**/*.toml", "harness/**/*.md")
                for p in CHECKOUT.glob(pattern) if "egg-info" not in str(p)]
     pages = [CHECKOUT / "README.md", CHECKOUT / "CHANGELOG.md", *sorted((CHECKOUT / "docs").glob("*.md")),
              *sorted(shipped)]

@@ -1,7 +1,7 @@
 """FMI 2.0 Model Exchange of the native FMUs: the importer's solver integrates the models'
 right-hand sides.
 
-fmpy integrates each FMU with CVode and with explicit Euler; the C host (native/host/host.c)
+fmpy integrates each FMU with CVode and with explicit Euler; the C host (dev/host/host.c)
 with classic RK4 under valgrind. Each result is held against a solution that shares no code
 with the C model files: the harness reference data (scipy at tight tolerance) or, for Euler,
 the same Euler recursion computed here from the Python models.
@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from fmpy import simulate_fmu
 from fmpy.validation import validate_fmu
-from native_support import pulse_scenario
+from pulse_cases import pulse_scenario
 from test_native_host import FMI_ERROR, FMI_OK, run_host, unpacked  # noqa: F401 (fixture)
 from test_platforms import table as host_table
 

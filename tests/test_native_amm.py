@@ -11,7 +11,7 @@ from fmpy.fmi2 import fmi2LastSuccessfulTime
 
 from flexlink.harness.signals import input_table
 from flexlink.runtime.amm import INTERFACE, TLFMAmm
-from native_support import pulse_case
+from pulse_cases import pulse_case
 
 MODEL = "flexlink_tlfm_amm"
 ANGLES = ("theta1", "theta2", "alpha1", "alpha2", "tip_angle1", "tip_angle2")

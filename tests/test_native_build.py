@@ -15,8 +15,9 @@ from fmpy.validation import validate_fmu
 
 from flexlink.catalog import MODELS
 from flexlink.harness.signals import input_table
-from flexlink.native import build_native_fmu, native_identifier, unpack
-from native_support import pulse_case
+from flexlink.build.native import build_native_fmu, native_identifier
+from c_host import unpack
+from pulse_cases import pulse_case
 
 C_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 

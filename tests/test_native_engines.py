@@ -20,8 +20,8 @@ from libcosimpy.CosimObserver import CosimObserver
 from libcosimpy.CosimSlave import CosimLocalSlave
 
 from flexlink.catalog import MODELS
-from flexlink.native import native_identifier
-from native_support import assert_matches_reference, input_events, pulse_case
+from flexlink.build.native import native_identifier
+from pulse_cases import assert_matches_reference, input_events, pulse_case
 
 ECOS_NAMESPACE = "http://github.com/Ecos-platform/libecos/resources/schema/ScenarioConfig"
 # ecos names the single model of `ecos simulate --path X.fmu` like this

@@ -1,6 +1,6 @@
 """The native FMUs in a C host with no Python in the process, under valgrind memcheck.
 
-The host (native/host/host.c) dlopens each binary, initialises, steps the pulse scenario,
+The host (dev/host/host.c) dlopens each binary, initialises, steps the pulse scenario,
 rolls back, restores a serialised state, resets and frees. Its outputs are compared with the
 harness reference data (harness/<model>_pulse). In a second mode it calls the FMU wrongly in
 every way the issue lists.
@@ -11,10 +11,10 @@ import subprocess
 
 import numpy as np
 import pytest
-from native_support import assert_matches_reference, pulse_scenario
+from pulse_cases import assert_matches_reference, pulse_scenario
 
 from flexlink.catalog import MODELS
-from flexlink.native import HostScenario, unpack
+from c_host import HostScenario, unpack
 from flexlink.runtime.errors import ParameterError
 
 VALGRIND = ["valgrind", "--quiet", "--error-exitcode=1", "--leak-check=full",

@@ -21,12 +21,13 @@ import zipfile
 import numpy as np
 import pytest
 from fmpy import read_model_description
-from native_support import assert_matches_reference, pulse_scenario
+from pulse_cases import assert_matches_reference, pulse_scenario
 
 from flexlink.catalog import MODELS
-from flexlink.native import FMI_HEADERS, compile_host, native_identifier, stage_sources, unpack
+from flexlink.build.native import FMI_HEADERS, native_identifier, stage_sources
+from c_host import compile_host, unpack
 from flexlink.paths import CHECKOUT
-from flexlink.toolchain import TARGETS, compile_native
+from flexlink.build.toolchain import TARGETS, compile_native
 
 REPLAYS = ["# rollback to the saved state replays bit for bit",
            "# the deserialised state replays bit for bit",
@@ -189,7 +190,7 @@ def test_every_fmu_carries_all_three_desktop_platforms(native_fmus):
 
 def test_a_warning_fails_the_build_on_every_target(tmp_path):
     """-Werror everywhere: an unused variable stops every compiler, with its message."""
-    from flexlink.toolchain import CompileError
+    from flexlink.build.toolchain import CompileError
     source = tmp_path / "warns.c"
     source.write_text("int f(void) { int unused; return 0; }\n")
     for target in TARGETS:

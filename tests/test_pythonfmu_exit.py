@@ -11,10 +11,10 @@ from __future__ import annotations
 import subprocess
 import sys
 
-from native_support import assert_matches_reference, pulse_scenario, pythonfmu_host_environment
+from pulse_cases import assert_matches_reference, pulse_scenario, pythonfmu_host_environment
 from test_platforms import table
 
-from flexlink.native import unpack
+from c_host import unpack
 
 VALGRIND = ["valgrind", "--error-limit=no"]
 DEFECT = "finalizePythonInterpreter"  # the frame valgrind reports the use of freed memory in

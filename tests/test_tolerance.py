@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from fmpy import simulate_fmu
-from native_support import pulse_case
+from pulse_cases import pulse_case
 
 from flexlink.catalog import MODELS
 from flexlink.harness.signals import input_table

@@ -82,7 +82,7 @@ def _user_errors(run):
     def guarded(args) -> int:
         from .build import UnknownModel
         from .harness.errors import HarnessInputError
-        from .toolchain import CompileError
+        from .build.toolchain import CompileError
         try:
             return run(args)
         except (UsageError, UnknownModel, HarnessInputError, CompileError) as error:

@@ -1,6 +1,6 @@
-"""Where the package finds its data: the slave template, the C sources and the scenarios.
+"""Where the package finds its data: the C sources and the scenarios.
 
-In a checkout they are the top-level folders `fmus/`, `native/` and `harness/`. A wheel or
+In a checkout they are the top-level folders `native/` and `harness/`. A wheel or
 sdist carries the same files as package data under `flexlink/data/` (setuptools maps the
 folders there at build time, see pyproject.toml), so an installed `flexlink` needs no
 checkout. The installed copy wins when it exists; an editable install has none and reads
@@ -19,10 +19,8 @@ def _data(name: str) -> Path:
     return installed if installed.is_dir() else CHECKOUT / name
 
 
-FMUS = _data("fmus")
 NATIVE = _data("native")
 HARNESS = _data("harness")
-SLAVE_TEMPLATE = FMUS / "slave.py.in"
 
 
 def is_installed_data(path: Path) -> bool:

@@ -9,7 +9,7 @@ from __future__ import annotations
 import hashlib
 from xml.etree.ElementTree import Element, SubElement, indent, tostring
 
-from .runtime.interface import DISPLAY_UNITS, TIME_VALUE_REFERENCE, UNITS, ModelInterface, Variable
+from ..runtime.interface import DISPLAY_UNITS, TIME_VALUE_REFERENCE, UNITS, ModelInterface, Variable
 
 FMI_BOOLEAN = {True: "true", False: "false"}
 # The native variant's categories; the pythonfmu variant declares its own (runtime/slave.py).
@@ -85,7 +85,7 @@ def _scalar_variable(parent: Element, variable: Variable, derivative_of: int | N
 def package_attributes() -> dict[str, str]:
     """author, version, copyright and license: what FMI tools show about an FMU's origin."""
     from importlib.metadata import metadata
-    from . import COPYRIGHT, __version__
+    from .. import COPYRIGHT, __version__
     package = metadata("flexlink-fmu")
     return {"author": package["Author"], "version": __version__, "copyright": COPYRIGHT,
             "license": f"{package['License-Expression']} (the LICENSE file of flexlink-fmu)"}

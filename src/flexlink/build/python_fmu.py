@@ -1,4 +1,4 @@
-"""Build the pythonfmu FMUs into dist/python/ (and, through flexlink.native, the native ones).
+"""Build the pythonfmu FMUs (FMI 2.0 co-simulation) into dist/python/.
 
 Each FMU gets the runtime package copied into its resources under a name of its own
 (`<model_identifier>_rt`), so two flexlink FMUs never share a module in one process, and
@@ -11,19 +11,17 @@ import shutil
 import sys
 import tempfile
 import zipfile
-from collections.abc import Callable
-from functools import partial
 from pathlib import Path
 
 from pythonfmu import FmuBuilder
 
-from .catalog import MODELS
+from ..catalog import MODELS
+from ..runtime.slave import LOG_CATEGORIES
 from .model_description import deterministic_guid, model_description
-from .native import build_native_fmu, build_native_fmu_fmi3, native_identifier
-from .paths import SLAVE_TEMPLATE
-from .runtime.slave import LOG_CATEGORIES
 
-RUNTIME = Path(__file__).resolve().parent / "runtime"
+RUNTIME = Path(__file__).resolve().parents[1] / "runtime"
+# the slave script of every pythonfmu FMU, filled in per model (see its docstring)
+SLAVE_TEMPLATE = Path(__file__).resolve().with_name("slave.py.in")
 REQUIREMENTS = "numpy\n"
 
 
@@ -93,29 +91,3 @@ def build_python_fmu(model_identifier: str, out_dir: Path, model=None,
                 del sys.modules[name]
     _replace_model_description(Path(fmu), model_identifier, model.interface)
     return Path(fmu)
-
-
-def fmu_builders(out_dir: Path) -> dict[str, Callable[[], Path]]:
-    """FMU name -> a function that builds that FMU into out_dir: the pythonfmu variant of
-    every model into out_dir/python/ (FMI 2.0 CS), the native one into out_dir/native/
-    (FMI 2.0 ME and CS), and the native FMI 3.0 one (ME and CS) into out_dir/fmi3/, named
-    fmi3/<model identifier>."""
-    out_dir = Path(out_dir)
-    builders = {m: partial(build_python_fmu, m, out_dir / "python") for m in MODELS}
-    builders |= {native_identifier(m): partial(build_native_fmu, m, out_dir / "native") for m in MODELS}
-    builders |= {f"fmi3/{native_identifier(m)}": partial(build_native_fmu_fmi3, m, out_dir / "fmi3")
-                 for m in MODELS}
-    return builders
-
-
-def build_all(out_dir: Path, identifiers: list[str] | None = None) -> list[Path]:
-    """The named FMUs (all nine by default); an unknown name raises UnknownModel first."""
-    builders = fmu_builders(out_dir)
-    unknown = [name for name in identifiers or [] if name not in builders]
-    if unknown:
-        raise UnknownModel(f"unknown model {unknown[0]!r}; valid: {', '.join(builders)}")
-    return [builders[name]() for name in identifiers or builders]
-
-
-class UnknownModel(ValueError):
-    """A model identifier that is not one of the FMUs this project builds."""

@@ -16,7 +16,7 @@ Three pythonfmu 0.7.0 facts shape this module:
   message carries the one category this variant declares, `logAll`.
 
 A slave class that inherits from, or borrows methods of, another module crashes the host
-on a second fmi2Instantiate. So each FMU's script (generated from fmus/slave.py.in)
+on a second fmi2Instantiate. So each FMU's script (generated from flexlink/build/slave.py.in)
 defines its own Fmi2Slave subclass that only delegates to a SlaveCore.
 """
 from __future__ import annotations

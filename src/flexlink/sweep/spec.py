@@ -202,10 +202,10 @@ def _built_fmu(path, table) -> tuple[FmuSource, Path]:
     scratch = Path(tempfile.mkdtemp(prefix="flexlink_sweep_"))
     try:
         if variant == "native":
-            from ..native import build_native_fmu
+            from ..build.native import build_native_fmu
             fmu = build_native_fmu(model, scratch)
         else:
-            from ..build import build_python_fmu
+            from ..build.python_fmu import build_python_fmu
             fmu = build_python_fmu(model, scratch)
         source = read_fmu(fmu, where=at_key(path, "fmu", "model"))
     except BaseException:
