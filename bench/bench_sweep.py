@@ -29,7 +29,7 @@ from bench_native import host_bench  # noqa: E402
 from flexlink.build.native import build_native_fmu  # noqa: E402
 from c_host import compile_host, unpack  # noqa: E402
 from flexlink.sweep import plan_of  # noqa: E402
-from flexlink.sweep.execute import Cluster, default_batch_size, run_in_process, run_on_dask  # noqa: E402
+from flexlink.sweep.cluster import Cluster, default_batch_size, run_in_process, run_on_dask  # noqa: E402
 from flexlink.sweep.spec import load_spec  # noqa: E402
 from pulse_cases import pulse_scenario  # noqa: E402
 

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from flexlink.harness.csvio import read_csv
+from flexlink.inputs.csvio import read_csv
 from flexlink.harness.reference import continuous_model
 from flexlink.harness.scenario import find_scenarios, load_scenario
-from flexlink.harness.signals import input_table, sampled_inputs
-from harness_support import HARNESS, run_cli
+from flexlink.inputs.signals import input_table, sampled_inputs
+from harness_support import HARNESS, assert_same_reference_csv, copy_case, run_cli
 
 SCENARIOS = [load_scenario(p) for p in find_scenarios(HARNESS)]
 
@@ -25,11 +25,19 @@ def tree_digest(folder: Path) -> dict[str, str]:
 
 
 @pytest.fixture(scope="module")
-def full_run(python_fmus, native_fmus, tmp_path_factory):
-    """One validation of every FMU variant on every scenario, from a dist-like folder."""
+def variants(python_fmus, native_fmus, fmi3_fmus):
+    """dist folder -> (FMUs by model, FMI version, interfaces the harness runs)."""
+    return {"python": (python_fmus, "2.0", ("CS",)), "native": (native_fmus, "2.0", ("CS", "ME")),
+            "fmi3": (fmi3_fmus, "3.0", ("CS", "ME"))}
+
+
+@pytest.fixture(scope="module")
+def full_run(variants, tmp_path_factory):
+    """One validation of every FMU variant (pythonfmu, native FMI 2.0 and 3.0) on every
+    scenario, from a dist-like folder."""
     root = tmp_path_factory.mktemp("validate")
     dist = root / "dist"
-    for variant, fmus in (("python", python_fmus), ("native", native_fmus)):
+    for variant, (fmus, _, _) in variants.items():
         (dist / variant).mkdir(parents=True)
         for path in fmus.values():
             (dist / variant / path.name).symlink_to(path)
@@ -40,45 +48,51 @@ def full_run(python_fmus, native_fmus, tmp_path_factory):
     return dict(code=code, root=root, dist=dist, before=before)
 
 
-def expected_cases(python_fmus, native_fmus):
-    """(scenario, FMU, interface): the native FMUs run as co-simulation and Model Exchange."""
-    return {(s.name, variants[m].stem, interface) for s in SCENARIOS for m in s.models
-            for variants, interfaces in ((python_fmus, ("CS",)), (native_fmus, ("CS", "ME")))
-            if m in variants for interface in interfaces}
+def expected_cases(variants):
+    """(scenario, folder, FMU, FMI version, interface): the native FMUs run as co-simulation
+    and Model Exchange."""
+    return {(s.name, folder, fmus[m].stem, version, interface) for s in SCENARIOS for m in s.models
+            for folder, (fmus, version, interfaces) in variants.items() if m in fmus for interface in interfaces}
 
 
+@pytest.mark.slow  # a full validation run
 def test_committed_reference_passes_for_every_fmu(full_run):
     assert full_run["code"] == 0
 
 
-def test_every_scenario_ran_on_both_variants(full_run, python_fmus, native_fmus):
+@pytest.mark.slow  # a full validation run
+def test_every_scenario_ran_on_every_variant(full_run, variants):
     index = (full_run["root"] / "report" / "index.html").read_text()
-    ran = set(re.findall(r'<h2 id="[^"]+" class="pass">(\w+)\[\w+/(\w+) FMI 2\.0 (CS|ME)\]: PASS</h2>', index))
-    assert ran == expected_cases(python_fmus, native_fmus)
+    ran = set(re.findall(r'<h2 id="[^"]+" class="pass">(\w+)\[(\w+)/(\w+) FMI (2\.0|3\.0) (CS|ME)\]: PASS</h2>', index))
+    assert ran == expected_cases(variants)
 
 
-def test_matrix_has_a_cell_for_every_case(full_run, python_fmus, native_fmus):
+@pytest.mark.slow  # a full validation run
+def test_matrix_has_a_cell_for_every_case(full_run, variants):
     """One column per variant and interface, so a native FMU's co-simulation and Model
     Exchange cases each keep their cell; every cell of a scenario's models links its case."""
     index = (full_run["root"] / "report" / "index.html").read_text()
     matrix = index[index.index("<th>case \\ variant</th>"):index.index("</table>")]
     columns = re.findall(r"<th>([^<]+)</th>", matrix.split("</tr>", 1)[0])
-    assert columns == ["case \\ variant", "native FMI 2.0 CS", "native FMI 2.0 ME", "python FMI 2.0 CS"]
+    assert columns == ["case \\ variant", "fmi3 FMI 3.0 CS", "fmi3 FMI 3.0 ME", "native FMI 2.0 CS",
+                       "native FMI 2.0 ME", "python FMI 2.0 CS"]
     linked = re.findall(r'<td><a class="pass" href="#([^"]+)">PASS</a>', matrix)
-    assert len(linked) == len(set(linked)) == len(expected_cases(python_fmus, native_fmus))
+    assert len(linked) == len(set(linked)) == len(expected_cases(variants))
 
 
-def test_junit_has_one_testcase_per_scenario_fmu_and_output(full_run, python_fmus, native_fmus):
+@pytest.mark.slow  # a full validation run
+def test_junit_has_one_testcase_per_scenario_fmu_and_output(full_run, variants):
     suites = ET.parse(full_run["root"] / "junit.xml").getroot()
     cases = suites.findall("./testsuite/testcase")
     # the native FMUs run twice, as co-simulation and as Model Exchange
-    expected = sum(len(s.tolerances) for s in SCENARIOS for m in s.models
-                   for variants in (python_fmus, native_fmus, native_fmus) if m in variants)
+    expected = sum(len(s.tolerances) * len(interfaces) for s in SCENARIOS for m in s.models
+                   for fmus, _, interfaces in variants.values() if m in fmus)
     assert len(cases) == expected
     assert not suites.findall(".//failure") and not suites.findall(".//error")
     assert {c.get("name") for c in cases} == {n for s in SCENARIOS for n in s.tolerances}
 
 
+@pytest.mark.slow  # a full validation run
 def test_html_references_existing_plots_and_files(full_run):
     report = full_run["root"] / "report"
     index = (report / "index.html").read_text()
@@ -91,6 +105,7 @@ def test_html_references_existing_plots_and_files(full_run):
     assert all(link.endswith(".png") for link in images)
 
 
+@pytest.mark.slow  # a full validation run
 def test_result_csv_holds_the_simulated_outputs(full_run):
     report = full_run["root"] / "report"
     for scenario in SCENARIOS:
@@ -99,6 +114,7 @@ def test_result_csv_holds_the_simulated_outputs(full_run):
             assert len(result) == scenario.grid.count + 1
 
 
+@pytest.mark.slow  # a full validation run
 def test_a_run_writes_nothing_into_harness_or_dist(full_run):
     assert (tree_digest(HARNESS), tree_digest(full_run["dist"])) == full_run["before"]
 
@@ -152,10 +168,8 @@ def test_reference_without_update_leaves_harness_alone(tmp_path, capsys):
     before = tree_digest(HARNESS)
     code, out, _ = run_cli(capsys, "reference", "--scenario", HARNESS / "slfm_pulse", "--out", tmp_path)
     assert code == 0 and tree_digest(HARNESS) == before
-    fresh = read_csv(tmp_path / "slfm_pulse" / "flexlink_slfm_ref.csv")
-    committed = read_csv(HARNESS / "slfm_pulse" / "flexlink_slfm_ref.csv")
-    for name in committed.dtype.names:
-        np.testing.assert_allclose(fresh[name], committed[name], rtol=0, atol=1e-12)
+    assert_same_reference_csv(tmp_path / "slfm_pulse" / "flexlink_slfm_ref.csv",
+                              HARNESS / "slfm_pulse" / "flexlink_slfm_ref.csv")
     printed = re.search(r"max difference from the committed reference (\S+)", out)
     assert printed and float(printed.group(1)) <= 1e-12, out
 
@@ -167,12 +181,12 @@ def test_reference_refuses_to_write_into_harness_without_update(capsys):
 
 
 def test_update_reference_rewrites_the_case_folder(tmp_path, capsys):
-    from harness_support import copy_case
     case = copy_case("slfm_pulse", tmp_path)
     (case / "flexlink_slfm_ref.csv").write_text('"time","theta"\n0.0,0.0\n')
     code, _, _ = run_cli(capsys, "reference", "--update-reference", "--scenario", case)
     assert code == 0
-    assert (case / "flexlink_slfm_ref.csv").read_bytes() == (HARNESS / "slfm_pulse" / "flexlink_slfm_ref.csv").read_bytes()
+    assert_same_reference_csv(case / "flexlink_slfm_ref.csv", HARNESS / "slfm_pulse" / "flexlink_slfm_ref.csv")
+    # The README holds no computed number (its tolerances are settings), so its text is exact.
     assert (case / "README.md").read_text() == (HARNESS / "slfm_pulse" / "README.md").read_text()
 
 

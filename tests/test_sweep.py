@@ -93,17 +93,29 @@ def test_metrics_of_known_signals():
     assert m["l1_error"] == pytest.approx(0.5 * len(t))
 
 
+def test_a_square_wave_never_settles():
+    """A 1 Hz square wave's last edge is 0.5 s before the end of a 5 s run: that is not settling."""
+    t = np.linspace(0.0, 5.0, 5001)
+    square = np.where(np.floor(2 * t) % 2 == 0, 1.0, -1.0)
+    assert np.isnan(output_metrics(t, square, 0.02)["settling_time"])
+    # the same wave followed by a quiet second settles at its last edge
+    t6 = np.linspace(0.0, 6.0, 6001)
+    quiet = np.where(t6 < 5.0, np.where(np.floor(2 * t6) % 2 == 0, 1.0, -1.0), -1.0)
+    assert output_metrics(t6, quiet, 0.02)["settling_time"] == pytest.approx(4.5)
+
+
 def test_dotted_names_are_not_taken_for_metrics():
     """A foreign FMU's Modelica names hold dots: a parameter `body.mass` is no metric, and an
     output `body.phi` keeps its unit."""
     import pandas
-    from flexlink.harness.report import _metric_unit
+    from flexlink.sweep.report import _metric_unit
     from flexlink.sweep.output import metric_columns
     table = pandas.DataFrame(columns=["run", "status", "body.mass", "body.phi.max", "body.phi.peak_time",
                                       "theta.l1_error"])
     assert metric_columns(table) == ["body.phi.max", "body.phi.peak_time", "theta.l1_error"]
     units = {"body.phi": "rad", "theta": "rad"}
-    assert [_metric_unit(c, units) for c in metric_columns(table)] == ["rad", "s", "rad"]
+    # the L1 error is a sum over the samples: rad times samples
+    assert [_metric_unit(c, units) for c in metric_columns(table)] == ["rad", "s", "rad·samples"]
 
 
 def test_latin_hypercube_strata_and_truncated_normal(tmp_path, native_fmus):
@@ -226,6 +238,7 @@ def dask_cluster():
             process.wait()
 
 
+@pytest.mark.slow
 def test_cli_on_an_external_scheduler(tmp_path, capsys, native_fmus, dask_cluster):
     path = amm_spec(tmp_path, native_fmus["flexlink_tlfm_amm"], PAYLOAD_LHS.replace("24", "10"))
     code, out, err = run_cli(capsys, "sweep", path, "--out", tmp_path / "out", "--scheduler",
@@ -244,6 +257,7 @@ def test_cli_on_an_external_scheduler(tmp_path, capsys, native_fmus, dask_cluste
         assert f'src="{image}"' in page and (tmp_path / "out" / image).stat().st_size > 5000
 
 
+@pytest.mark.slow
 def test_worker_killed_mid_sweep_loses_and_duplicates_no_row(tmp_path, native_fmus, dask_cluster):
     from distributed import Client
     path = amm_spec(tmp_path, native_fmus["flexlink_tlfm_amm"], PAYLOAD_LHS.replace("24", "40"))
@@ -295,6 +309,7 @@ def crashing_fmu(folder: Path) -> Path:
     return Path(FmuBuilder.build_FMU(script, dest=folder / "sweep_crasher.fmu"))
 
 
+@pytest.mark.slow
 def test_run_that_crashes_its_worker_is_a_failed_row(tmp_path, dask_cluster):
     path = write_spec(tmp_path, f"""
         start = 0.0
@@ -314,6 +329,7 @@ def test_run_that_crashes_its_worker_is_a_failed_row(tmp_path, dask_cluster):
     assert table["y.final"][0] == pytest.approx(1.01)  # u + t + h at the last step, t = 0.009
 
 
+@pytest.mark.slow
 def test_local_cluster_with_one_worker_gives_the_same_rows(tmp_path, native_fmus):
     path = amm_spec(tmp_path, native_fmus["flexlink_tlfm_amm"], PAYLOAD_LHS.replace("24", "8"))
     spec = load_spec(path)
