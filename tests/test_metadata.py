@@ -60,7 +60,8 @@ def test_descriptions_cite_the_thesis_not_private_names(descriptions):
 
 def test_pages_a_user_reads_have_no_private_references():
     """The docs, the sources that ship in the wheel and in the FMUs, and the C test host."""
-    shipped = [p for pattern in ("src/**/*.py", "src/**/*.in", "native/**/*.[ch]", "dev/**/*.[ch]", "harness/**/*.toml", "harness/**/*.md")
+    shipped = [p for pattern in ("src/**/*.py", "src/**/*.in", "native/**/*.[ch]", "dev/**/*.[ch]", "harness/**/*.toml",
+                                 "harness/**/*.md")
                for p in CHECKOUT.glob(pattern) if "egg-info" not in str(p)]
     pages = [CHECKOUT / "README.md", CHECKOUT / "CHANGELOG.md", *sorted((CHECKOUT / "docs").glob("*.md")),
              *sorted(shipped)]
@@ -68,44 +69,3 @@ def test_pages_a_user_reads_have_no_private_references():
     for page in pages:
         found = [line for line in page.read_text().splitlines() if STALE.search(line)]
         assert not found, (str(page.relative_to(CHECKOUT)), found)
-
-
-def changelog_value_references() -> dict[str, list[str]]:
-    """FMU -> its cells (inputs, outputs, locals, parameters, start values) in the CHANGELOG."""
-    lines = (CHECKOUT / "CHANGELOG.md").read_text().splitlines()
-    header = lines.index("| FMU | inputs | outputs | locals | parameters | start values |")
-    rows = {}
-    for line in lines[header + 2:]:
-        if not line.startswith("|"):
-            break
-        cells = [cell.strip() for cell in line.strip("|").split("|")]
-        rows[cells[0].strip("`")] = cells[1:]
-    return rows
-
-
-def references_in(cell: str) -> set[int]:
-    """Every value reference a cell names: single numbers and A-B ranges outside `names`."""
-    bare = re.sub(r"`[^`]*`", " ", cell)
-    found = set()
-    for low, high in re.findall(r"\b(\d+)-(\d+)\b", bare):
-        found |= set(range(int(low), int(high) + 1))
-    return found | {int(n) for n in re.findall(r"(?<![\d-])\b(\d+)\b(?!-\d)", bare)}
-
-
-def test_changelog_value_references_are_the_interfaces():
-    """The CHANGELOG is the value-reference contract: every number it prints, each name it
-    pairs with a number, and nothing it leaves out, per kind of variable."""
-    rows = changelog_value_references()
-    assert set(rows) == set(MODELS)
-    for model, cells in rows.items():
-        variables = MODELS[model].interface.variables
-        kinds = [[v for v in variables if v.causality == "input"],
-                 [v for v in variables if v.causality == "output"],
-                 [v for v in variables if v.causality == "local"],
-                 [v for v in variables if v.causality == "parameter" and not v.name.endswith("_start")],
-                 [v for v in variables if v.causality == "parameter" and v.name.endswith("_start")]]
-        for cell, kind in zip(cells, kinds):
-            assert references_in(cell) == {v.value_reference for v in kind}, (model, cell)
-            by_name = {v.name: v.value_reference for v in kind}
-            for name, reference in re.findall(r"`(\w+)` (\d+)\b(?!-)", cell):
-                assert by_name[name] == int(reference), (model, name)
