@@ -39,6 +39,17 @@ def test_win64_dll_in_the_windows_host_under_wine(model, native_fmus, wine, wind
     assert_matches_reference(model, times, outputs)
 
 
+@pytest.mark.slow
+def test_fmi3_windows_dll_in_the_windows_host_under_wine(fmi3_fmus, wine, windows_host, tmp_path):
+    """The FMI 3.0 AMM, the most numerics, through its fmi3 functions (here with the other
+    Wine runs: one pytest worker holds the Wine prefix)."""
+    model = "flexlink_tlfm_amm"
+    dll, token, _ = unpack(fmi3_fmus[model], tmp_path / "fmu", "x86_64-windows")
+    scenario = pulse_scenario(model, windows_path(dll), token).write(tmp_path / "run.txt")
+    times, outputs = table(run(["wine", str(windows_host), windows_path(scenario), "fmi3"], env=wine), model)
+    assert_matches_reference(model, times, outputs)
+
+
 # --- Linux aarch64 under QEMU ---------------------------------------------------------------
 
 @pytest.mark.slow
