@@ -12,9 +12,10 @@ import pytest
 from fmu_cache import FmuCache, fmi3_targets
 from host_support import run
 
-from flexlink.build import build_python_fmu
+from flexlink.build.python_fmu import build_python_fmu
 from flexlink.catalog import MODELS
-from flexlink.native import build_native_fmu, build_native_fmu_fmi3, compile_host, unpack
+from flexlink.build.native import build_native_fmu, build_native_fmu_fmi3
+from c_host import compile_host, unpack
 from flexlink.paths import CHECKOUT
 
 
@@ -44,7 +45,7 @@ def fmi3_fmus(fmu_cache) -> dict[str, Path]:
 
 @pytest.fixture(scope="session")
 def host(fmu_cache) -> Path:
-    """The C test host (native/host/host.c) for this machine."""
+    """The C test host (dev/host/host.c) for this machine."""
     return fmu_cache.get("host-x86_64-linux", lambda out: compile_host(out / "host"))
 
 

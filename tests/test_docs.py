@@ -17,7 +17,7 @@ from flexlink.catalog import MODELS
 from flexlink.docs import generated_block
 from flexlink.harness.scenario import find_scenarios, load_scenario
 from flexlink.paths import CHECKOUT, HARNESS
-from flexlink.toolchain import TARGETS
+from flexlink.build.toolchain import TARGETS
 
 DOCS = CHECKOUT / "docs"
 CHANGELOG = (CHECKOUT / "CHANGELOG.md").read_text()

@@ -14,9 +14,10 @@ from pathlib import Path
 
 from fmu_cache import builder_files, fmi3_targets
 
-from flexlink.build import build_python_fmu
+from flexlink.build.python_fmu import build_python_fmu
 from flexlink.catalog import MODELS
-from flexlink.native import build_native_fmu, build_native_fmu_fmi3, compile_host
+from flexlink.build.native import build_native_fmu, build_native_fmu_fmi3
+from c_host import compile_host
 from flexlink.paths import CHECKOUT
 
 MODEL = "flexlink_slfm"

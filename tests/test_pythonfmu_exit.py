@@ -13,9 +13,9 @@ import sys
 
 import pytest
 from host_support import table
-from native_support import assert_matches_reference, pulse_scenario, pythonfmu_host_environment
+from pulse_cases import assert_matches_reference, pulse_scenario, pythonfmu_host_environment
 
-from flexlink.native import unpack
+from c_host import unpack
 
 pytestmark = pytest.mark.slow  # valgrind
 

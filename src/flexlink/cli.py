@@ -103,7 +103,7 @@ def _user_errors(run):
     def guarded(args) -> int:
         from .build import UnknownModel
         from .inputs.errors import InputError
-        from .toolchain import CompileError
+        from .build.toolchain import CompileError
         try:
             return run(args)
         except (UsageError, UnknownModel, InputError, CompileError) as error:

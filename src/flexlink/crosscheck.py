@@ -49,7 +49,7 @@ def build_fmus(out: Path) -> dict[tuple[str, str], Path]:
 
 def dist_fmus(dist: Path) -> dict[tuple[str, str], Path]:
     """The native FMUs of a folder that `flexlink build` wrote (dist/native, dist/fmi3)."""
-    from .native import native_identifier
+    from .build.native import native_identifier
     found = {}
     for version, folder in (("2.0", "native"), ("3.0", "fmi3")):
         for model in MODELS:

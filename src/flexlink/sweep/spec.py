@@ -219,10 +219,10 @@ def build_fmu(spec: SweepSpec, folder: Path) -> SweepSpec:
     if source.path is not None:
         return spec
     if source.variant == "native":
-        from ..native import build_native_fmu
+        from ..build.native import build_native_fmu
         fmu = build_native_fmu(source.model, folder)
     else:
-        from ..build import build_python_fmu
+        from ..build.python_fmu import build_python_fmu
         fmu = build_python_fmu(source.model, folder)
     built = read_fmu(fmu, where=at_key(spec.path, "fmu", "model"))
     return replace(spec, fmu=replace(built, variant=source.variant))
