@@ -10,7 +10,8 @@ import numpy as np
 from fmpy import read_model_description
 
 from flexlink.catalog import MODELS
-from flexlink.native import FMI_HEADERS, HostScenario
+from flexlink.build.native import FMI_HEADERS
+from c_host import HostScenario
 
 VALGRIND = ["valgrind", "--quiet", "--error-exitcode=1", "--leak-check=full",
             "--errors-for-leak-kinds=definite,indirect"]

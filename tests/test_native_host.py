@@ -1,6 +1,6 @@
 """The native FMUs in a C host with no Python in the process, under valgrind memcheck.
 
-The host (native/host/host.c) dlopens each binary, initialises, steps the pulse scenario,
+The host (dev/host/host.c) dlopens each binary, initialises, steps the pulse scenario,
 rolls back, restores a serialised state, resets and frees. Its outputs are compared with the
 harness reference data (harness/<model>_pulse). In a second mode it calls the FMU wrongly in
 every way the issue lists.
@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import pytest
 from host_support import FMI_ERROR, FMI_OK, run_host, table
-from native_support import assert_matches_reference, pulse_scenario
+from pulse_cases import assert_matches_reference, pulse_scenario
 
 from flexlink.catalog import MODELS
-from flexlink.native import HostScenario
+from c_host import HostScenario
 from flexlink.runtime.errors import ParameterError
 
 

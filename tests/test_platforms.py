@@ -19,11 +19,12 @@ import zipfile
 import pytest
 from host_support import (AARCH64_SYSROOT, MACHO_LINKER_SYMBOLS, expected_exports, exports, llvm, mach_header,
                           run, table, windows_path)
-from native_support import assert_matches_reference, pulse_scenario
+from pulse_cases import assert_matches_reference, pulse_scenario
 
 from flexlink.catalog import MODELS
-from flexlink.native import FMI_HEADERS, native_identifier, stage_sources, unpack
-from flexlink.toolchain import TARGETS, compile_native
+from flexlink.build.native import FMI_HEADERS, native_identifier, stage_sources
+from c_host import unpack
+from flexlink.build.toolchain import TARGETS, compile_native
 
 
 # --- win64 under Wine -----------------------------------------------------------------------
@@ -35,6 +36,17 @@ def test_win64_dll_in_the_windows_host_under_wine(model, native_fmus, wine, wind
     dll, guid, _ = unpack(native_fmus[model], tmp_path / "fmu", "win64")
     scenario = pulse_scenario(model, windows_path(dll), guid).write(tmp_path / "run.txt")
     times, outputs = table(run(["wine", str(host), windows_path(scenario), "run"], env=wine), model)
+    assert_matches_reference(model, times, outputs)
+
+
+@pytest.mark.slow
+def test_fmi3_windows_dll_in_the_windows_host_under_wine(fmi3_fmus, wine, windows_host, tmp_path):
+    """The FMI 3.0 AMM, the most numerics, through its fmi3 functions (here with the other
+    Wine runs: one pytest worker holds the Wine prefix)."""
+    model = "flexlink_tlfm_amm"
+    dll, token, _ = unpack(fmi3_fmus[model], tmp_path / "fmu", "x86_64-windows")
+    scenario = pulse_scenario(model, windows_path(dll), token).write(tmp_path / "run.txt")
+    times, outputs = table(run(["wine", str(windows_host), windows_path(scenario), "fmi3"], env=wine), model)
     assert_matches_reference(model, times, outputs)
 
 
@@ -101,7 +113,7 @@ def test_every_fmu_carries_all_three_desktop_platforms(native_fmus):
 
 def test_a_warning_fails_the_build_on_every_target(tmp_path):
     """-Werror everywhere: an unused variable stops every compiler, with its message."""
-    from flexlink.toolchain import CompileError
+    from flexlink.build.toolchain import CompileError
     source = tmp_path / "warns.c"
     source.write_text("int f(void) { int unused; return 0; }\n")
     for target in TARGETS:
