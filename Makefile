@@ -19,12 +19,14 @@ $(STAMP): pyproject.toml
 # wheel fmpy pulls in is not on PATH), valgrind (memcheck of the C host) and libtbb12 (the
 # ecos engine); for the platform tests (docs/native.md): wine and wine64 (the win64 host and
 # DLLs), qemu-user and libc6-arm64-cross (aarch64 binaries and their glibc), llvm (llvm-nm and
-# llvm-objdump read the Windows and Mach-O binaries) and file. The cross compiler itself is
-# the ziglang wheel from pyproject.toml. Only the missing ones are installed (needs root);
+# llvm-objdump read the Windows and Mach-O binaries) and file; gcc-mingw-w64-x86-64 compiles
+# the win64 binaries (its C runtime comes prebuilt; zig builds its own on every cold cache,
+# about 100 s of CPU, docs/benchmarks.md). The other cross compiler is the ziglang wheel from
+# pyproject.toml. Only the missing ones are installed (needs root);
 # dpkg-query's status, not `dpkg -s`, because a removed package whose config files remain
 # still passes `dpkg -s`.
 DEBIAN_PACKAGES := python3-venv gcc libc6-dev cmake valgrind libtbb12 \
-	wine wine64 qemu-user libc6-arm64-cross llvm file
+	wine wine64 qemu-user libc6-arm64-cross llvm file gcc-mingw-w64-x86-64
 system-packages:
 	@missing=$$(for package in $(DEBIAN_PACKAGES); do \
 		dpkg-query -W -f='$${db:Status-Status}' $$package 2>/dev/null | grep -qx installed || echo $$package; \

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from flexlink.catalog import MODELS
+from flexlink.catalog import CATALOG, MODELS
 from flexlink.harness.refdata import load_reference
 from flexlink.harness.scenario import load_scenario
 from flexlink.paths import HARNESS
@@ -20,7 +20,7 @@ from c_host import HostScenario
 def pulse_case(model: str):
     """The harness's pulse scenario of a model and its reference data (scipy solve_ivp at
     tight tolerance, restarted at the input's edges; no FMU code)."""
-    scenario = load_scenario(HARNESS / f"{model.removeprefix('flexlink_')}_pulse" / "scenario.toml")
+    scenario = load_scenario(HARNESS / f"{CATALOG[model].case_prefix}_pulse" / "scenario.toml")
     return scenario, load_reference(scenario, model).data
 
 

@@ -14,7 +14,7 @@ from host_support import run
 
 from flexlink.build.python_fmu import build_python_fmu
 from flexlink.catalog import MODELS
-from flexlink.build.native import build_native_fmu, build_native_fmu_fmi3
+from flexlink.build.native import build_native_fmu
 from c_host import compile_host, unpack
 from flexlink.paths import CHECKOUT
 
@@ -39,7 +39,7 @@ def native_fmus(fmu_cache) -> dict[str, Path]:
 @pytest.fixture(scope="session")
 def fmi3_fmus(fmu_cache) -> dict[str, Path]:
     """model identifier -> path of an FMI 3.0 native FMU of the current sources."""
-    return {model: fmu_cache.get(f"fmi3-{model}", lambda out, m=model: build_native_fmu_fmi3(m, out, fmi3_targets(m)))
+    return {model: fmu_cache.get(f"fmi3-{model}", lambda out, m=model: build_native_fmu(m, out, "3.0", fmi3_targets(m)))
             for model in MODELS}
 
 

@@ -5,14 +5,14 @@ from __future__ import annotations
 import numpy as np
 from fmpy import simulate_fmu
 
-from flexlink.catalog import MODELS
+from flexlink.catalog import CATALOG, MODELS
 from flexlink.harness.refdata import load_reference
 from flexlink.harness.scenario import load_scenario
 from flexlink.paths import HARNESS
 
 SLFM, DECOUPLED, AMM = "flexlink_slfm", "flexlink_tlfm_decoupled", "flexlink_tlfm_amm"
 
-CASES = [(model, f"{model.removeprefix('flexlink_')}_{shape}") for model in sorted(MODELS)
+CASES = [(model, f"{CATALOG[model].case_prefix}_{shape}") for model in sorted(MODELS)
          for shape in ("pulse", "square")]
 
 # CVode (BDF) keeps each step's local error below rtol |x| + atol with atol = rtol * nominal

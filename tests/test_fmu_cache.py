@@ -14,7 +14,7 @@ from fmu_cache import builder_files, fmi3_targets
 
 from flexlink.build.python_fmu import build_python_fmu
 from flexlink.catalog import MODELS
-from flexlink.build.native import build_native_fmu, build_native_fmu_fmi3
+from flexlink.build.native import build_native_fmu
 from c_host import compile_host
 from flexlink.paths import CHECKOUT
 
@@ -27,7 +27,7 @@ def members(fmu: Path) -> dict[str, bytes]:
 
 
 def test_a_fresh_fmi3_build_is_the_cached_fmu_byte_for_byte(fmi3_fmus, tmp_path):
-    fresh = build_native_fmu_fmi3(MODEL, tmp_path, fmi3_targets(MODEL))
+    fresh = build_native_fmu(MODEL, tmp_path, "3.0", fmi3_targets(MODEL))
     assert fresh.read_bytes() == fmi3_fmus[MODEL].read_bytes()
 
 
@@ -43,7 +43,7 @@ def test_a_fresh_host_is_the_cached_host(host, tmp_path):
 
 def test_the_digest_covers_the_builders_sources_and_templates():
     covered = set(builder_files())
-    builders = {Path(inspect.getsourcefile(f)) for f in (build_python_fmu, build_native_fmu, build_native_fmu_fmi3)}
+    builders = {Path(inspect.getsourcefile(f)) for f in (build_python_fmu, build_native_fmu)}
     models = {Path(inspect.getsourcefile(MODELS[m])) for m in MODELS}
     # the C sources of the FMUs and the host, and the slave template, wherever they live
     tracked = subprocess.run(["git", "ls-files", "--", "src", "native", "fmus", "dev"], cwd=CHECKOUT,

@@ -17,7 +17,7 @@ from host_support import table as host_table
 from pulse_cases import pulse_scenario
 from shared_cases import CASES, case, cvode_errors, input_table
 
-from flexlink.catalog import MODELS
+from flexlink.catalog import CATALOG, MODELS
 
 @pytest.mark.parametrize("model", sorted(MODELS))
 def test_validate_fmu_reports_nothing(model, native_fmus):
@@ -128,7 +128,7 @@ def test_host_rk4_is_the_rk4_recursion_of_the_python_model(model, host, unpacked
     the host's result is held against the same RK4 recursion in Python."""
     scenario = me_scenario(model, unpacked)
     times, outputs = host_table(run_host(host, scenario, "me", tmp_path), model)
-    pulse, _ = case(f"{model.removeprefix('flexlink_')}_pulse", model)
+    pulse, _ = case(f"{CATALOG[model].case_prefix}_pulse", model)
     assert_same_recursion(outputs, python_solution(model, pulse, times, rk4))
 
 

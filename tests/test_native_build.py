@@ -13,7 +13,7 @@ from fmpy import read_model_description, simulate_fmu
 from fmpy.build import build_platform_binary
 from fmpy.validation import validate_fmu
 
-from flexlink.catalog import MODELS
+from flexlink.catalog import CATALOG, MODELS
 from flexlink.inputs.signals import input_table
 from flexlink.build.native import native_identifier
 from c_host import unpack
@@ -44,7 +44,7 @@ def test_validates_and_describes_a_self_contained_fmu(model, native_fmus):
     with zipfile.ZipFile(fmu) as archive:
         names = set(archive.namelist())
     sources = description.buildConfigurations[0].sourceFileSets[0].sourceFiles
-    assert {"fmi2.c", "interface.c", "linalg.c", f"{model.removeprefix('flexlink_')}.c"} <= set(sources)
+    assert {"fmi2.c", "interface.c", "linalg.c", *CATALOG[model].native_sources} <= set(sources)
     assert {f"sources/{name}" for name in sources} <= names
     assert f"binaries/linux64/{cosim.modelIdentifier}.so" in names
 

@@ -1,4 +1,6 @@
-"""flexlink-fmu: flexible-link manipulator models as FMI 2.0 co-simulation FMUs."""
+"""flexlink-fmu: flexible-link manipulator models as nine FMUs: per model a pythonfmu FMU
+(FMI 2.0 co-simulation) and native C FMUs in FMI 2.0 and 3.0 (co-simulation and Model
+Exchange)."""
 
 __version__ = "0.1.0"  # the one place the version is kept (pyproject.toml reads it)
 # what every modelDescription shows its users (author and licence are pyproject.toml's)

@@ -1,24 +1,29 @@
-"""The models this project ships, by FMU model identifier, and how an FMU is recognised as
-one of them."""
-import re
+"""The models this project ships: the one map, by FMU model identifier, that the builds, the
+harness's reference solver and the tests read. Adding a model is one entry here."""
+from __future__ import annotations
+
+from dataclasses import dataclass
 
 from .runtime.amm import TLFMAmm
+from .runtime.model import Model
 from .runtime.slfm import SLFM
 from .runtime.tlfm_decoupled import TLFMDecoupled
 
-MODELS = {model.interface.model_identifier: model for model in (SLFM, TLFMDecoupled, TLFMAmm)}
 
-GENERATION_TOOL_PREFIX = "flexlink-fmu"  # the generationTool of both of our backends
+@dataclass(frozen=True)
+class Entry:
+    """One model: its runtime class (whose interface every FMU variant of it has), the C
+    files of its native variant (in native/models/, beside the shared framework) and the
+    prefix of its harness cases (harness/<prefix>_pulse, ..._square)."""
+
+    model: type[Model]
+    native_sources: tuple[str, ...]
+    case_prefix: str
 
 
-def identifier_matches(identifier: str | None, model: str) -> bool:
-    if identifier is None:
-        return False
-    return identifier == model or re.fullmatch(re.escape(model) + r"_[A-Za-z0-9]+", identifier) is not None
-
-
-def our_model(identifier: str, generation_tool: str | None) -> str | None:
-    """Our model identifier when this project built the FMU, else None."""
-    if not (generation_tool or "").startswith(GENERATION_TOOL_PREFIX):
-        return None
-    return next((m for m in MODELS if identifier_matches(identifier, m)), None)
+CATALOG = {entry.model.interface.model_identifier: entry for entry in (
+    Entry(SLFM, ("slfm.c",), "slfm"),
+    Entry(TLFMDecoupled, ("tlfm_decoupled.c",), "tlfm_decoupled"),
+    Entry(TLFMAmm, ("tlfm_amm.c",), "tlfm_amm"),
+)}
+MODELS = {identifier: entry.model for identifier, entry in CATALOG.items()}

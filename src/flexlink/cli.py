@@ -20,8 +20,7 @@ class UsageError(Exception):
 
 def _build(args) -> int:
     from .build import build_all
-    for fmu in build_all(Path(args.out), args.model):
-        print(f"built {fmu}")
+    build_all(Path(args.out), args.model, progress=lambda line: print(line, flush=True))
     return 0
 
 

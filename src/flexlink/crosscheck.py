@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .catalog import MODELS
+from .catalog import CATALOG, MODELS
 from .paths import HARNESS
 
 TOOL = "flexlink"
@@ -37,14 +37,14 @@ INTERFACES = {"cs": ("coSimulation", "Co-Simulation"), "me": ("modelExchange", "
 
 def case_of(model: str) -> Path:
     """The bundled case whose input and reference go with a model's FMUs."""
-    return HARNESS / f"{model.removeprefix('flexlink_')}_pulse"
+    return HARNESS / f"{CATALOG[model].case_prefix}_pulse"
 
 
 def build_fmus(out: Path) -> dict[tuple[str, str], Path]:
     """(FMI version, model) -> every native FMU, built for all its platforms into `out`."""
-    from .build import build_native_fmu, build_native_fmu_fmi3
-    fmus = {("2.0", m): build_native_fmu(m, out / "native") for m in MODELS}
-    return fmus | {("3.0", m): build_native_fmu_fmi3(m, out / "fmi3") for m in MODELS}
+    from .build.native import STANDARDS, build_native_fmu
+    return {(version, m): build_native_fmu(m, out / standard.folder, version)
+            for version, standard in STANDARDS.items() for m in MODELS}
 
 
 def dist_fmus(dist: Path) -> dict[tuple[str, str], Path]:

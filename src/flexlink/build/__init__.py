@@ -1,20 +1,26 @@
-"""Building the FMUs: `flexlink build` and everything that needs an FMU built.
+"""Building the FMUs: `flexlink build` and everything else that needs an FMU built.
 
 - python_fmu: the pythonfmu FMUs (FMI 2.0 co-simulation), from slave.py.in and the runtime;
 - native: the native C FMUs (FMI 2.0 and FMI 3.0, each Model Exchange and co-simulation),
   from native/ and the generated interface files;
 - toolchain: the C compilers of every platform;
-- model_description: the modelDescription.xml of every FMU, from the model's interface.
+- model_description: the modelDescription.xml of every FMU, both standards, from the model's
+  interface.
 """
 from __future__ import annotations
 
+import tempfile
+import time
+import zipfile
 from collections.abc import Callable
 from functools import partial
 from pathlib import Path
 
 from ..catalog import MODELS
-from .native import build_native_fmu, build_native_fmu_fmi3, native_identifier
+from .native import (STANDARDS, binary_entry, build_native_fmu, native_identifier, platforms_for,
+                     stage_sources)
 from .python_fmu import build_python_fmu
+from .toolchain import host_target
 
 
 def fmu_builders(out_dir: Path) -> dict[str, Callable[[], Path]]:
@@ -24,20 +30,70 @@ def fmu_builders(out_dir: Path) -> dict[str, Callable[[], Path]]:
     fmi3/<model identifier>."""
     out_dir = Path(out_dir)
     builders = {m: partial(build_python_fmu, m, out_dir / "python") for m in MODELS}
-    builders |= {native_identifier(m): partial(build_native_fmu, m, out_dir / "native") for m in MODELS}
-    builders |= {f"fmi3/{native_identifier(m)}": partial(build_native_fmu_fmi3, m, out_dir / "fmi3")
-                 for m in MODELS}
+    for standard in STANDARDS.values():
+        prefix = "" if standard.version == "2.0" else f"{standard.folder}/"
+        builders |= {f"{prefix}{native_identifier(m)}": partial(build_native_fmu, m, out_dir / standard.folder,
+                                                                standard.version) for m in MODELS}
     return builders
 
 
-def build_all(out_dir: Path, identifiers: list[str] | None = None) -> list[Path]:
-    """The named FMUs (all nine by default); an unknown name raises UnknownModel first."""
+def _what(name: str) -> str:
+    """What building the FMU `name` compiles, for the progress lines."""
+    if name in MODELS:
+        return "pythonfmu, nothing to compile"
+    standard = STANDARDS["3.0" if name.startswith(f"{STANDARDS['3.0'].folder}/") else "2.0"]
+    return f"FMI {standard.version}, binaries for {', '.join(standard.platforms)}"
+
+
+def build_all(out_dir: Path, identifiers: list[str] | None = None,
+              progress: Callable[[str], None] | None = None) -> list[Path]:
+    """The named FMUs (all nine by default); an unknown name raises UnknownModel first.
+    `progress` gets one line before each FMU and one after it (with its time and the time
+    so far)."""
     builders = fmu_builders(out_dir)
     unknown = [name for name in identifiers or [] if name not in builders]
     if unknown:
         raise UnknownModel(f"unknown model {unknown[0]!r}; valid: {', '.join(builders)}")
-    return [builders[name]() for name in identifiers or builders]
+    names = identifiers or list(builders)
+    report = progress or (lambda line: None)
+    built, start = [], time.monotonic()
+    for number, name in enumerate(names, 1):
+        report(f"[{number}/{len(names)}] {name} ({_what(name)}) ...")
+        began = time.monotonic()
+        built.append(builders[name]())
+        report(f"[{number}/{len(names)}] built {built[-1]} in {time.monotonic() - began:.1f} s "
+               f"({time.monotonic() - start:.0f} s so far)")
+    return built
 
 
 class UnknownModel(ValueError):
     """A model identifier that is not one of the FMUs this project builds."""
+
+
+def _carries(fmu: Path, guid: str, entry: str) -> bool:
+    """Whether `fmu` is a readable FMU with that GUID and that binary."""
+    try:
+        with zipfile.ZipFile(fmu) as archive:
+            description = archive.read("modelDescription.xml").decode()
+            return f'guid="{guid}"' in description and entry in archive.namelist()
+    except (OSError, KeyError, zipfile.BadZipFile, UnicodeDecodeError):
+        return False
+
+
+def sweep_fmu(model: str, variant: str, folder: Path, dist: Path = Path("dist")) -> Path:
+    """The FMU a sweep of `model` runs on this machine. For the native variant: the one in
+    `dist` (what `flexlink build` wrote) when its sources are the current ones (its GUID is
+    their hash) and it carries this machine's binary; otherwise one built into `folder`
+    with this machine's binary only (no cross compiling). The pythonfmu variant compiles
+    nothing and is built into `folder`."""
+    if variant == "python":
+        return build_python_fmu(model, folder)
+    standard = STANDARDS["2.0"]
+    platforms = platforms_for(standard, (host_target(),))
+    with tempfile.TemporaryDirectory(prefix="flexlink_sources_") as tmp:
+        guid, _ = stage_sources(model, Path(tmp), standard)
+    identifier = native_identifier(model)
+    built = Path(dist) / standard.folder / f"{identifier}.fmu"
+    if all(_carries(built, guid, binary_entry(standard, p, identifier)) for p in platforms):
+        return built
+    return build_native_fmu(model, folder, standard.version, (host_target(),))

@@ -1,7 +1,9 @@
-"""Build the native (C99) FMUs into dist/native/.
+"""Build the native (C99) FMUs: FMI 2.0 into dist/native/, FMI 3.0 into dist/fmi3/, each
+with Model Exchange and co-simulation.
 
-Each FMU is the shared framework (native/framework) plus one model file
-(native/models/<model>.c) plus two files generated here from the model's interface:
+Each FMU is the shared framework (native/framework: the version-neutral core and the
+adapters of its FMI version) plus the model's files (native/models/, as the catalog lists
+them) plus two files generated here from the model's interface:
 `interface.h` (model identifier, GUID, variable count, one IDX_<name> per variable) and
 `interface.c` (the variable table: value references, names, types, causality, variability,
 start values; the parameter rules the framework checks with the messages of the Python
@@ -11,36 +13,61 @@ names, value references and parameter checks: a user swaps one for the other wit
 rewiring. Only the model identifier differs (`<id>_native`), because two FMUs
 with one identifier could not be told apart in one process or one folder.
 
-The zip holds binaries for linux64, win64 and darwin64 (universal: x86_64 and arm64), all
-sources under sources/ and a modelDescription with <SourceFiles>, so `fmpy compile` rebuilds
-it on any other platform. The compilers are in flexlink.build.toolchain.
+The zip holds a binary for every platform of its standard (FMI 2.0: linux64, win64 and
+darwin64, universal x86_64 and arm64; FMI 3.0: every platform tuple of TARGETS), or for the
+`targets` asked for; all sources under sources/ and, so that `fmpy compile` or any importer
+rebuilds it on another platform, their list (FMI 2.0: <SourceFiles> in the
+modelDescription; FMI 3.0: sources/buildDescription.xml). The GUID (FMI 3.0: the
+instantiation token) is a hash of the sources and the modelDescription. The compilers are in
+flexlink.build.toolchain.
 """
 from __future__ import annotations
 
 import math
 import shutil
 import tempfile
-from concurrent.futures import ThreadPoolExecutor
 import zipfile
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 
 import fmpy
 
-from ..catalog import MODELS
-from .model_description import deterministic_guid, model_description, model_description_fmi3
+from ..catalog import CATALOG
 from ..paths import NATIVE
 from ..runtime.interface import TIME_VALUE_REFERENCE, ModelInterface, Variable
+from .model_description import deterministic_guid, model_description
 from .toolchain import TARGETS, compile_native, compile_universal
 
 FRAMEWORK = NATIVE / "framework"
 MODELS_DIR = NATIVE / "models"
 FMI_HEADERS = Path(fmpy.__file__).parent / "c-code"
 GENERATION_TOOL = "flexlink-fmu (native C99 backend)"
-# FMI 2.0 platform folder -> the targets of its binary (two: a universal macOS binary)
-FMI2_PLATFORMS = {"linux64": ("x86_64-linux",), "win64": ("x86_64-windows",),
-                  "darwin64": ("x86_64-darwin", "aarch64-darwin")}
 PLACEHOLDER_GUID = "{00000000-0000-0000-0000-000000000000}"
-FMI3_LAYER = "fmi3.c"  # only in the FMI 3.0 FMUs
+
+
+@dataclass(frozen=True)
+class NativeStandard:
+    """What the native FMUs of one FMI version carry."""
+
+    version: str
+    folder: str  # the build's subfolder: dist/<folder>/<id>_native.fmu
+    # binaries/<platform>/ -> the targets of its binary (more than one: a universal binary)
+    platforms: dict[str, tuple[str, ...]]
+    adapters: tuple[str, ...]  # framework files of this version only (the rest is shared)
+    fmi_headers: str | None    # fmpy's FMI headers (glob) copied into sources/, if any
+    build_description: bool    # sources/buildDescription.xml (FMI 3.0's list of sources)
+
+
+STANDARDS = {standard.version: standard for standard in (
+    NativeStandard("2.0", "native", {"linux64": ("x86_64-linux",), "win64": ("x86_64-windows",),
+                                     "darwin64": ("x86_64-darwin", "aarch64-darwin")},
+                   adapters=(), fmi_headers=None, build_description=False),
+    NativeStandard("3.0", "fmi3", {target: (target,) for target in TARGETS},
+                   adapters=("fmi3.c",), fmi_headers="fmi2*.h", build_description=True),
+)}
+FMI2_PLATFORMS = STANDARDS["2.0"].platforms
+
 
 _C_ENUMS = {
     "type": {"Real": "TYPE_REAL", "Integer": "TYPE_INTEGER"},
@@ -48,16 +75,6 @@ _C_ENUMS = {
     "variability": {v: f"VARIABILITY_{v.upper()}" for v in ("fixed", "tunable", "continuous",
                                                              "discrete")},
 }
-
-
-def native_identifier(model_identifier: str) -> str:
-    """The native variant's FMU model identifier (a C identifier, distinct from pythonfmu's)."""
-    return f"{model_identifier}_native"
-
-
-def model_source(model_identifier: str) -> Path:
-    """native/models/<model>.c: the identifier without its `flexlink_` prefix."""
-    return MODELS_DIR / f"{model_identifier.removeprefix('flexlink_')}.c"
 
 
 def _ordered(interface: ModelInterface) -> list[Variable]:
@@ -140,72 +157,50 @@ def interface_table(interface: ModelInterface) -> str:
             f"const int input_index[N_INPUTS] = {_index_list(v.name for v in interface.inputs)};\n")
 
 
-def _hand_written_sources(model_identifier: str, fmi3: bool) -> list[Path]:
-    source = model_source(model_identifier)
-    if not source.exists():
-        raise FileNotFoundError(f"{model_identifier} has no native model file {source}")
-    framework = [p for p in sorted(FRAMEWORK.glob("*.[ch]")) if fmi3 or p.name != FMI3_LAYER]
-    return framework + [source]
+def native_identifier(model_identifier: str) -> str:
+    """The native variant's FMU model identifier (a C identifier, distinct from pythonfmu's)."""
+    return f"{model_identifier}_native"
 
 
-def stage_sources(model_identifier: str, sources: Path, fmi3: bool = False) -> tuple[str, list[str]]:
+def _hand_written_sources(model_identifier: str, standard: NativeStandard) -> list[Path]:
+    """The shared framework, this standard's adapters and the model's files (the catalog's)."""
+    others = {name for s in STANDARDS.values() if s is not standard for name in s.adapters}
+    framework = [p for p in sorted(FRAMEWORK.glob("*.[ch]")) if p.name not in others]
+    model = [MODELS_DIR / name for name in CATALOG[model_identifier].native_sources]
+    missing = [p for p in model if not p.exists()]
+    if missing:
+        raise FileNotFoundError(f"{model_identifier} has no native model file {missing[0]}")
+    headers = sorted(FMI_HEADERS.glob(standard.fmi_headers)) if standard.fmi_headers else []
+    return framework + model + headers
+
+
+def native_model_description(model_identifier: str, standard: NativeStandard, guid: str,
+                             c_files: list[str]) -> bytes:
+    return model_description(CATALOG[model_identifier].model.interface, standard.version, token=guid,
+                             model_identifier=native_identifier(model_identifier),
+                             generation_tool=GENERATION_TOOL, needs_execution_tool=False,
+                             source_files=c_files, model_exchange=True)
+
+
+def stage_sources(model_identifier: str, sources: Path, standard: NativeStandard = STANDARDS["2.0"]
+                  ) -> tuple[str, list[str]]:
     """Write every C source of one FMU flat into `sources`; returns (GUID, .c file names).
-    An FMI 2.0 FMU's sources leave out the FMI 3.0 layer; an FMI 3.0 FMU's carry it and the
-    FMI 2.0 headers it is built on."""
-    interface = MODELS[model_identifier].interface
+    The GUID hashes every file and the modelDescription (with a placeholder GUID), so it
+    changes exactly when the FMU's sources or description do."""
+    interface = CATALOG[model_identifier].model.interface
     identifier = native_identifier(model_identifier)
     sources.mkdir(parents=True, exist_ok=True)
-    for path in _hand_written_sources(model_identifier, fmi3) + (
-            sorted(FMI_HEADERS.glob("fmi2*.h")) if fmi3 else []):
+    for path in _hand_written_sources(model_identifier, standard):
         shutil.copy2(path, sources / path.name)
     (sources / "interface.c").write_text(interface_table(interface))
     c_files = sorted(p.name for p in sources.glob("*.c"))
-    if fmi3:
+    if standard.build_description:
         (sources / "buildDescription.xml").write_bytes(build_description(identifier, c_files))
-        description = model_description_fmi3(interface, token=PLACEHOLDER_GUID, model_identifier=identifier,
-                                             generation_tool=GENERATION_TOOL)
-    else:
-        description = model_description(interface, guid=PLACEHOLDER_GUID, model_identifier=identifier,
-                                         generation_tool=GENERATION_TOOL, needs_execution_tool=False,
-                                         source_files=c_files, model_exchange=True)
+    description = native_model_description(model_identifier, standard, PLACEHOLDER_GUID, c_files)
     guid = deterministic_guid(*[(sources / name).read_bytes()
                                 for name in sorted(p.name for p in sources.iterdir())], description)
     (sources / "interface.h").write_text(interface_header(interface, identifier, guid))
     return guid, c_files
-
-
-def platform_binary(platform: str, identifier: str) -> str:
-    """The zip entry of one FMI 2.0 platform's binary."""
-    return f"binaries/{platform}/{identifier}{TARGETS[FMI2_PLATFORMS[platform][0]].library_suffix}"
-
-
-def compile_binary(sources: Path, c_files: list[str], binary: Path, platform: str = "linux64") -> Path:
-    """One FMI 2.0 platform's binary, every warning an error; it needs only the C library."""
-    files, include = [sources / name for name in c_files], (sources, FMI_HEADERS)
-    targets = FMI2_PLATFORMS[platform]
-    if len(targets) > 1:
-        return compile_universal(targets, files, binary, include)
-    return compile_native(targets[0], files, binary, include)
-
-
-def build_native_fmu(model_identifier: str, out_dir: Path) -> Path:
-    """Generate, compile and zip one native FMI 2.0 FMU (ME and CS); returns its path."""
-    interface = MODELS[model_identifier].interface
-    identifier = native_identifier(model_identifier)
-    with tempfile.TemporaryDirectory(prefix="flexlink_native_") as tmp:
-        sources = Path(tmp) / "sources"
-        guid, c_files = stage_sources(model_identifier, sources)
-        xml = model_description(interface, guid=guid, model_identifier=identifier,
-                                generation_tool=GENERATION_TOOL, needs_execution_tool=False,
-                                source_files=c_files, model_exchange=True)
-        entries = {"modelDescription.xml": xml}
-        binaries = {platform: Path(tmp) / platform_binary(platform, identifier)
-                    for platform in FMI2_PLATFORMS}
-        with ThreadPoolExecutor() as pool:  # the compilers run as processes, side by side
-            list(pool.map(lambda p: compile_binary(sources, c_files, binaries[p], p), binaries))
-        entries.update({platform_binary(p, identifier): binaries[p].read_bytes() for p in binaries})
-        entries.update({f"sources/{p.name}": p.read_bytes() for p in sorted(sources.iterdir())})
-    return _write_zip(Path(out_dir) / f"{identifier}.fmu", entries)
 
 
 def build_description(identifier: str, c_files: list[str]) -> bytes:
@@ -217,30 +212,59 @@ def build_description(identifier: str, c_files: list[str]) -> bytes:
             "  </BuildConfiguration>\n</fmiBuildDescription>\n").encode()
 
 
-def build_native_fmu_fmi3(model_identifier: str, out_dir: Path, targets=None) -> Path:
-    """The same model as an FMI 3.0 FMU (ME and CS), dist/fmi3/<id>_native.fmu, with a
-    binary for every FMI 3.0 platform tuple of TARGETS (or only `targets`: the tests build
-    the cross-compiled binaries of one model). The binaries also export the FMI 2.0
-    functions that fmi3.c is built on."""
-    interface = MODELS[model_identifier].interface
-    identifier = native_identifier(model_identifier)
-    with tempfile.TemporaryDirectory(prefix="flexlink_native3_") as tmp:
-        sources = Path(tmp) / "sources"
-        token, c_files = stage_sources(model_identifier, sources, fmi3=True)
-        files, include = [sources / name for name in c_files], (sources, FMI_HEADERS)
-        binaries = {target: Path(tmp) / fmi3_binary(target, identifier) for target in targets or TARGETS}
-        with ThreadPoolExecutor() as pool:  # the compilers run as processes, side by side
-            list(pool.map(lambda t: compile_native(t, files, binaries[t], include), binaries))
-        entries = {"modelDescription.xml": model_description_fmi3(
-            interface, token=token, model_identifier=identifier, generation_tool=GENERATION_TOOL)}
-        entries.update({fmi3_binary(t, identifier): binaries[t].read_bytes() for t in binaries})
-        entries.update({f"sources/{p.name}": p.read_bytes() for p in sorted(sources.iterdir())})
-    return _write_zip(Path(out_dir) / f"{identifier}.fmu", entries)
+def binary_entry(standard: NativeStandard, platform_name: str, identifier: str) -> str:
+    """The zip entry of one platform's binary."""
+    suffix = TARGETS[standard.platforms[platform_name][0]].library_suffix
+    return f"binaries/{platform_name}/{identifier}{suffix}"
+
+
+def platform_binary(platform_name: str, identifier: str) -> str:
+    """The zip entry of one FMI 2.0 platform's binary."""
+    return binary_entry(STANDARDS["2.0"], platform_name, identifier)
 
 
 def fmi3_binary(target: str, identifier: str) -> str:
     """The zip entry of one FMI 3.0 platform tuple's binary."""
-    return f"binaries/{target}/{identifier}{TARGETS[target].library_suffix}"
+    return binary_entry(STANDARDS["3.0"], target, identifier)
+
+
+def compile_binary(sources: Path, c_files: list[str], binary: Path, targets: tuple[str, ...]) -> Path:
+    """One platform's binary, every warning an error; it needs only the C library."""
+    files, include = [sources / name for name in c_files], (sources, FMI_HEADERS)
+    if len(targets) > 1:
+        return compile_universal(targets, files, binary, include)
+    return compile_native(targets[0], files, binary, include)
+
+
+def platforms_for(standard: NativeStandard, targets=None) -> dict[str, tuple[str, ...]]:
+    """The standard's platforms that run on any of `targets` (default: all of them); a
+    universal macOS binary keeps both its slices."""
+    if targets is None:
+        return dict(standard.platforms)
+    unknown = [t for t in targets if t not in TARGETS]
+    if unknown:
+        raise ValueError(f"unknown target {unknown[0]!r}; valid: {', '.join(TARGETS)}")
+    return {p: ts for p, ts in standard.platforms.items() if set(ts) & set(targets)}
+
+
+def build_native_fmu(model_identifier: str, out_dir: Path, standard: str = "2.0",
+                     targets=None) -> Path:
+    """Generate, compile and zip one native FMU (Model Exchange and co-simulation) of FMI
+    version `standard` ("2.0" or "3.0") into out_dir; returns its path. `targets` (keys of
+    TARGETS) limits the binaries to the platforms that run on them, e.g. ("x86_64-linux",)."""
+    std = STANDARDS[standard]
+    identifier = native_identifier(model_identifier)
+    platforms = platforms_for(std, targets)
+    with tempfile.TemporaryDirectory(prefix="flexlink_native_") as tmp:
+        sources = Path(tmp) / "sources"
+        guid, c_files = stage_sources(model_identifier, sources, std)
+        binaries = {p: Path(tmp) / binary_entry(std, p, identifier) for p in platforms}
+        with ThreadPoolExecutor() as pool:  # the compilers run as processes, side by side
+            list(pool.map(lambda p: compile_binary(sources, c_files, binaries[p], platforms[p]), platforms))
+        entries = {"modelDescription.xml": native_model_description(model_identifier, std, guid, c_files)}
+        entries.update({binary_entry(std, p, identifier): binaries[p].read_bytes() for p in platforms})
+        entries.update({f"sources/{p.name}": p.read_bytes() for p in sorted(sources.iterdir())})
+    return _write_zip(Path(out_dir) / f"{identifier}.fmu", entries)
 
 
 def _write_zip(path: Path, entries: dict[str, bytes]) -> Path:

@@ -43,7 +43,7 @@ def _replace_model_description(fmu: Path, model_identifier: str, interface) -> N
                    if name != "modelDescription.xml"}
     sources = [entries[name] for name in entries if name.startswith("resources/")
                and name.endswith((".py", ".txt"))]
-    xml = model_description(interface, guid=deterministic_guid(*sources),
+    xml = model_description(interface, "2.0", token=deterministic_guid(*sources),
                             model_identifier=model_identifier,
                             generation_tool="flexlink-fmu (pythonfmu 0.7.0 backend)",
                             needs_execution_tool=True, log_categories=LOG_CATEGORIES)

@@ -4,15 +4,23 @@
 program) for one of TARGETS, with every warning an error. x86_64-linux uses the machine's
 gcc, the compiler the rest of the tests (valgrind, `fmpy compile`) already use. Every other
 target uses `zig cc` from the `ziglang` wheel on PyPI: one pip-installed clang that carries
-the C libraries and linkers of Windows (MinGW-w64 against the UCRT), macOS (libSystem stubs,
-no SDK needed) and Linux on ARM, so `pip install` alone gives a machine every cross
-compiler; Debian's mingw-w64 and gcc-aarch64-linux-gnu have no macOS counterpart.
+the C libraries and linkers of Windows (MinGW-w64), macOS (libSystem stubs, no SDK needed)
+and Linux on ARM, so `pip install` alone gives a machine every cross compiler.
+
+Windows is the exception when Debian's mingw-w64 gcc (`x86_64-w64-mingw32-gcc`, package
+gcc-mingw-w64-x86-64) is installed: zig compiles its MinGW-w64 C runtime from source on a
+cold cache, about 100 s of CPU, the largest part of a first build (docs/benchmarks.md);
+Debian's comes prebuilt. zig runs with its working directory outside the checkout: with
+its own library folder under the working directory (a venv in the checkout), zig missed its
+cache on every call and rebuilt that runtime each time.
 
 A macOS binary that loads on Intel and Apple-silicon Macs is a universal ("fat") Mach-O
 file: `universal_binary` joins the x86_64 and arm64 slices (what Apple's `lipo` does).
 """
 from __future__ import annotations
 
+import platform
+import shutil
 import struct
 import subprocess
 import sys
@@ -26,6 +34,7 @@ class Target:
     name: str                # <architecture>-<system>, as the FMI 3.0 platform tuples
     zig_target: str | None   # `zig cc -target ...`; None: the machine's gcc
     library_suffix: str
+    gcc: str | None = None   # a system cross gcc preferred to zig when it is installed
 
     @property
     def system(self) -> str:
@@ -35,7 +44,7 @@ class Target:
 TARGETS = {target.name: target for target in (
     Target("x86_64-linux", None, ".so"),
     Target("aarch64-linux", "aarch64-linux-gnu", ".so"),
-    Target("x86_64-windows", "x86_64-windows-gnu", ".dll"),
+    Target("x86_64-windows", "x86_64-windows-gnu", ".dll", gcc="x86_64-w64-mingw32-gcc"),
     # oldest macOS that loads the binary (zig's default is its newest): 10.15 on Intel,
     # 11.0 (the first release) on Apple silicon
     Target("x86_64-darwin", "x86_64-macos.10.15", ".dylib"),
@@ -46,6 +55,9 @@ WARNINGS_AS_ERRORS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Wer
 # hidden by default: only what the sources mark for export (the fmi2 functions) is exported
 SHARED = ["-shared", "-fPIC", "-fvisibility=hidden"]
 ZIG_EXTRA = ["-g0", "-s"]  # no debug information or PDB: they hold build paths and a random id
+# mingw-w64's ld: no time stamp and a fixed image base (by default derived from the output
+# path), so the same sources give the same DLL; libgcc linked in, so it needs no libgcc DLL
+MINGW_EXTRA = ["-s", "-static-libgcc", "-Wl,--no-insert-timestamp,--disable-auto-image-base"]
 
 
 class CompileError(Exception):
@@ -59,7 +71,18 @@ class CompileError(Exception):
 def compiler(target: Target) -> list[str]:
     if target.zig_target is None:
         return ["gcc"]
+    if target.gcc and shutil.which(target.gcc):
+        return [target.gcc, *MINGW_EXTRA]
     return [sys.executable, "-m", "ziglang", "cc", "-target", target.zig_target, *ZIG_EXTRA]
+
+
+def host_target() -> str:
+    """The TARGETS key of this machine (the one binary a sweep on it needs)."""
+    machine = {"amd64": "x86_64", "arm64": "aarch64"}.get(platform.machine().lower(), platform.machine().lower())
+    name = f"{machine}-{platform.system().lower()}"
+    if name not in TARGETS:
+        raise ValueError(f"this machine ({name}) is none of the native FMUs' platforms: {', '.join(TARGETS)}")
+    return name
 
 
 def _system_flags(target: Target, out: Path, shared: bool) -> list[str]:
@@ -84,10 +107,12 @@ def compile_native(target: str, sources, out: Path, include_dirs=(), shared: boo
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     command = (compiler(spec) + WARNINGS_AS_ERRORS + (SHARED if shared else [])
-               + _system_flags(spec, out, shared) + [f"-I{d}" for d in include_dirs]
-               + ["-o", str(out)] + [str(s) for s in sources] + _libraries(spec, libraries))
+               + _system_flags(spec, out, shared) + [f"-I{Path(d).resolve()}" for d in include_dirs]
+               + ["-o", str(out.resolve())] + [str(Path(s).resolve()) for s in sources]
+               + _libraries(spec, libraries))
     try:
-        result = subprocess.run(command, capture_output=True, text=True)
+        # absolute paths and a working directory outside the checkout: see the module docstring
+        result = subprocess.run(command, capture_output=True, text=True, cwd=tempfile.gettempdir())
     except FileNotFoundError as error:  # no gcc on PATH
         raise CompileError(target, out, 127, f"{command[0]}: {error.strerror}") from None
     if result.returncode != 0:

@@ -14,6 +14,8 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from ..catalog import MODELS
+from ..runtime.amm import TLFMAmm
+from ..runtime.model import LinearModel
 from .scenario import Scenario
 from ..inputs.signals import input_table, sampled_inputs
 
@@ -32,8 +34,8 @@ class ContinuousModel:
     jacobian: Callable | None = None
 
 
-def _linear(model_class, state_space, parameters) -> ContinuousModel:
-    a, b = state_space(parameters)
+def _linear(model_class, parameters) -> ContinuousModel:
+    a, b = model_class(parameters).state_space()
     names = tuple(v.name for v in model_class.interface.outputs)
     if len(names) != a.shape[0]:
         raise ValueError(f"{model_class.interface.model_identifier}: outputs are not the states")
@@ -42,23 +44,12 @@ def _linear(model_class, state_space, parameters) -> ContinuousModel:
                            method="DOP853", rtol=1e-12, atol=1e-14, jacobian=lambda t, x, u: a)
 
 
-def _slfm(parameters):
-    from ..runtime.slfm import SLFM, state_space
-    return _linear(SLFM, state_space, parameters)
-
-
-def _tlfm_decoupled(parameters):
-    from ..runtime.tlfm_decoupled import TLFMDecoupled, state_space
-    return _linear(TLFMDecoupled, state_space, parameters)
-
-
 def _tlfm_amm(parameters):
     """The AMM's equations of motion (2.48) assembled densely, B(q) q_ddot = [tau; 0] - h -
     [0; K delta + D delta_dot] with the model's B(q) and h(q, q_dot) (the functions the
     tests check against a sympy Lagrangian) and numpy's solver, for the inertia model the
     parameters select. Neither the FMU's integrator (runtime/rk.py) nor its reduced
     right-hand side (the `derivative` the FMUs step) is used."""
-    from ..runtime.amm import TLFMAmm
     model = TLFMAmm(parameters)
     dynamics = model.dynamics
     observed = model.observed_names()
@@ -78,13 +69,16 @@ def _tlfm_amm(parameters):
                            method="DOP853", rtol=1e-11, atol=1e-13)
 
 
-CONTINUOUS = {"flexlink_slfm": _slfm, "flexlink_tlfm_decoupled": _tlfm_decoupled,
-              "flexlink_tlfm_amm": _tlfm_amm}
-
-
 def continuous_model(model: str, start_values: dict[str, float]) -> ContinuousModel:
-    parameters = {**MODELS[model].interface.defaults(), **start_values}
-    return CONTINUOUS[model](parameters)
+    """The catalog's model as equations for solve_ivp: a linear model's state space, or the
+    AMM's equations of motion."""
+    model_class = MODELS[model]
+    parameters = {**model_class.interface.defaults(), **start_values}
+    if issubclass(model_class, LinearModel):
+        return _linear(model_class, parameters)
+    if issubclass(model_class, TLFMAmm):
+        return _tlfm_amm(parameters)
+    raise ValueError(f"{model}: the reference solver has no equations for {model_class.__name__}")
 
 
 def _segments(u: np.ndarray) -> list[tuple[int, int]]:

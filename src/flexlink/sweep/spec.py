@@ -213,17 +213,14 @@ def _named_fmu(path, table) -> FmuSource:
 
 
 def build_fmu(spec: SweepSpec, folder: Path) -> SweepSpec:
-    """The spec with its model-named FMU built into `folder` (a spec that names a file is
-    returned as it is)."""
+    """The spec with its model-named FMU: dist/'s when its sources are the current ones,
+    else built into `folder` for this machine (a spec that names a file is returned as it
+    is)."""
     source = spec.fmu
     if source.path is not None:
         return spec
-    if source.variant == "native":
-        from ..build.native import build_native_fmu
-        fmu = build_native_fmu(source.model, folder)
-    else:
-        from ..build.python_fmu import build_python_fmu
-        fmu = build_python_fmu(source.model, folder)
+    from ..build import sweep_fmu  # this machine's binary only; dist/'s FMU if its sources match
+    fmu = sweep_fmu(source.model, source.variant, folder)
     built = read_fmu(fmu, where=at_key(spec.path, "fmu", "model"))
     return replace(spec, fmu=replace(built, variant=source.variant))
 
