@@ -1,7 +1,9 @@
 """The models this project ships: the one map, by FMU model identifier, that the builds, the
-harness's reference solver and the tests read. Adding a model is one entry here."""
+harness's reference solver and the tests read (adding a model is one entry here); and how an
+FMU is recognised as one of them."""
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 from .runtime.amm import TLFMAmm
@@ -27,3 +29,18 @@ CATALOG = {entry.model.interface.model_identifier: entry for entry in (
     Entry(TLFMAmm, ("tlfm_amm.c",), "tlfm_amm"),
 )}
 MODELS = {identifier: entry.model for identifier, entry in CATALOG.items()}
+
+GENERATION_TOOL_PREFIX = "flexlink-fmu"  # the generationTool of both of our backends
+
+
+def identifier_matches(identifier: str | None, model: str) -> bool:
+    if identifier is None:
+        return False
+    return identifier == model or re.fullmatch(re.escape(model) + r"_[A-Za-z0-9]+", identifier) is not None
+
+
+def our_model(identifier: str, generation_tool: str | None) -> str | None:
+    """Our model identifier when this project built the FMU, else None."""
+    if not (generation_tool or "").startswith(GENERATION_TOOL_PREFIX):
+        return None
+    return next((m for m in MODELS if identifier_matches(identifier, m)), None)
