@@ -28,7 +28,7 @@ from hypothesis.stateful import run_state_machine_as_test  # noqa: E402
 
 from flexlink.build.python_fmu import build_python_fmu  # noqa: E402
 from flexlink.catalog import MODELS  # noqa: E402
-from flexlink.build.native import build_native_fmu, build_native_fmu_fmi3  # noqa: E402
+from flexlink.build.native import build_native_fmu  # noqa: E402
 from fuzz_phases import PhaseTarget, phase_targets  # noqa: E402
 from fuzz_process import FINDINGS  # noqa: E402
 from fuzz_targets import machine_for, native_targets  # noqa: E402
@@ -84,7 +84,7 @@ def build_targets(variants: list[str], folder: Path) -> dict[str, object]:
             targets[f"native {model}"] = target
     if "phases" in variants:
         fmus2 = {m: build_native_fmu(m, folder / "dist" / "native") for m in MODELS}
-        fmus3 = {m: build_native_fmu_fmi3(m, folder / "dist" / "fmi3", targets=["x86_64-linux"]) for m in MODELS}
+        fmus3 = {m: build_native_fmu(m, folder / "dist" / "fmi3", "3.0", ["x86_64-linux"]) for m in MODELS}
         for name, target in phase_targets(fmus2, fmus3).items():
             targets[f"phases {name}"] = target
     if "python" in variants:
