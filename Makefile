@@ -8,10 +8,13 @@ STAMP := $(VENV)/.installed-stamp
 
 venv: $(STAMP)
 
+# pip's own lines show each package as it is fetched and installed (the first install
+# takes a few minutes; docs/benchmarks.md)
 $(STAMP): pyproject.toml
+	@echo "== creating $(VENV) and installing flexlink-fmu with its dependencies (once)"
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[test]'
+	$(BIN)/pip install --upgrade --progress-bar on pip
+	$(BIN)/pip install --progress-bar on -e '.[test]'
 	touch $@
 
 # Debian packages the tests need on a fresh machine: python3-venv (.venv), gcc and libc6-dev
@@ -36,8 +39,14 @@ system-packages:
 		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing; \
 	fi
 
-fmus: $(STAMP)
+# dist/ is rebuilt only when a file the FMUs are made of is newer than the last build
+FMU_SOURCES := $(shell find src/flexlink native -name '*.py' -o -name '*.c' -o -name '*.h' -o -name '*.in')
+DIST_STAMP := dist/.built-stamp
+fmus: $(DIST_STAMP)
+$(DIST_STAMP): $(STAMP) $(FMU_SOURCES)
+	@echo "== building the nine FMUs into dist/ (a first build also compiles zig's runtimes for macOS and ARM Linux, once)"
 	$(BIN)/flexlink build --out dist
+	touch $@
 
 validate: fmus
 	$(BIN)/flexlink validate --dist dist --report report --junit report/junit.xml
