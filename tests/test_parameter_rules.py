@@ -14,6 +14,8 @@ from flexlink.runtime.errors import ParameterError, number_text
 
 # (model, parameter, value, expected reason) from the physics: an efficiency lies in (0, 1],
 # inertias and resistances are positive, damping may vanish, the AMM has 1..3 modes a link.
+LOOSEST_TOLERANCE = ("must lie in (0, 0.1] (a looser one lets the error control carry the state out of the "
+                     "small-deflection range; a master's looser tolerance is tightened to 0.1)")
 REFUSED = [
     ("flexlink_slfm", "gear_efficiency", 0.0, "must lie in (0, 1]"),
     ("flexlink_slfm", "gear_efficiency", 1.0000000000000002, "must lie in (0, 1]"),
@@ -27,7 +29,8 @@ REFUSED = [
     ("flexlink_tlfm_amm", "modes_link2", 0, "must be a whole number of at least 1 and at most 3"),
     ("flexlink_tlfm_amm", "max_internal_steps", 1_000_001,
      "must be a whole number of at least 1 and at most 1000000"),
-    ("flexlink_tlfm_amm", "relative_tolerance", 0.0, "must be positive"),
+    ("flexlink_tlfm_amm", "relative_tolerance", 0.0, LOOSEST_TOLERANCE),
+    ("flexlink_tlfm_amm", "relative_tolerance", 0.5, LOOSEST_TOLERANCE),
     ("flexlink_tlfm_amm", "delta13_start", 0.01, "link 1 has only 2 modes"),
 ]
 # the closed ends are accepted
