@@ -48,8 +48,8 @@ def _what(name: str) -> str:
 def build_all(out_dir: Path, identifiers: list[str] | None = None,
               progress: Callable[[str], None] | None = None) -> list[Path]:
     """The named FMUs (all nine by default); an unknown name raises UnknownModel first.
-    `progress` gets one line before each FMU and one after it (with its time and the time
-    so far)."""
+    `progress` gets one line before each FMU and one after it (its time, the time so far and
+    an estimate of the time to go)."""
     builders = fmu_builders(out_dir)
     unknown = [name for name in identifiers or [] if name not in builders]
     if unknown:
@@ -61,8 +61,10 @@ def build_all(out_dir: Path, identifiers: list[str] | None = None,
         report(f"[{number}/{len(names)}] {name} ({_what(name)}) ...")
         began = time.monotonic()
         built.append(builders[name]())
+        elapsed = time.monotonic() - start
+        left = elapsed / number * (len(names) - number)  # the FMUs so far as the estimate
         report(f"[{number}/{len(names)}] built {built[-1]} in {time.monotonic() - began:.1f} s "
-               f"({time.monotonic() - start:.0f} s so far)")
+               f"({elapsed:.0f} s so far" + (f", about {left:.0f} s to go)" if left else ")"))
     return built
 
 
