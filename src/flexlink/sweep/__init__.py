@@ -15,11 +15,22 @@ from pathlib import Path
 
 import numpy as np
 
-from .batch import RunPlan, RunResult, metric_columns
+from . import fast
+from .batch import RunPlan
 from .execute import Cluster, Progress, default_batch_size, run_in_process, run_on_dask
+from .rows import joined, kept_runs, metric_columns
 from .spec import SweepSpec, load_spec
 
 NOMINAL = -1  # run number of the run with every parameter at its nominal value
+PATHS = ("auto", "fast", "general")  # auto: the fast path for our native FMUs
+
+
+@dataclass
+class RunResult:
+    status: str
+    error: str
+    metrics: dict[str, float]   # "<output>.<metric>" -> value (NaN for a failed run)
+    trajectory: np.ndarray      # decimated outputs, shape (points, outputs); NaN where not reached
 
 
 @dataclass
@@ -28,12 +39,24 @@ class SweepResult:
     table: object                 # pandas DataFrame, one row per run: parameters, status, error, metrics
     nominal: RunResult
     times: np.ndarray             # decimated communication points of the trajectories
-    trajectories: np.ndarray      # runs x points x outputs (NaN for failed runs)
+    trajectories: np.ndarray      # kept runs x points x outputs (NaN for failed runs)
+    trajectory_runs: np.ndarray   # the run numbers of those (rows.kept_runs)
     wall_time: float
     workers: int                  # 0: run in this process without Dask
 
 
-def plan_of(spec: SweepSpec) -> RunPlan:
+def uses_fast_path(spec: SweepSpec, path: str = "auto") -> bool:
+    """The fast path runs native FMUs of ours (their binary needs nothing but the C library);
+    pythonfmu FMUs and foreign ones take the general path."""
+    if path not in PATHS:
+        raise ValueError(f"path {path!r} must be one of {', '.join(PATHS)}")
+    if path == "auto":
+        from ..native import native_identifier
+        return spec.fmu.model is not None and spec.fmu.identifier == native_identifier(spec.fmu.model)
+    return path == "fast"
+
+
+def plan_of(spec: SweepSpec, path: str = "auto") -> RunPlan:
     variables, grid = spec.fmu.variables, spec.grid
     steps = grid.count
     changes = sorted({0, *(k for s in spec.inputs for k in s.edges if k < steps)})
@@ -50,7 +73,9 @@ def plan_of(spec: SweepSpec) -> RunPlan:
         output_names=tuple(o.name for o in spec.outputs),
         output_refs=tuple(variables[o.name].value_reference for o in spec.outputs),
         settling_bands=tuple(o.settling_band for o in spec.outputs),
-        reference=spec.reference, trajectory_every=every)
+        reference=spec.reference, trajectory_every=every,
+        kept_runs=kept_runs(spec.runs) | {NOMINAL},
+        runner=fast.runner_binary() if uses_fast_path(spec, path) else None)
 
 
 def nominal_values(spec: SweepSpec) -> tuple[float, ...]:
@@ -58,35 +83,39 @@ def nominal_values(spec: SweepSpec) -> tuple[float, ...]:
 
 
 def execute(spec: SweepSpec, scheduler: str | None = None, workers: int | None = None,
-            batch_size: int | None = None, in_process: bool = False, progress=None) -> SweepResult:
+            batch_size: int | None = None, in_process: bool = False, progress=None,
+            path: str = "auto") -> SweepResult:
     """Run every sample and the nominal run. `in_process`: no Dask (the reference the Dask
-    runs are checked against, and the benchmark's bare loop)."""
+    runs are checked against, and the benchmark's bare loop). `path`: "fast" or "general"
+    forces one (the rows are the same; the tests compare them)."""
     import pandas
-    plan = plan_of(spec)
+    plan = plan_of(spec, path)
     values = spec.samples
-    samples = [(run, tuple(row)) for run, row in enumerate(values.tolist())]
-    samples.append((NOMINAL, nominal_values(spec)))
+    samples = [(NOMINAL, nominal_values(spec))] + [(run, tuple(row)) for run, row in enumerate(values.tolist())]
     started = time.perf_counter()
     if in_process:
-        size = batch_size or default_batch_size(len(samples), 1)
-        results, used = run_in_process(plan, samples, size, progress), 0
+        size = batch_size or default_batch_size(len(samples), 1, plan)
+        parts, used = run_in_process(plan, samples, size, progress), 0
     else:
         with Cluster(scheduler, workers) as cluster:
             used = cluster.workers
-            size = batch_size or default_batch_size(len(samples), used)
-            results = run_on_dask(cluster.client, plan, samples, size, progress)
+            size = batch_size or default_batch_size(len(samples), used, plan)
+            parts = run_on_dask(cluster.client, plan, samples, size, progress)
     wall = time.perf_counter() - started
-    nominal = results.pop()
+    rows = joined(parts)
+    columns = metric_columns(plan)
+    nominal = RunResult(rows.status[0], rows.error[0], dict(zip(columns, rows.metrics[0].tolist())),
+                        rows.trajectories[NOMINAL])
     table = pandas.DataFrame(values, columns=[p.name for p in spec.parameters])
-    table.insert(0, "run", np.arange(len(results)))
-    table["status"] = [r.status for r in results]
-    table["error"] = [r.error for r in results]
-    table["stopped_at"] = [r.stopped_at for r in results]
-    for column in metric_columns(plan):
-        table[column] = [r.metrics[column] for r in results]
+    table.insert(0, "run", rows.run[1:])
+    table["status"] = rows.status[1:]
+    table["error"] = rows.error[1:]
+    table["stopped_at"] = rows.stopped_at[1:]
+    table = pandas.concat([table, pandas.DataFrame(rows.metrics[1:], columns=columns)], axis=1)
     times = plan.times()[::plan.trajectory_every]
-    trajectories = np.stack([r.trajectory for r in results])
-    return SweepResult(spec, table, nominal, times, trajectories, wall, used)
+    kept = np.array(sorted(plan.kept_runs - {NOMINAL}), dtype=np.int64)
+    trajectories = np.stack([rows.trajectories[run] for run in kept]) if len(kept) else np.empty((0, len(times), len(plan.output_names)))
+    return SweepResult(spec, table, nominal, times, trajectories, kept, wall, used)
 
 
 def sweep_to(spec: SweepSpec, out: str | Path | None = None, scheduler: str | None = None,

@@ -1,4 +1,7 @@
-"""What a worker does: run a batch of samples on one FMU instance.
+"""What a worker does: run a batch of samples on one FMU instance, and return its rows.
+
+A native FMU of ours takes the fast path (flexlink.sweep.fast: the batch stepped in C);
+any other FMU the general path here. Both make the same FMI calls and give the same rows.
 
 The FMU is unpacked once per worker process (cached by the hash of its bytes) and one
 instance is reused across the runs of a batch through fmi2Reset, so loading and unzipping do
@@ -20,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from ..fmilog import point_proxy_at
-from .metrics import output_metrics
+from .rows import Rows, batch_rows
 
 STATUS_NAMES = {1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
 LOG_KEEP = 20  # FMU messages kept per failed run
@@ -48,6 +51,8 @@ class RunPlan:
     settling_bands: tuple[float, ...]
     reference: dict | None                                     # output -> (time, values)
     trajectory_every: int
+    kept_runs: frozenset = frozenset()                         # runs whose trajectories are kept
+    runner: bytes | None = None                                # the fast path's runner (fast.py)
 
     @property
     def digest(self) -> str:
@@ -56,16 +61,6 @@ class RunPlan:
     def times(self) -> np.ndarray:
         # the same expression as the harness's Grid.time: start + k * step
         return self.start + np.arange(self.steps + 1) * self.step
-
-
-@dataclass
-class RunResult:
-    run: int
-    status: str                 # "ok" or "failed"
-    error: str
-    stopped_at: float           # time reached (s): the stop time when the run completed
-    metrics: dict[str, float]   # "<output>.<metric>" -> value (NaN for a failed run)
-    trajectory: np.ndarray      # decimated outputs, shape (points, outputs); NaN where not reached
 
 
 class RunFailed(Exception):
@@ -182,22 +177,41 @@ class Instance:
         return f": {_messages[-1].strip()}" if _messages else ""
 
 
-def run_batch(plan: RunPlan, samples: list[tuple[int, tuple[float, ...]]]) -> list[RunResult]:
+def run_batch(plan: RunPlan, samples: list[tuple[int, tuple[float, ...]]]) -> Rows:
     """One row per sample, in the order given. Never raises for a run's own failure."""
-    results = []
+    if plan.runner is not None:
+        from .fast import runner_for
+        runner = runner_for(plan, unpacked(plan))
+        if runner is not None:
+            return _fast_batch(plan, runner, samples)
+    return _general_batch(plan, samples)
+
+
+def _fast_batch(plan: RunPlan, runner, samples) -> Rows:
+    from .fast import failure_message
+    y, outcomes = runner.run(np.array([values for _, values in samples], dtype=float).reshape(len(samples), -1))
+    failures = {i: failure_message(plan, outcome) for i, outcome in enumerate(outcomes) if outcome.call}
+    return batch_rows(plan, [run for run, _ in samples], y, failures)
+
+
+def _general_batch(plan: RunPlan, samples) -> Rows:
+    y = np.full((len(samples), len(plan.output_refs), plan.steps + 1), math.nan)
+    failures = {}
     instance = None
-    for run, values in samples:
+    for i, (_, values) in enumerate(samples):
         try:
             instance = instance or Instance(plan)
-            results.append(_run_one(plan, instance, run, np.asarray(values, dtype=float)))
+            y[i] = instance.simulate(np.asarray(values, dtype=float)).T
+        except RunFailed as failure:
+            failures[i] = (str(failure), failure.time)
         except Exception as error:
-            results.append(failed_result(plan, run, f"{type(error).__name__}: {error}", plan.start))
-        if results[-1].status != "ok" and instance is not None:
+            failures[i] = (f"{type(error).__name__}: {error}", plan.start)
+        if i in failures and instance is not None:
             _discard(instance)
             instance = None
     if instance is not None:
         instance.close()
-    return results
+    return batch_rows(plan, [run for run, _ in samples], y, failures)
 
 
 def _discard(instance: Instance) -> None:
@@ -205,38 +219,3 @@ def _discard(instance: Instance) -> None:
         instance.close()
     except Exception:  # an instance in the error state may refuse to be freed; drop it
         pass
-
-
-def _run_one(plan: RunPlan, instance: Instance, run: int, values: np.ndarray) -> RunResult:
-    times = plan.times()
-    try:
-        y = instance.simulate(values)
-    except RunFailed as failure:
-        return failed_result(plan, run, str(failure), failure.time)
-    bad = ~np.isfinite(y)
-    if bad.any():
-        k, j = np.argwhere(bad)[0]
-        return failed_result(plan, run, f"non-finite {plan.output_names[j]} = {y[k, j]} at t = {times[k]:.6g} s",
-                       float(times[k]))
-    metrics = {}
-    for j, name in enumerate(plan.output_names):
-        reference = plan.reference.get(name) if plan.reference else None
-        for metric, value in output_metrics(times, y[:, j], plan.settling_bands[j], reference).items():
-            metrics[f"{name}.{metric}"] = value
-    return RunResult(run, "ok", "", float(times[-1]), metrics, y[::plan.trajectory_every].copy())
-
-
-def metric_columns(plan: RunPlan) -> list[str]:
-    from .metrics import L1, NAMES
-    columns = []
-    for name in plan.output_names:
-        has_reference = plan.reference is not None and name in plan.reference
-        columns += [f"{name}.{m}" for m in NAMES + ((L1,) if has_reference else ())]
-    return columns
-
-
-def failed_result(plan: RunPlan, run: int, message: str, time: float) -> RunResult:
-    points = len(range(0, plan.steps + 1, plan.trajectory_every))
-    nan = math.nan
-    return RunResult(run, "failed", message, float(time), {c: nan for c in metric_columns(plan)},
-                     np.full((points, len(plan.output_names)), nan))

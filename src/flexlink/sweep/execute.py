@@ -15,25 +15,40 @@ import sys
 import time
 import uuid
 
-from .batch import RunPlan, RunResult, failed_result, run_batch
+from .batch import RunPlan, run_batch
+from .rows import Rows, failed_rows
 
-MAX_BATCH = 20  # a 5 s AMM run takes about 40 ms: 20 runs per task keep the tail short
+MAX_BATCH = 20  # a 5 s AMM run takes about 40 ms in the general path: 20 runs per task keep the tail short
+MAX_FAST_BATCH_SECONDS = 2.0   # the fast path's batches: about this long at the floor's speed
 BATCHES_PER_WORKER = 4   # enough tasks for an even spread, few enough to keep overhead low
+MAX_BATCH_BYTES = 64 * 2**20   # a batch's outputs (runs x outputs x points) held at once
 
 
 def batches(samples: list, size: int) -> list[list]:
     return [samples[i:i + size] for i in range(0, len(samples), size)]
 
 
-def default_batch_size(runs: int, workers: int) -> int:
-    return max(1, min(MAX_BATCH, math.ceil(runs / (BATCHES_PER_WORKER * max(1, workers)))))
+def default_batch_size(runs: int, workers: int, plan: RunPlan | None = None) -> int:
+    """Enough batches for an even spread over the workers; a batch of the fast path takes
+    up to a few seconds (a per-task cost of some milliseconds is then negligible), and its
+    outputs fit in MAX_BATCH_BYTES."""
+    largest = MAX_BATCH
+    if plan is not None and plan.runner is not None:
+        run_bytes = 8 * len(plan.output_refs) * (plan.steps + 1)
+        step_seconds = 1e-6  # an upper bound of a native doStep with set and get (bench_sweep.py)
+        largest = max(1, min(MAX_BATCH_BYTES // run_bytes, int(MAX_FAST_BATCH_SECONDS / (step_seconds * plan.steps))))
+    return max(1, min(largest, math.ceil(runs / (BATCHES_PER_WORKER * max(1, workers)))))
 
 
-def run_in_process(plan: RunPlan, samples: list, batch_size: int, progress=None) -> list[RunResult]:
-    """The same batches as on Dask, one after the other, without Dask."""
+def run_in_process(plan: RunPlan, samples: list, batch_size: int, progress=None, sink=None) -> list[Rows]:
+    """The same batches as on Dask, one after the other, without Dask; `sink` receives
+    each batch's rows as it finishes."""
     results = []
     for batch in batches(samples, batch_size):
-        results += run_batch(plan, batch)
+        rows = run_batch(plan, batch)
+        results.append(rows)
+        if sink:
+            sink(rows)
         if progress:
             progress(len(batch))
     return results
@@ -102,8 +117,9 @@ class Cluster:
 ISOLATED_CRASHES = 2  # a run alone on its worker that kills it this often is a crash
 
 
-def run_on_dask(client, plan: RunPlan, samples: list, batch_size: int, progress=None) -> list[RunResult]:
-    """Rows in the order of `samples`. A batch that Dask gives up on (KilledWorker: its worker
+def run_on_dask(client, plan: RunPlan, samples: list, batch_size: int, progress=None, sink=None) -> list[Rows]:
+    """Every sample's row once, a Rows per finished batch (in the order they finished; `sink`
+    receives each as it comes). A batch that Dask gives up on (KilledWorker: its worker
     died too often while it was running or queued there) is split into single runs, which go
     one at a time, so a crash can be blamed only on the run that caused it."""
     from distributed import KilledWorker, as_completed
@@ -116,7 +132,7 @@ def run_on_dask(client, plan: RunPlan, samples: list, batch_size: int, progress=
     suspects: list = []                 # single samples of split batches, waiting their turn
     crashes: dict[int, int] = {}        # run -> KilledWorker count while isolated
     isolated = None                     # the one suspect in flight
-    rows: dict[int, RunResult] = {}
+    finished: list[Rows] = []
     queue = as_completed(list(pending))
 
     def isolate_next():
@@ -133,24 +149,26 @@ def run_on_dask(client, plan: RunPlan, samples: list, batch_size: int, progress=
         was_isolated = future is isolated
         isolated = None if was_isolated else isolated
         try:
-            results = future.result()
+            rows = future.result()
         except KilledWorker:
-            results = []
+            rows = None
             run = batch[0][0]
             if was_isolated:
                 crashes[run] = crashes.get(run, 0) + 1
             if was_isolated and crashes[run] >= ISOLATED_CRASHES:
-                results = [failed_result(plan, run, "the worker process died running this sample "
-                                         f"({crashes[run]} times, alone on its worker)", plan.start)]
+                rows = failed_rows(plan, run, "the worker process died running this sample "
+                                   f"({crashes[run]} times, alone on its worker)", plan.start)
             else:
                 suspects.extend(batch)  # an isolated batch is its one sample
-        for result in results:
-            rows[result.run] = result
-        if progress and results:
-            progress(len(results))
+        if rows is not None:
+            finished.append(rows)
+            if sink:
+                sink(rows)
+            if progress:
+                progress(len(rows))
         isolate_next()
     shared.release()
-    return [rows[run] for run, _ in samples]
+    return finished
 
 
 class Progress:

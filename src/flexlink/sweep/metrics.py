@@ -1,4 +1,11 @@
-"""The built-in metrics of one output's trajectory y(t) on the communication grid."""
+"""The built-in metrics of one output's trajectory y(t) on the communication grid.
+
+`trajectory_metrics` is their one definition, over many runs at once (one row of y per run);
+`output_metrics` is the same for one run. A row's metrics do not depend on the other rows of
+its batch: every reduction runs along a row of a C-contiguous array, which numpy sums
+pairwise row by row, so the fast and the general path and every batch size give the same
+bits.
+"""
 from __future__ import annotations
 
 import numpy as np
@@ -7,23 +14,32 @@ NAMES = ("max", "min", "final", "rms", "peak_time", "settling_time")
 L1 = "l1_error"
 
 
-def settling_time(t: np.ndarray, y: np.ndarray, band_fraction: float) -> float:
-    """The first time from which y stays within band_fraction * (max y - min y) of its final
-    value until the end."""
-    band = band_fraction * (np.max(y) - np.min(y))
-    outside = np.flatnonzero(np.abs(y - y[-1]) > band)
-    return float(t[0]) if len(outside) == 0 else float(t[outside[-1] + 1])
+def settling_times(t: np.ndarray, y: np.ndarray, band_fraction: float) -> np.ndarray:
+    """Per row: the first time from which y stays within band_fraction * (max y - min y) of
+    its final value until the end."""
+    band = band_fraction * (np.max(y, axis=1) - np.min(y, axis=1))
+    outside = np.abs(y - y[:, -1:]) > band[:, None]
+    last = y.shape[1] - 1 - np.argmax(outside[:, ::-1], axis=1)  # the last sample outside
+    return np.where(outside.any(axis=1), t[np.minimum(last + 1, len(t) - 1)], t[0])
+
+
+def trajectory_metrics(t: np.ndarray, y: np.ndarray, band_fraction: float,
+                       reference: tuple[np.ndarray, np.ndarray] | None = None) -> dict[str, np.ndarray]:
+    """Per row of y (runs x len(t)): max, min, final value, RMS (sqrt of the mean of y^2 over
+    the samples), peak time (where |y| is largest, the first such sample), settling time, and
+    with a reference the L1 norm of the error, sum_k |y_k - y_ref(t_k)| (the thesis's Table
+    2.3 norm)."""
+    y = np.ascontiguousarray(y, dtype=float)
+    values = {"max": np.max(y, axis=1), "min": np.min(y, axis=1), "final": y[:, -1].copy(),
+              "rms": np.sqrt(np.mean(y * y, axis=1)), "peak_time": t[np.argmax(np.abs(y), axis=1)],
+              "settling_time": settling_times(t, y, band_fraction)}
+    if reference is not None:
+        from ..harness.metrics import reference_at
+        values[L1] = np.sum(np.abs(y - reference_at(t, *reference)), axis=1)
+    return values
 
 
 def output_metrics(t: np.ndarray, y: np.ndarray, band_fraction: float,
                    reference: tuple[np.ndarray, np.ndarray] | None = None) -> dict[str, float]:
-    """max, min, final value, RMS (sqrt of the mean of y^2 over the samples), peak time (where
-    |y| is largest, the first such sample), settling time, and with a reference the L1 norm of
-    the error, sum_k |y_k - y_ref(t_k)| (the thesis's Table 2.3 norm)."""
-    values = {"max": float(np.max(y)), "min": float(np.min(y)), "final": float(y[-1]),
-              "rms": float(np.sqrt(np.mean(y * y))), "peak_time": float(t[int(np.argmax(np.abs(y)))]),
-              "settling_time": settling_time(t, y, band_fraction)}
-    if reference is not None:
-        from ..harness.metrics import reference_at
-        values[L1] = float(np.sum(np.abs(y - reference_at(t, *reference))))
-    return values
+    """trajectory_metrics of one run's y."""
+    return {name: float(v[0]) for name, v in trajectory_metrics(t, y[None, :], band_fraction, reference).items()}

@@ -72,7 +72,7 @@ def write_results(result, out: Path) -> Path:
     stats = summary(table)
     stats.to_csv(out / SUMMARY, index=False, float_format="%.17g")
     names = [o.name for o in result.spec.outputs]
-    np.savez_compressed(out / TRAJECTORIES, time=result.times, runs=table["run"].to_numpy(),
+    np.savez_compressed(out / TRAJECTORIES, time=result.times, runs=result.trajectory_runs,
                         nominal=result.nominal.trajectory,
                         **{name: result.trajectories[:, :, j] for j, name in enumerate(names)})
     correlations = spearman(table, [p.name for p in result.spec.parameters])

@@ -1,0 +1,103 @@
+"""The rows of a sweep, a batch at a time: what a worker sends back, in columns.
+
+A batch's outputs (runs x outputs x communication points) become one row per run: status,
+error, the time reached and every metric, computed for the whole batch at once
+(flexlink.sweep.metrics). Only the decimated trajectories of the runs kept for the envelopes
+leave the worker: `kept_runs` picks them evenly over the run numbers, a fixed number whatever
+the size of the sweep, so memory does not grow with the runs beyond the table itself.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .metrics import L1, NAMES, trajectory_metrics
+
+ENVELOPE_RUNS = 2000  # trajectories kept for the envelopes (every run of a smaller sweep)
+
+
+def kept_runs(runs: int, count: int | None = None) -> frozenset[int]:
+    """`count` (default ENVELOPE_RUNS) run numbers spread evenly over 0..runs-1 (all of them
+    when runs <= count): the same set whatever the batches, workers or path."""
+    count = count or ENVELOPE_RUNS
+    if runs <= count:
+        return frozenset(range(runs))
+    return frozenset(int(i) for i in np.linspace(0, runs - 1, count).round())
+
+
+def metric_columns(plan) -> list[str]:
+    columns = []
+    for name in plan.output_names:
+        has_reference = plan.reference is not None and name in plan.reference
+        columns += [f"{name}.{m}" for m in NAMES + ((L1,) if has_reference else ())]
+    return columns
+
+
+@dataclass
+class Rows:
+    run: np.ndarray                  # run numbers (int64)
+    status: list[str]                # "ok" or "failed"
+    error: list[str]
+    stopped_at: np.ndarray           # time reached (s): the stop time when the run completed
+    metrics: np.ndarray              # runs x metric_columns(plan); NaN in a failed run
+    trajectories: dict[int, np.ndarray] = field(default_factory=dict)  # kept run -> points x outputs
+
+    def __len__(self) -> int:
+        return len(self.run)
+
+
+def batch_rows(plan, runs: list[int], y: np.ndarray, failures: dict[int, tuple[str, float]]) -> Rows:
+    """Rows of a batch from its outputs y (runs x outputs x points) and the runs that failed
+    (index in the batch -> error text, time reached). A run with a non-finite output fails
+    at its first such sample."""
+    times = plan.times()
+    failures = dict(failures)
+    for i in range(len(runs)):
+        bad = ~np.isfinite(y[i].T) if i not in failures else None
+        if bad is not None and bad.any():
+            k, j = np.argwhere(bad)[0]
+            failures[i] = (f"non-finite {plan.output_names[j]} = {y[i, j, k]} at t = {times[k]:.6g} s",
+                           float(times[k]))
+    ok = np.array([i not in failures for i in range(len(runs))], dtype=bool)
+    columns = metric_columns(plan)
+    metrics = np.full((len(runs), len(columns)), math.nan)
+    column = 0
+    for j, name in enumerate(plan.output_names):
+        reference = plan.reference.get(name) if plan.reference else None
+        for values in trajectory_metrics(times, y[ok, j, :], plan.settling_bands[j], reference).values():
+            metrics[ok, column] = values
+            column += 1
+    points = len(range(0, plan.steps + 1, plan.trajectory_every))
+    trajectories = {run: (y[i, :, ::plan.trajectory_every].T.copy() if ok[i]
+                          else np.full((points, len(plan.output_names)), math.nan))
+                    for i, run in enumerate(runs) if run in plan.kept_runs}
+    stop = float(times[-1])
+    return Rows(np.asarray(runs, dtype=np.int64), ["ok" if o else "failed" for o in ok],
+                [failures[i][0] if i in failures else "" for i in range(len(runs))],
+                np.array([failures[i][1] if i in failures else stop for i in range(len(runs))]),
+                metrics, trajectories)
+
+
+def failed_rows(plan, run: int, message: str, time: float) -> Rows:
+    points = len(range(0, plan.steps + 1, plan.trajectory_every))
+    shape = (points, len(plan.output_names))
+    return Rows(np.array([run], dtype=np.int64), ["failed"], [message], np.array([float(time)]),
+                np.full((1, len(metric_columns(plan))), math.nan),
+                {run: np.full(shape, math.nan)} if run in plan.kept_runs else {})
+
+
+def joined(parts: list[Rows]) -> Rows:
+    """One Rows of many, ordered by run number."""
+    if not parts:
+        raise ValueError("no rows")
+    run = np.concatenate([p.run for p in parts])
+    order = np.argsort(run, kind="stable")
+    status = np.concatenate([np.asarray(p.status, dtype=object) for p in parts])[order]
+    error = np.concatenate([np.asarray(p.error, dtype=object) for p in parts])[order]
+    trajectories = {}
+    for part in parts:
+        trajectories.update(part.trajectories)
+    return Rows(run[order], status.tolist(), error.tolist(), np.concatenate([p.stopped_at for p in parts])[order],
+                np.concatenate([p.metrics for p in parts])[order], trajectories)

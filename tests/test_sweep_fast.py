@@ -1,0 +1,166 @@
+"""The sweep's fast path (a batch of runs stepped in C, flexlink.sweep.fast) against its
+general path (the Python FMI loop): the same rows bit for bit, failed runs included, on
+every model, in process and on Dask with a worker killed mid-sweep; the batch metrics
+against a per-run computation; the envelopes' sampled runs against exact quantiles."""
+from __future__ import annotations
+
+import os
+import signal
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from flexlink.sweep import execute, plan_of
+from flexlink.sweep import rows as sweep_rows
+from flexlink.sweep.metrics import trajectory_metrics
+from flexlink.sweep.rows import kept_runs
+from flexlink.sweep.spec import load_spec
+
+MODELS = {  # model -> (its pulse scenario, a parameter, the uniform range drawn, outputs)
+    "flexlink_slfm": ("slfm_pulse", "link_stiffness", (0.6, 1.0), ["theta", "alpha"]),
+    "flexlink_tlfm_decoupled": ("tlfm_decoupled_pulse", "elbow_deflection_acc_per_deflection", (-3700.0, -3000.0),
+                                ["theta1", "alpha2"]),
+    "flexlink_tlfm_amm": ("tlfm_amm_pulse", "payload_mass", (0.05, 0.15), ["theta1", "alpha2"]),
+}
+
+
+def spec_of(folder: Path, fmu: Path, model: str, runs: int, extra: str = "", values: list | None = None):
+    scenario, parameter, (low, high), outputs = MODELS[model]
+    draws = (f"[parameters.{parameter}]\nvalues = {values!r}\n" if values else
+             f"[sampling]\nmethod = \"lhs\"\ncount = {runs}\nseed = 5\n"
+             f"[parameters.{parameter}]\ndistribution = \"uniform\"\nlow = {low}\nhigh = {high}\n")
+    path = folder / f"{model}.toml"
+    path.write_text(f'scenario = "{scenario}"\nreference = "scenario"\n{extra}\n[fmu]\npath = "{fmu}"\n'
+                    + draws + "".join(f"[outputs.{name}]\n" for name in outputs))
+    return load_spec(path)
+
+
+def same_result(a, b) -> None:
+    """Bit-identical tables, envelopes' trajectories and nominal run."""
+    assert list(a.table.columns) == list(b.table.columns)
+    for column in a.table.columns:
+        x, y = a.table[column], b.table[column]
+        if x.dtype == object:
+            assert x.tolist() == y.tolist(), column
+        else:
+            np.testing.assert_array_equal(x.to_numpy(), y.to_numpy(), err_msg=column)
+    np.testing.assert_array_equal(a.trajectory_runs, b.trajectory_runs)
+    np.testing.assert_array_equal(a.trajectories, b.trajectories)
+    np.testing.assert_array_equal(a.nominal.trajectory, b.nominal.trajectory)
+    assert a.nominal.metrics.keys() == b.nominal.metrics.keys()
+    np.testing.assert_array_equal(list(a.nominal.metrics.values()), list(b.nominal.metrics.values()))
+
+
+def test_batch_metrics_equal_each_run_alone():
+    """trajectory_metrics over a batch gives each row what it gives that row alone (bits),
+    and what plain per-run numpy expressions give (the definitions, written out here)."""
+    rng = np.random.default_rng(3)
+    t = np.arange(3001) * 1e-3
+    y = np.cumsum(rng.normal(size=(37, t.size)), axis=1)
+    y[::3, 2000:] = y[::3, 2000:2001]  # some runs settle at t = 2 s
+    reference = (t, np.sin(t))
+    batch = trajectory_metrics(t, y, 0.02, reference)
+    for i, row in enumerate(y):
+        alone = trajectory_metrics(t, row[None, :], 0.02, reference)
+        assert {k: v[0] for k, v in alone.items()} == {k: v[i] for k, v in batch.items()}
+        band = 0.02 * (row.max() - row.min())
+        outside = np.flatnonzero(np.abs(row - row[-1]) > band)
+        expected = {"max": row.max(), "min": row.min(), "final": row[-1], "rms": np.sqrt(np.mean(row ** 2)),
+                    "peak_time": t[np.argmax(np.abs(row))], "l1_error": np.abs(row - np.sin(t)).sum(),
+                    "settling_time": t[outside[-1] + 1] if len(outside) else t[0]}
+        for name, value in expected.items():
+            assert batch[name][i] == pytest.approx(value, rel=1e-12, abs=1e-15), name
+    assert batch["settling_time"][0] <= 2.0 < batch["settling_time"][1]
+
+
+def test_kept_runs_are_spread_evenly_and_bounded():
+    assert kept_runs(7, 10) == frozenset(range(7))
+    kept = sorted(kept_runs(10**6, 2000))
+    assert len(kept) == 2000 and kept[0] == 0 and kept[-1] == 10**6 - 1
+    gaps = np.diff(kept)
+    assert gaps.min() >= 499 and gaps.max() <= 501  # (10**6 - 1) / 1999 = 500.25 apart
+
+
+def test_fast_path_is_taken_for_a_native_fmu_only(tmp_path, native_fmus, python_fmus):
+    spec = spec_of(tmp_path, native_fmus["flexlink_slfm"], "flexlink_slfm", 2)
+    assert plan_of(spec).runner is not None and plan_of(spec, "general").runner is None
+    python = spec_of(tmp_path, python_fmus["flexlink_slfm"], "flexlink_slfm", 2)
+    assert plan_of(python).runner is None
+
+
+def test_a_few_runs_of_each_path_are_the_same_bits(tmp_path, native_fmus):
+    """The fast lane's check: the AMM with a payload that fails mid-run (50 kg) between good
+    ones, on both paths and in batches of different sizes."""
+    spec = spec_of(tmp_path, native_fmus["flexlink_tlfm_amm"], "flexlink_tlfm_amm", 0,
+                   values=[0.1, 50.0, 0.09, 0.12])
+    fast = execute(spec, in_process=True, path="fast", batch_size=5)
+    general = execute(spec, in_process=True, path="general", batch_size=2)
+    same_result(fast, general)
+    assert fast.table["status"].tolist() == ["ok", "failed", "ok", "ok"]
+    assert "fmi2DoStep returned error at t = " in fast.table["error"][1]
+    assert "B(q) at the last accepted state is near-singular" in fast.table["error"][1]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("model", sorted(MODELS))
+def test_hundreds_of_runs_are_the_same_bits_on_both_paths(tmp_path, native_fmus, model):
+    runs = 120 if model == "flexlink_tlfm_amm" else 300
+    # the first-order AMM fails for the heaviest payloads of this range: failed rows included
+    spec = spec_of(tmp_path, native_fmus[model], model, runs)
+    fast = execute(spec, in_process=True, path="fast")
+    same_result(fast, execute(spec, in_process=True, path="general", batch_size=9))
+    assert (fast.table["status"] == "ok").sum() >= runs // 2
+    if model == "flexlink_tlfm_amm":
+        failing = spec_of(tmp_path, native_fmus[model], model, 0, values=[0.1, 0.5, 50.0, 0.12])
+        result = execute(failing, in_process=True, path="fast")
+        same_result(result, execute(failing, in_process=True, path="general", batch_size=1))
+        assert "failed" in result.table["status"].tolist()
+
+
+@pytest.mark.slow
+def test_worker_killed_mid_sweep_on_the_fast_path(tmp_path, native_fmus):
+    """A LocalCluster of 2 workers, one killed after the first batch: every row once, equal
+    to the general path's in this process."""
+    from flexlink.sweep.execute import Cluster, run_on_dask
+    from flexlink.sweep.rows import joined
+    from flexlink.sweep import NOMINAL, nominal_values
+    spec = spec_of(tmp_path, native_fmus["flexlink_slfm"], "flexlink_slfm", 200)
+    plan = plan_of(spec)
+    samples = [(NOMINAL, nominal_values(spec))] + [(run, tuple(row)) for run, row in enumerate(spec.samples.tolist())]
+    killed = []
+    with Cluster(None, 2) as cluster:
+        pids = list(cluster.client.run(os.getpid).values())
+
+        def kill_one(count):
+            if not killed:
+                os.kill(pids[0], signal.SIGKILL)
+                killed.append(pids[0])
+
+        rows = joined(run_on_dask(cluster.client, plan, samples, 10, kill_one))
+    assert killed and rows.run.tolist() == [NOMINAL, *range(200)]
+    general = execute(spec, in_process=True, path="general")
+    np.testing.assert_array_equal(rows.metrics[1:], general.table.iloc[:, 4:].to_numpy(float))
+    assert rows.status[1:] == general.table["status"].tolist()
+
+
+def test_envelope_of_the_kept_runs_against_exact_quantiles(tmp_path, native_fmus, monkeypatch):
+    """The envelopes are percentiles over ENVELOPE_RUNS evenly spaced runs: each sampled
+    percentile lies within the exact percentiles of all runs at q +- 4 sqrt(q (1 - q) / K)
+    (four standard errors of a sample quantile) at every time, and equals the exact one when
+    every run is kept."""
+    spec = spec_of(tmp_path, native_fmus["flexlink_slfm"], "flexlink_slfm", 600)
+    exact = execute(spec, in_process=True)
+    assert len(exact.trajectory_runs) == 600
+    monkeypatch.setattr(sweep_rows, "ENVELOPE_RUNS", 150)
+    sampled = execute(spec, in_process=True)
+    assert len(sampled.trajectory_runs) == 150
+    np.testing.assert_array_equal(sampled.trajectories, exact.trajectories[sampled.trajectory_runs])
+    for q in (5, 25, 50, 75, 95):
+        p = q / 100
+        margin = 100 * 4 * np.sqrt(p * (1 - p) / 150)
+        estimate = np.percentile(sampled.trajectories, q, axis=0)
+        low = np.percentile(exact.trajectories, max(0.0, q - margin), axis=0)
+        high = np.percentile(exact.trajectories, min(100.0, q + margin), axis=0)
+        assert np.all((low <= estimate) & (estimate <= high)), q
