@@ -1,7 +1,8 @@
 """The test cache (tests/fmu_cache.py) holds what a build of the current sources gives: one
-FMU of each kind and the C host, built here for real, equal the cached ones. This also
-proves the builds reproducible (same sources, same bytes), and that the cache's digest
-covers what the builders read."""
+FMU of each kind and the C host, built for real, equal the cached ones (the native FMI 2.0
+FMU: test_cli.py's `flexlink build --model flexlink_slfm_native`). This also proves the
+builds reproducible (same sources, same bytes), and that the cache's digest covers what the
+builders read."""
 from __future__ import annotations
 
 import inspect
@@ -24,17 +25,14 @@ def members(fmu: Path) -> dict[str, bytes]:
         return {name: archive.read(name) for name in archive.namelist()}
 
 
-def test_a_fresh_native_build_is_the_cached_fmu_byte_for_byte(native_fmus, tmp_path):
-    assert build_native_fmu(MODEL, tmp_path).read_bytes() == native_fmus[MODEL].read_bytes()
-
-
 def test_a_fresh_fmi3_build_is_the_cached_fmu_byte_for_byte(fmi3_fmus, tmp_path):
     fresh = build_native_fmu_fmi3(MODEL, tmp_path, fmi3_targets(MODEL))
     assert fresh.read_bytes() == fmi3_fmus[MODEL].read_bytes()
 
 
 def test_a_fresh_pythonfmu_build_has_the_cached_contents(python_fmus, tmp_path):
-    """pythonfmu stamps its zip entries with the build time: the entries are compared."""
+    """pythonfmu stamps its zip entries with the build time: the entries are compared (the
+    modelDescription's GUID among them: it is a hash of the sources)."""
     assert members(build_python_fmu(MODEL, tmp_path)) == members(python_fmus[MODEL])
 
 

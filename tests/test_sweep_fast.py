@@ -123,7 +123,7 @@ def test_hundreds_of_runs_are_the_same_bits_on_both_paths(tmp_path, native_fmus,
 def test_worker_killed_mid_sweep_on_the_fast_path(tmp_path, native_fmus):
     """A LocalCluster of 2 workers, one killed after the first batch: every row once, equal
     to the general path's in this process."""
-    from flexlink.sweep.execute import Cluster, run_on_dask
+    from flexlink.sweep.cluster import Cluster, run_on_dask
     from flexlink.sweep.rows import joined
     from flexlink.sweep import NOMINAL, nominal_values
     spec = spec_of(tmp_path, native_fmus["flexlink_slfm"], "flexlink_slfm", 200)

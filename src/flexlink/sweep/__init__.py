@@ -2,13 +2,14 @@
 
     from flexlink import sweep
     table = sweep.run("examples/sweeps/amm_payload.toml")          # a pandas DataFrame
-    table = sweep.run(spec, out="build/sweep", scheduler="tcp://host:8786")
+    table = sweep.run(spec, out="results/sweep", scheduler="tcp://host:8786")
 
 `flexlink sweep SPEC.toml --out DIR` is the same from the command line.
 """
 from __future__ import annotations
 
 import math
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,9 +18,9 @@ import numpy as np
 
 from . import fast
 from .batch import RunPlan
-from .execute import Cluster, Progress, default_batch_size, run_in_process, run_on_dask
+from .cluster import Cluster, Progress, check_options, default_batch_size, run_in_process, run_on_dask
 from .rows import joined, kept_runs, metric_columns
-from .spec import SweepSpec, load_spec
+from .spec import SweepSpec, build_fmu, load_spec
 
 NOMINAL = -1  # run number of the run with every parameter at its nominal value
 PATHS = ("auto", "fast", "general")  # auto: the fast path for our native FMUs
@@ -86,9 +87,14 @@ def execute(spec: SweepSpec, scheduler: str | None = None, workers: int | None =
             batch_size: int | None = None, in_process: bool = False, progress=None,
             path: str = "auto") -> SweepResult:
     """Run every sample and the nominal run. `in_process`: no Dask (the reference the Dask
-    runs are checked against, and the benchmark's bare loop). `path`: "fast" or "general"
-    forces one (the rows are the same; the tests compare them)."""
+    runs are checked against, and the benchmark's bare loop). An FMU the spec names by model
+    is built first, into a temporary folder that goes when the runs are done. `path`: "fast"
+    or "general" forces one (the rows are the same; the tests compare them)."""
     import pandas
+    if spec.fmu.path is None:
+        with tempfile.TemporaryDirectory(prefix="flexlink_sweep_") as folder:
+            return execute(build_fmu(spec, Path(folder)), scheduler, workers, batch_size, in_process, progress,
+                           path)
     plan = plan_of(spec, path)
     values = spec.samples
     samples = [(NOMINAL, nominal_values(spec))] + [(run, tuple(row)) for run, row in enumerate(values.tolist())]
@@ -123,6 +129,7 @@ def sweep_to(spec: SweepSpec, out: str | Path | None = None, scheduler: str | No
     """Run a loaded spec and, with `out` (checked before anything runs), write the results
     folder there. The CLI and `run` both come through here."""
     from .output import check_out_folder, write_results
+    check_options(scheduler, workers)
     if out is not None:
         check_out_folder(Path(out), spec)
     bar = Progress(spec.runs + 1) if progress else None  # and the nominal run
@@ -136,11 +143,6 @@ def run(spec, out: str | Path | None = None, scheduler: str | None = None, worke
         batch_size: int | None = None, progress: bool = False):
     """Run a sweep (a SweepSpec or the path of its TOML file); returns the table of runs as a
     pandas DataFrame and, with `out`, writes the full results folder there."""
-    owned = not isinstance(spec, SweepSpec)
-    spec = load_spec(Path(spec)) if owned else spec
-    try:
-        return sweep_to(spec, out, scheduler, workers, batch_size, progress).table
-    finally:
-        if owned:
-            spec.cleanup()
+    spec = spec if isinstance(spec, SweepSpec) else load_spec(Path(spec))
+    return sweep_to(spec, out, scheduler, workers, batch_size, progress).table
 

@@ -10,17 +10,24 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..inputs.signals import reference_at
+
 NAMES = ("max", "min", "final", "rms", "peak_time", "settling_time")
 L1 = "l1_error"
 
 
+SETTLED_FRACTION = 0.1  # a run has settled when y stays in the band over at least its last 10 %
+
+
 def settling_times(t: np.ndarray, y: np.ndarray, band_fraction: float) -> np.ndarray:
     """Per row: the first time from which y stays within band_fraction * (max y - min y) of
-    its final value until the end."""
+    its final value until the end; NaN (not settled) when that leaves less than the last 10 %
+    of the run (a square wave that never settles would otherwise "settle" just before its end)."""
     band = band_fraction * (np.max(y, axis=1) - np.min(y, axis=1))
     outside = np.abs(y - y[:, -1:]) > band[:, None]
     last = y.shape[1] - 1 - np.argmax(outside[:, ::-1], axis=1)  # the last sample outside
-    return np.where(outside.any(axis=1), t[np.minimum(last + 1, len(t) - 1)], t[0])
+    settled = np.where(outside.any(axis=1), t[np.minimum(last + 1, len(t) - 1)], t[0])
+    return np.where(t[-1] - settled >= SETTLED_FRACTION * (t[-1] - t[0]), settled, np.nan)
 
 
 def trajectory_metrics(t: np.ndarray, y: np.ndarray, band_fraction: float,
@@ -34,7 +41,6 @@ def trajectory_metrics(t: np.ndarray, y: np.ndarray, band_fraction: float,
               "rms": np.sqrt(np.mean(y * y, axis=1)), "peak_time": t[np.argmax(np.abs(y), axis=1)],
               "settling_time": settling_times(t, y, band_fraction)}
     if reference is not None:
-        from ..harness.metrics import reference_at
         values[L1] = np.sum(np.abs(y - reference_at(t, *reference)), axis=1)
     return values
 
