@@ -1,120 +1,202 @@
-"""Benchmark of `flexlink sweep` (not a test): 1000 runs of the native AMM pulse (5 s at 1 ms)
-and of the native SLFM pulse (3 s at 1 ms), each
+"""Benchmark of `flexlink sweep` against its floor (not a test), in one run:
 
-- in a bare loop in this process (the sweep's batch code, no Dask),
-- on a Dask LocalCluster with 1 worker process, and with 2,
+- the floor: the same native FMU stepped through the FMI 2.0 API from C (bench/floor.c: one
+  instance reset between runs, the inputs set and the outputs read at every communication
+  point, nothing else), compiled as the C test host is;
+- the fast path bare (the sweep's batches in this process, no Dask), on Dask with 1 and with
+  2 workers, and the general path bare (the Python FMI loop, a shorter sweep);
+- end to end, as a user runs it: `flexlink sweep SPEC --out DIR --workers 2` (start-up, FMU
+  build, runs, outputs and report), with the peak memory of all its processes together
+  (the sum of their resident sets, sampled every 50 ms).
 
-with the same samples and batches, in five interleaved rounds of 200 runs per mode (so that
-the load of a shared machine falls on every mode alike). Prints the median runs/s of each
-mode, the Dask overhead at 1 worker (target at most 10 %) and the speed-up at 2 workers
-(target at least 1.8x); the clusters' start-up is timed apart (a fixed cost per sweep). For each model it also splits a run into
-the FMU's own doStep time (measured in the C host, no Python in the process) and the Python
-stepping loop around it. Results also go to bench/results/sweep.txt.
+Cases: the AMM pulse (5 s at 1 ms, default inertia model), 2000 Monte-Carlo runs of
+payload_mass (goal: within 1.5x of the floor over 2 cores); the SLFM pulse (3 s at 1 ms),
+100 000 runs of link_stiffness (goal: within 3x); peak memory <= 2 GiB in both. With
+FLEXLINK_BENCH_MILLION=1 also a 10^6-run SLFM sweep end to end. FLEXLINK_BENCH_SCALE (default
+1) divides every run count, for a quick look. Results also go to bench/results/sweep.txt.
 """
 from __future__ import annotations
 
 import os
-import statistics
+import platform
+import subprocess
 import sys
 import tempfile
 import textwrap
+import threading
 import time
+from datetime import datetime, timezone
 from pathlib import Path
+
+import psutil
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-sys.path.insert(0, str(HERE.parent / "tests"))
 
-from bench_native import host_bench  # noqa: E402
-from flexlink.native import build_native_fmu, compile_host, unpack  # noqa: E402
-from flexlink.sweep import plan_of  # noqa: E402
+from flexlink.catalog import MODELS  # noqa: E402
+from flexlink.harness.scenario import load_scenario  # noqa: E402
+from flexlink.native import FMI_HEADERS, build_native_fmu, unpack  # noqa: E402
+from flexlink.paths import HARNESS  # noqa: E402
+from flexlink.sweep import NOMINAL, nominal_values, plan_of  # noqa: E402
 from flexlink.sweep.cluster import Cluster, default_batch_size, run_in_process, run_on_dask  # noqa: E402
 from flexlink.sweep.spec import load_spec  # noqa: E402
-from native_support import pulse_scenario  # noqa: E402
+from flexlink.toolchain import compile_native  # noqa: E402
 
-RUNS = int(os.environ.get("FLEXLINK_BENCH_RUNS", "1000"))
-ROUNDS = 5
-CASES = {
-    "flexlink_tlfm_amm": ("tlfm_amm_pulse", "payload_mass", 0.08, 0.1, ["theta1", "alpha2"]),
-    "flexlink_slfm": ("slfm_pulse", "link_stiffness", 0.6, 1.0, ["theta", "alpha"]),
+SCALE = int(os.environ.get("FLEXLINK_BENCH_SCALE", "1"))
+CORES = 2
+CASES = {  # model -> scenario, parameter, distribution, runs end to end, goal (x the floor)
+    "flexlink_tlfm_amm": ("tlfm_amm_pulse", "payload_mass", 'distribution = "uniform"\nlow = 0.08\nhigh = 0.12',
+                          2000, 1.5),
+    "flexlink_slfm": ("slfm_pulse", "link_stiffness", 'distribution = "uniform"\nlow = 0.6\nhigh = 1.0',
+                      100_000, 3.0),
 }
+BARE_RUNS = {"flexlink_tlfm_amm": 400, "flexlink_slfm": 20_000}      # fast path, in process and on Dask
+GENERAL_RUNS = {"flexlink_tlfm_amm": 100, "flexlink_slfm": 300}      # the Python FMI loop
+FLOOR_RUNS = {"flexlink_tlfm_amm": 100, "flexlink_slfm": 2000}       # per pass of floor.c
+MILLION = 1_000_000
+GIB = 2**30
 
 
-def spec_file(folder: Path, model: str, fmu: Path) -> Path:
-    scenario, parameter, low, high, outputs = CASES[model]
-    path = folder / f"{model}.toml"
-    path.write_text(textwrap.dedent(f"""
-        scenario = "{scenario}"
-        [fmu]
-        path = "{fmu}"
-        [sampling]
-        method = "lhs"
-        count = {RUNS}
-        seed = 1
-        [parameters.{parameter}]
-        distribution = "uniform"
-        low = {low}
-        high = {high}
-        """) + "".join(f"[outputs.{name}]\n" for name in outputs))
+def spec_file(folder: Path, model: str, runs: int, fmu: Path | None = None) -> Path:
+    scenario, parameter, distribution, _, _ = CASES[model]
+    source = f'path = "{fmu}"' if fmu else f'model = "{model}"\nvariant = "native"'
+    path = folder / f"{model}_{runs}.toml"
+    path.write_text(f'scenario = "{scenario}"\n[fmu]\n{source}\n[sampling]\nmethod = "montecarlo"\n'
+                    f'count = {runs}\nseed = 1\n[parameters.{parameter}]\n{distribution}\n')
     return path
 
 
-def timed(function, *args):
+def floor_scenario(model: str, binary: Path, guid: str, path: Path) -> Path:
+    """floor.c's scenario: the harness case's grid and input edges, the swept parameter over
+    the range the sweep draws from."""
+    name, parameter, distribution, _, _ = CASES[model]
+    case = load_scenario(HARNESS / name / "scenario.toml")
+    interface = MODELS[model].interface
+    low, high = (float(line.split("=")[1]) for line in distribution.splitlines()[1:])
+    lines = [f"library {binary}", f"guid {guid}", f"step {case.grid.step!r}", f"steps {case.grid.count}",
+             f"runs {FLOOR_RUNS[model] // SCALE or 1}",
+             f"vary {interface[parameter].value_reference} {low!r} {high!r}"]
+    lines += [f"input {v.value_reference}" for v in interface.inputs]
+    lines += [f"output {v.value_reference}" for v in interface.outputs]
+    lines += [f"at {k} {interface[signal.name].value_reference} {signal.value_at_index(k)!r}"
+              for signal in case.inputs_of(model) for k in sorted({0, *signal.edges}) if k < case.grid.count]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def floor_run_seconds(model: str, fmu: Path, folder: Path) -> float:
+    """floor.c's median cost of one run."""
+    program = compile_native("x86_64-linux", [HERE / "floor.c"], folder / "floor", [FMI_HEADERS], shared=False,
+                             libraries=("dl",))
+    binary, guid, _ = unpack(fmu, folder / f"{model}_unpacked")
+    scenario = floor_scenario(model, binary, guid, folder / f"{model}_floor.txt")
+    out = subprocess.run([str(program), str(scenario)], capture_output=True, text=True, check=True).stdout
+    return float(dict(line.split() for line in out.splitlines())["run_ns"]) * 1e-9
+
+
+def rate(function) -> tuple[float, object]:
     start = time.perf_counter()
-    value = function(*args)
+    value = function()
     return time.perf_counter() - start, value
 
 
-def bench_model(model: str, folder: Path, host: Path) -> list[str]:
+class PeakMemory:
+    """The largest sum of resident set sizes of a process and its children, sampled."""
+
+    def __init__(self, pid: int):
+        self.root, self.peak, self._stop = psutil.Process(pid), 0, threading.Event()
+        self._thread = threading.Thread(target=self._sample, daemon=True)
+        self._thread.start()
+
+    def _sample(self):
+        while not self._stop.is_set():
+            try:
+                processes = [self.root, *self.root.children(recursive=True)]
+                self.peak = max(self.peak, sum(p.memory_info().rss for p in processes if p.is_running()))
+            except psutil.Error:
+                pass
+            self._stop.wait(0.05)
+
+    def stop(self) -> int:
+        self._stop.set()
+        self._thread.join()
+        return self.peak
+
+
+def end_to_end(spec: Path, out: Path) -> tuple[float, int]:
+    """Wall time and peak memory (bytes, every process) of the CLI, as a user runs it."""
+    flexlink = Path(sys.executable).with_name("flexlink")
+    start = time.perf_counter()
+    process = subprocess.Popen([str(flexlink), "sweep", str(spec), "--out", str(out), "--workers", str(CORES)],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    memory = PeakMemory(process.pid)
+    stdout, stderr = process.communicate()
+    wall = time.perf_counter() - start
+    peak = memory.stop()
+    if process.returncode != 0:
+        raise RuntimeError(f"flexlink sweep failed ({process.returncode}): {stderr[-2000:]}")
+    return wall, peak
+
+
+def samples_of(spec):
+    return [(NOMINAL, nominal_values(spec))] + [(run, tuple(row)) for run, row in enumerate(spec.samples.tolist())]
+
+
+def bench_model(model: str, folder: Path, one: Cluster, two: Cluster) -> list[str]:
+    scenario, parameter, _, runs, goal = CASES[model]
+    runs //= SCALE
     fmu = build_native_fmu(model, folder / "native")
-    spec = load_spec(spec_file(folder, model, fmu))
-    plan = plan_of(spec)
-    samples = [(run, tuple(row)) for run, row in enumerate(spec.samples.tolist())]
-    size = default_batch_size(len(samples), 2)
-    lines = [f"{model}: {RUNS} runs of {spec.scenario_name} ({spec.grid.count} steps each) per "
-             f"mode, batches of {size}, in {ROUNDS} interleaved rounds (load on a shared machine "
-             f"falls on every mode alike); rates are medians over the rounds"]
-    start1, one = timed(Cluster, None, 1)
-    start2, two = timed(Cluster, None, 2)
-    lines.append(f"  cluster start-up: {start1:.1f} s with 1 worker, {start2:.1f} s with 2 (not in the rates)")
-    modes = {"bare loop (no Dask)": lambda chunk: run_in_process(plan, chunk, size),
-             "Dask, 1 worker": lambda chunk: run_on_dask(one.client, plan, chunk, size),
-             "Dask, 2 workers": lambda chunk: run_on_dask(two.client, plan, chunk, size)}
-    rates = {label: [] for label in modes}
-    failed = 0
-    with one, two:
-        for chunk in (samples[i::ROUNDS] for i in range(ROUNDS)):
-            for label, run in modes.items():
-                wall, results = timed(run, chunk)
-                rates[label].append(len(chunk) / wall)
-                failed += sum(r.status != "ok" for r in results)
-    rate = {label: statistics.median(values) for label, values in rates.items()}
-    for label, value in rate.items():
-        spread = ", ".join(f"{v:.1f}" for v in rates[label])
-        lines.append(f"  {label:<22} {value:8.1f} runs/s  (rounds: {spread})")
-    alone, single, double = rate["bare loop (no Dask)"], rate["Dask, 1 worker"], rate["Dask, 2 workers"]
-    lines.append(f"  Dask overhead at 1 worker: {100 * (alone / single - 1):+.1f} % (target <= 10 %)")
-    lines.append(f"  speed-up at 2 workers: {double / single:.2f}x over 1 worker, {double / alone:.2f}x over "
-                 f"the bare loop (target >= 1.8x); {failed} runs failed")
-    unpacked = unpack(fmu, folder / f"{model}_unpacked")
-    step_ns = host_bench(host, pulse_scenario(model, *unpacked[:2]), folder)["do_step_ns"]
-    run_s = 1.0 / alone
-    fmu_s = step_ns * 1e-9 * spec.grid.count
-    lines.append(f"  one run: {1e3 * run_s:.2f} ms, of which the FMU's doStep {1e3 * fmu_s:.3f} ms "
-                 f"({100 * fmu_s / run_s:.1f} %; {step_ns:.0f} ns per step in the C host) and the "
-                 f"Python stepping loop (ctypes calls, inputs, outputs, metrics) the rest")
+    floor = floor_run_seconds(model, fmu, folder)
+    lines = [f"{model}: {scenario}, runs of {parameter}; floor (bench/floor.c, C, FMI 2.0): "
+             f"{1e3 * floor:.3f} ms per run, {1 / floor:.0f} runs/s per core"]
+    bare = load_spec(spec_file(folder, model, BARE_RUNS[model] // SCALE, fmu))
+    plan, samples = plan_of(bare), samples_of(bare)
+    size = default_batch_size(len(samples), CORES, plan)
+    modes = {"fast path, bare (no Dask)": (lambda: run_in_process(plan, samples, size), 1),
+             "fast path, Dask 1 worker": (lambda: run_on_dask(one.client, plan, samples, size), 1),
+             "fast path, Dask 2 workers": (lambda: run_on_dask(two.client, plan, samples, size), 2)}
+    for label, (function, cores) in modes.items():
+        wall, _ = rate(function)
+        per_run = wall / len(samples)
+        lines.append(f"  {label:<28} {len(samples) / wall:9.0f} runs/s  ({len(samples)} runs, batches of {size}; "
+                     f"{per_run * cores / floor:.2f}x the floor per core)")
+    general = load_spec(spec_file(folder, model, GENERAL_RUNS[model] // SCALE, fmu))
+    general_samples = samples_of(general)
+    wall, _ = rate(lambda: run_in_process(plan_of(general, "general"), general_samples, 20))
+    lines.append(f"  {'general path, bare':<28} {len(general_samples) / wall:9.0f} runs/s  "
+                 f"({len(general_samples)} runs; {wall / len(general_samples) / floor:.1f}x the floor)")
+    wall, peak = end_to_end(spec_file(folder, model, runs), folder / f"{model}_out")
+    floor_wall = (runs + 1) * floor / CORES
+    verdict = "met" if wall <= goal * floor_wall else "NOT met"
+    lines.append(f"  end to end, flexlink sweep --workers {CORES}, {runs} runs (build, start-up, runs, outputs, "
+                 f"report): {wall:.1f} s = {wall / floor_wall:.2f}x the floor over {CORES} cores "
+                 f"({floor_wall:.1f} s; goal {goal}x: {verdict}); peak memory {peak / GIB:.2f} GiB "
+                 f"(goal <= 2 GiB: {'met' if peak <= 2 * GIB else 'NOT met'})")
     return lines
 
 
+def million(folder: Path) -> list[str]:
+    runs = MILLION // SCALE
+    wall, peak = end_to_end(spec_file(folder, "flexlink_slfm", runs), folder / "million_out")
+    return [f"flexlink_slfm: {runs} runs end to end: {wall:.0f} s, peak memory {peak / GIB:.2f} GiB"]
+
+
 def main() -> None:
-    lines = [f"flexlink sweep benchmark, {os.cpu_count()} cores"]
-    with tempfile.TemporaryDirectory(prefix="flexlink_bench_sweep_") as tmp:
+    lines = [f"flexlink sweep benchmark, {datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC, "
+             f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, load average "
+             f"{os.getloadavg()[0]:.1f} at the start"]
+    with tempfile.TemporaryDirectory(prefix="flexlink_bench_sweep_") as tmp, Cluster(None, 1) as one, \
+            Cluster(None, 2) as two:
         folder = Path(tmp)
-        host = compile_host(folder / "host")
         for model in CASES:
-            block = bench_model(model, folder, host)
+            block = bench_model(model, folder, one, two)
             print("\n".join(block), flush=True)
             lines += block
+        if os.environ.get("FLEXLINK_BENCH_MILLION") == "1":
+            block = million(folder)
+            print("\n".join(block), flush=True)
+            lines += block
+    lines.append(f"load average at the end {os.getloadavg()[0]:.1f}")
     results = HERE / "results"
     results.mkdir(exist_ok=True)
     (results / "sweep.txt").write_text("\n".join(lines) + "\n")

@@ -64,15 +64,18 @@ def test_batch_metrics_equal_each_run_alone():
     batch = trajectory_metrics(t, y, 0.02, reference)
     for i, row in enumerate(y):
         alone = trajectory_metrics(t, row[None, :], 0.02, reference)
-        assert {k: v[0] for k, v in alone.items()} == {k: v[i] for k, v in batch.items()}
+        assert alone.keys() == batch.keys()
+        np.testing.assert_array_equal([v[0] for v in alone.values()], [v[i] for v in batch.values()])
         band = 0.02 * (row.max() - row.min())
         outside = np.flatnonzero(np.abs(row - row[-1]) > band)
+        settled = t[outside[-1] + 1] if len(outside) else t[0]
         expected = {"max": row.max(), "min": row.min(), "final": row[-1], "rms": np.sqrt(np.mean(row ** 2)),
                     "peak_time": t[np.argmax(np.abs(row))], "l1_error": np.abs(row - np.sin(t)).sum(),
-                    "settling_time": t[outside[-1] + 1] if len(outside) else t[0]}
+                    # settled only if the band holds over at least the last 10 % of the run
+                    "settling_time": settled if t[-1] - settled >= 0.3 else np.nan}
         for name, value in expected.items():
-            assert batch[name][i] == pytest.approx(value, rel=1e-12, abs=1e-15), name
-    assert batch["settling_time"][0] <= 2.0 < batch["settling_time"][1]
+            assert batch[name][i] == pytest.approx(value, rel=1e-12, abs=1e-15, nan_ok=True), name
+    assert batch["settling_time"][0] <= 2.0 and np.isnan(batch["settling_time"]).any()
 
 
 def test_kept_runs_are_spread_evenly_and_bounded():
@@ -164,3 +167,59 @@ def test_envelope_of_the_kept_runs_against_exact_quantiles(tmp_path, native_fmus
         low = np.percentile(exact.trajectories, max(0.0, q - margin), axis=0)
         high = np.percentile(exact.trajectories, min(100.0, q + margin), axis=0)
         assert np.all((low <= estimate) & (estimate <= high)), q
+
+
+# ---- streaming to disk and --resume -------------------------------------------------------------
+
+def test_a_stopped_sweep_keeps_its_rows_and_resume_runs_only_the_rest(tmp_path, native_fmus):
+    import pandas
+    from flexlink.sweep.stream import PARTS
+    spec = spec_of(tmp_path, native_fmus["flexlink_slfm"], "flexlink_slfm", 300)
+    out = tmp_path / "out"
+    counts = []
+
+    def stop_after_four_batches(count):
+        counts.append(count)
+        if len(counts) == 4:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        execute(spec, in_process=True, batch_size=25, progress=stop_after_four_batches, out=out)
+    kept = pandas.read_parquet(out / PARTS)
+    assert sorted(kept["run"]) == [-1, *range(99)]  # the nominal run and the first 99 samples
+    counts.clear()
+    resumed = execute(spec, in_process=True, batch_size=25, progress=counts.append, out=out, resume=True)
+    assert counts[0] == 100 and sum(counts[1:]) == 201  # the rows on disk, then only the missing runs
+    same_result(resumed, execute(spec, in_process=True, path="general"))
+
+
+@pytest.mark.slow
+def test_cli_killed_mid_sweep_then_resumed_gives_every_row_once(tmp_path, native_fmus):
+    import subprocess
+    import sys
+    import time
+    import pandas
+    from flexlink.sweep.stream import PARTS
+    spec = spec_of(tmp_path, native_fmus["flexlink_slfm"], "flexlink_slfm", 3000)
+    out = tmp_path / "out"
+    flexlink = [str(Path(sys.executable).with_name("flexlink")), "sweep"]
+    options = ["--out", str(out), "--workers", "1", "--batch-size", "50"]
+    process = subprocess.Popen(flexlink + [str(spec.path)] + options, start_new_session=True,
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 300
+    while len(list((out / PARTS).glob("part-*.parquet"))) < 10 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    os.killpg(process.pid, signal.SIGKILL)  # the CLI and its Dask workers
+    process.wait()
+    kept = pandas.read_parquet(out / PARTS)
+    assert 0 < len(kept) < 3001 and kept["run"].is_unique and not (out / "samples.parquet").exists()
+    other = spec.path.with_name("other.toml")
+    other.write_text(spec.path.read_text().replace("seed = 5", "seed = 6"))
+    refused = subprocess.run(flexlink + [str(other)] + options + ["--resume"], capture_output=True, text=True)
+    assert refused.returncode == 2 and "holds the rows of another sweep" in refused.stderr
+    subprocess.run(flexlink + [str(spec.path)] + options + ["--resume"], check=True, capture_output=True)
+    table = pandas.read_parquet(out / "samples.parquet")
+    assert table["run"].tolist() == list(range(3000)) and not (out / PARTS).exists()
+    here = execute(spec, in_process=True).table
+    for column in here.columns:
+        np.testing.assert_array_equal(table[column].to_numpy(), here[column].to_numpy(), err_msg=column)

@@ -69,7 +69,8 @@ def _sweep(args) -> int:
         if value is not None and value < 1:
             raise InputError(option, f"{value!r} must be at least 1")
     spec = load_spec(Path(args.spec))
-    result = sweep_to(spec, args.out, args.scheduler, args.workers, args.batch_size, progress=True)
+    result = sweep_to(spec, args.out, args.scheduler, args.workers, args.batch_size, progress=True,
+                      resume=args.resume)
     print(summary_text(result, Path(args.out)))
     return 0
 
@@ -185,6 +186,8 @@ def parser() -> argparse.ArgumentParser:
                        "cluster started for this sweep)")
     sweep.add_argument("--workers", type=int, help="worker processes of the local cluster (default: one per core; not with --scheduler)")
     sweep.add_argument("--batch-size", type=int, help="runs per Dask task (default: about four tasks per worker)")
+    sweep.add_argument("--resume", action="store_true", help="continue a sweep of the same spec that stopped "
+                       "before it finished: keep the rows it left in OUT/samples.parts/ and run the rest")
     sweep.set_defaults(run=_user_errors(_sweep))
 
     crosscheck = commands.add_parser(

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import fast
+from . import fast, stream
 from .batch import RunPlan
 from .cluster import Cluster, Progress, check_options, default_batch_size, run_in_process, run_on_dask
 from .rows import joined, kept_runs, metric_columns
@@ -85,30 +85,43 @@ def nominal_values(spec: SweepSpec) -> tuple[float, ...]:
 
 def execute(spec: SweepSpec, scheduler: str | None = None, workers: int | None = None,
             batch_size: int | None = None, in_process: bool = False, progress=None,
-            path: str = "auto") -> SweepResult:
+            path: str = "auto", out: Path | None = None, resume: bool = False) -> SweepResult:
     """Run every sample and the nominal run. `in_process`: no Dask (the reference the Dask
     runs are checked against, and the benchmark's bare loop). An FMU the spec names by model
     is built first, into a temporary folder that goes when the runs are done. `path`: "fast"
-    or "general" forces one (the rows are the same; the tests compare them)."""
+    or "general" forces one (the rows are the same; the tests compare them). With `out`,
+    every finished batch goes to out/samples.parts/ at once (flexlink.sweep.stream), and
+    `resume` keeps the rows a stopped run of the same sweep left there."""
     import pandas
     if spec.fmu.path is None:
         with tempfile.TemporaryDirectory(prefix="flexlink_sweep_") as folder:
             return execute(build_fmu(spec, Path(folder)), scheduler, workers, batch_size, in_process, progress,
-                           path)
+                           path, out, resume)
     plan = plan_of(spec, path)
     values = spec.samples
     samples = [(NOMINAL, nominal_values(spec))] + [(run, tuple(row)) for run, row in enumerate(values.tolist())]
+    previous, sink = [], None
+    if out is not None:
+        key = stream.sweep_key(plan, values)
+        previous = stream.read_parts(out, plan, key) if resume else []
+        if not resume:
+            stream.remove_parts(out)  # the rows of an earlier sweep
+        sink = stream.PartsWriter(out, plan, key)
+        samples = stream.without_done(samples, previous)
+        if progress and previous:
+            progress(sum(len(p) for p in previous))
     started = time.perf_counter()
-    if in_process:
+    parts, used = [], 0
+    if samples and in_process:
         size = batch_size or default_batch_size(len(samples), 1, plan)
-        parts, used = run_in_process(plan, samples, size, progress), 0
-    else:
+        parts = run_in_process(plan, samples, size, progress, sink)
+    elif samples:
         with Cluster(scheduler, workers) as cluster:
             used = cluster.workers
             size = batch_size or default_batch_size(len(samples), used, plan)
-            parts = run_on_dask(cluster.client, plan, samples, size, progress)
+            parts = run_on_dask(cluster.client, plan, samples, size, progress, sink)
     wall = time.perf_counter() - started
-    rows = joined(parts)
+    rows = joined(previous + parts)
     columns = metric_columns(plan)
     nominal = RunResult(rows.status[0], rows.error[0], dict(zip(columns, rows.metrics[0].tolist())),
                         rows.trajectories[NOMINAL])
@@ -125,17 +138,21 @@ def execute(spec: SweepSpec, scheduler: str | None = None, workers: int | None =
 
 
 def sweep_to(spec: SweepSpec, out: str | Path | None = None, scheduler: str | None = None,
-             workers: int | None = None, batch_size: int | None = None, progress: bool = False) -> SweepResult:
+             workers: int | None = None, batch_size: int | None = None, progress: bool = False,
+             resume: bool = False) -> SweepResult:
     """Run a loaded spec and, with `out` (checked before anything runs), write the results
-    folder there. The CLI and `run` both come through here."""
+    folder there; `resume` continues a sweep stopped before it wrote them. The CLI and `run`
+    both come through here."""
     from .output import check_out_folder, write_results
     check_options(scheduler, workers)
     if out is not None:
         check_out_folder(Path(out), spec)
     bar = Progress(spec.runs + 1) if progress else None  # and the nominal run
-    result = execute(spec, scheduler, workers, batch_size, progress=bar)
+    result = execute(spec, scheduler, workers, batch_size, progress=bar, out=None if out is None else Path(out),
+                     resume=resume)
     if out is not None:
         write_results(result, Path(out))
+        stream.remove_parts(Path(out))
     return result
 
 
