@@ -3,6 +3,7 @@
 - the floor: the same native FMU stepped through the FMI 2.0 API from C (bench/floor.c: one
   instance reset between runs, the inputs set and the outputs read at every communication
   point, nothing else), compiled as the C test host is;
+- libcosim (libcosimpy) and ecos on the same FMU, per step and per run;
 - the fast path bare (the sweep's batches in this process, no Dask), on Dask with 1 and with
   2 workers, and the general path bare (the Python FMI loop, a shorter sweep);
 - end to end, as a user runs it: `flexlink sweep SPEC --out DIR --workers 2` (start-up, FMU
@@ -160,6 +161,7 @@ def bench_model(model: str, folder: Path, one: Cluster, two: Cluster) -> list[st
         per_run = wall / len(samples)
         lines.append(f"  {label:<28} {len(samples) / wall:9.0f} runs/s  ({len(samples)} runs, batches of {size}; "
                      f"{per_run * cores / floor:.2f}x the floor per core)")
+    lines += engines(model, fmu, floor, folder)
     general = load_spec(spec_file(folder, model, GENERAL_RUNS[model] // SCALE, fmu))
     general_samples = samples_of(general)
     wall, _ = rate(lambda: run_in_process(plan_of(general, "general"), general_samples, 20))
@@ -172,6 +174,50 @@ def bench_model(model: str, folder: Path, one: Cluster, two: Cluster) -> list[st
                  f"report): {wall:.1f} s = {wall / floor_wall:.2f}x the floor over {CORES} cores "
                  f"({floor_wall:.1f} s; goal {goal}x: {verdict}); peak memory {peak / GIB:.2f} GiB "
                  f"(goal <= 2 GiB: {'met' if peak <= 2 * GIB else 'NOT met'})")
+    return lines
+
+
+def engines(model: str, fmu: Path, floor: float, folder: Path) -> list[str]:
+    """Existing engines on the same FMU: libcosim (libcosimpy: a new execution per run, stepped
+    by simulate_until with a last-value observer) and ecos (its command-line program, one
+    process per run). Per-step cost from a run of the scenario's length and one 10 times as
+    long; the rest is the cost per run."""
+    import shutil
+    import ecospy
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+    log_output_level(CosimLogLevel.ERROR)
+    case = load_scenario(HARNESS / CASES[model][0] / "scenario.toml").grid
+    lengths = (case.stop, 10 * case.stop)
+
+    def libcosim(stop: float) -> float:
+        start = time.perf_counter()
+        execution = CosimExecution.from_step_size(step_size=round(case.step * 1e9))
+        execution.add_local_slave(local_slave=CosimLocalSlave(fmu_path=str(fmu), instance_name="bench"))
+        execution.add_observer(observer=CosimObserver.create_last_value())
+        execution.simulate_until(target_time=round(stop * 1e9))
+        return time.perf_counter() - start
+
+    ecos = folder / "ecos"
+    shutil.copy(Path(ecospy.__file__).parent / "binaries" / "ecos", ecos)
+    ecos.chmod(0o755)
+
+    def ecos_run(stop: float) -> float:
+        start = time.perf_counter()
+        subprocess.run([str(ecos), "simulate", "--path", str(fmu), "--stepSize", repr(case.step), "--stopTime",
+                        repr(stop + case.step / 2), "--noParallel"], cwd=folder, check=True, capture_output=True)
+        return time.perf_counter() - start
+
+    lines = []
+    floor_step = floor / case.count
+    for name, function in (("libcosim (libcosimpy)", libcosim), ("ecos (command line)", ecos_run)):
+        short, long = (min(function(stop) for _ in range(3)) for stop in lengths)
+        per_step = (long - short) / (9 * case.count)
+        lines.append(f"  {name:<28} {1e6 * per_step:7.2f} us per step ({per_step / floor_step:.0f}x the floor's), "
+                     f"{1e3 * (short - per_step * case.count):.1f} ms more per run: a run costs "
+                     f"{short / floor:.0f}x the floor")
     return lines
 
 

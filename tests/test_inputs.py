@@ -95,7 +95,7 @@ def test_a_linspace_of_1e9_points(tmp_path, capsys):
     err, spec = sweep_exit_2(capsys, tmp_path, spec_with(
         "[parameters.link_stiffness]\nlinspace = [0.5, 1.0, 1000000000]\n"))
     assert f"{spec}:5: [parameters.link_stiffness] linspace: 1,000,000,000 runs in a sweep exceeds the " \
-           "limit of 1,000,000 (set FLEXLINK_MAX_RUNS to raise it)" in err
+           "limit of 10,000,000 (set FLEXLINK_MAX_RUNS to raise it)" in err
 
 
 def test_a_grid_of_1000_to_the_4th(tmp_path, capsys):

@@ -23,9 +23,9 @@ LIMITS = {
     "csv_bytes": Limit(256 << 20, "FLEXLINK_MAX_CSV_BYTES", "bytes in a CSV file"),
     "csv_rows": Limit(2_000_000, "FLEXLINK_MAX_CSV_ROWS", "data rows in a CSV file"),
     "time_points": Limit(10_000_000, "FLEXLINK_MAX_TIME_POINTS", "communication steps in a run"),
-    "runs": Limit(1_000_000, "FLEXLINK_MAX_RUNS", "runs in a sweep"),
+    "runs": Limit(10_000_000, "FLEXLINK_MAX_RUNS", "runs in a sweep"),
     "trajectory_values": Limit(100_000_000, "FLEXLINK_MAX_TRAJECTORY_VALUES",
-                               "trajectory values kept (runs x trajectory_points x outputs)"),
+                               "trajectory values kept (the envelopes' runs x trajectory_points x outputs)"),
     "fmu_bytes": Limit(1 << 30, "FLEXLINK_MAX_FMU_BYTES", "unpacked bytes in an FMU"),
     "fmu_entries": Limit(10_000, "FLEXLINK_MAX_FMU_ENTRIES", "files in an FMU"),
 }

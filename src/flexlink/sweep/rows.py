@@ -48,27 +48,27 @@ class Rows:
         return len(self.run)
 
 
+METRIC_CHUNK = 32  # runs whose metrics are computed together: their outputs stay in the CPU's cache
+
+
 def batch_rows(plan, runs: list[int], y: np.ndarray, failures: dict[int, tuple[str, float]]) -> Rows:
     """Rows of a batch from its outputs y (runs x outputs x points) and the runs that failed
     (index in the batch -> error text, time reached). A run with a non-finite output fails
     at its first such sample."""
     times = plan.times()
     failures = dict(failures)
-    for i in range(len(runs)):
-        bad = ~np.isfinite(y[i].T) if i not in failures else None
-        if bad is not None and bad.any():
-            k, j = np.argwhere(bad)[0]
-            failures[i] = (f"non-finite {plan.output_names[j]} = {y[i, j, k]} at t = {times[k]:.6g} s",
-                           float(times[k]))
+    finite = np.isfinite(y).all(axis=(1, 2))
+    for i in np.flatnonzero(~finite):
+        if i not in failures:
+            k, j = np.argwhere(~np.isfinite(y[i].T))[0]
+            failures[int(i)] = (f"non-finite {plan.output_names[j]} = {y[i, j, k]} at t = {times[k]:.6g} s",
+                                float(times[k]))
     ok = np.array([i not in failures for i in range(len(runs))], dtype=bool)
-    columns = metric_columns(plan)
-    metrics = np.full((len(runs), len(columns)), math.nan)
-    column = 0
-    for j, name in enumerate(plan.output_names):
-        reference = plan.reference.get(name) if plan.reference else None
-        for values in trajectory_metrics(times, y[ok, j, :], plan.settling_bands[j], reference).values():
-            metrics[ok, column] = values
-            column += 1
+    metrics = np.full((len(runs), len(metric_columns(plan))), math.nan)
+    for first in range(0, len(runs), METRIC_CHUNK):
+        chunk = np.flatnonzero(ok[first:first + METRIC_CHUNK]) + first
+        if len(chunk):
+            metrics[chunk] = _metrics(plan, times, y[chunk])
     points = len(range(0, plan.steps + 1, plan.trajectory_every))
     trajectories = {run: (y[i, :, ::plan.trajectory_every].T.copy() if ok[i]
                           else np.full((points, len(plan.output_names)), math.nan))
@@ -78,6 +78,15 @@ def batch_rows(plan, runs: list[int], y: np.ndarray, failures: dict[int, tuple[s
                 [failures[i][0] if i in failures else "" for i in range(len(runs))],
                 np.array([failures[i][1] if i in failures else stop for i in range(len(runs))]),
                 metrics, trajectories)
+
+
+def _metrics(plan, times: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """runs x metric_columns(plan) of finished runs' outputs y (runs x outputs x points)."""
+    columns = []
+    for j, name in enumerate(plan.output_names):
+        reference = plan.reference.get(name) if plan.reference else None
+        columns += trajectory_metrics(times, y[:, j, :], plan.settling_bands[j], reference).values()
+    return np.column_stack(columns)
 
 
 def failed_rows(plan, run: int, message: str, time: float) -> Rows:

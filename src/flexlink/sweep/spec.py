@@ -136,11 +136,13 @@ def _checked_spec(path, data, scenario, fmu: FmuSource) -> SweepSpec:
 
 def _check_size(path, parameters, count, points, outputs) -> None:
     """Before any sample is drawn: the runs (every grid combination times the draws, and the
-    nominal run) and the trajectories kept of them, against their limits."""
+    nominal run) and the trajectories kept for the envelopes, against their limits."""
     runs = run_count(parameters, count) + 1
     where = at_key(path, "sampling", "count") if any(p.is_random for p in parameters) else at_key(path, "parameters")
     check("runs", runs, where)
-    check("trajectory_values", runs * points * outputs, at_key(path, "", "trajectory_points"))
+    from .rows import ENVELOPE_RUNS
+    kept = min(runs, ENVELOPE_RUNS + 1)  # the envelopes' runs and the nominal one
+    check("trajectory_values", kept * points * outputs, at_key(path, "", "trajectory_points"))
 
 
 def _check_samples(path, fmu: FmuSource, parameters, samples) -> None:
