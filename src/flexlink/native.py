@@ -189,8 +189,9 @@ def compile_binary(sources: Path, c_files: list[str], binary: Path, platform: st
     return compile_native(targets[0], files, binary, include)
 
 
-def build_native_fmu(model_identifier: str, out_dir: Path) -> Path:
-    """Generate, compile and zip one native FMI 2.0 FMU (ME and CS); returns its path."""
+def build_native_fmu(model_identifier: str, out_dir: Path, platforms=None) -> Path:
+    """Generate, compile and zip one native FMI 2.0 FMU (ME and CS); returns its path. With
+    `platforms` (FMI 2.0 platform folders), only their binaries: a sweep builds the one it runs."""
     interface = MODELS[model_identifier].interface
     identifier = native_identifier(model_identifier)
     with tempfile.TemporaryDirectory(prefix="flexlink_native_") as tmp:
@@ -201,7 +202,7 @@ def build_native_fmu(model_identifier: str, out_dir: Path) -> Path:
                                 source_files=c_files, model_exchange=True)
         entries = {"modelDescription.xml": xml}
         binaries = {platform: Path(tmp) / platform_binary(platform, identifier)
-                    for platform in FMI2_PLATFORMS}
+                    for platform in platforms or FMI2_PLATFORMS}
         with ThreadPoolExecutor() as pool:  # the compilers run as processes, side by side
             list(pool.map(lambda p: compile_binary(sources, c_files, binaries[p], p), binaries))
         entries.update({platform_binary(p, identifier): binaries[p].read_bytes() for p in binaries})

@@ -3,6 +3,8 @@ parameter influence and scatter plots of the metrics, and index.html."""
 from __future__ import annotations
 
 import html
+import os
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -88,19 +90,44 @@ def plot_scatter(table, output: str, unit: str, parameters: list[str], path: Pat
     pyplot.close(figure)
 
 
+def _plots_of_one_output(job) -> None:
+    times, trajectories, nominal, name, unit, title, correlations, ok, parameters, paths = job
+    plot_envelope(times, trajectories, nominal, name, unit, paths["envelope"], title)
+    plot_tornado(correlations, name, paths["tornado"])
+    plot_scatter(ok, name, unit, parameters, paths["scatter"])
+
+
+def _render(jobs) -> None:
+    """Each output's plots, on every core at once (matplotlib draws on one)."""
+    workers = min(len(jobs), os.cpu_count() or 1)
+    if workers < 2:
+        for job in jobs:
+            _plots_of_one_output(job)
+        return
+    import multiprocessing
+    # spawn: this process may hold threads (Dask's client) that a fork would copy mid-work
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        list(pool.map(_plots_of_one_output, jobs))
+
+
 def write_sweep_report(result, stats, correlations, out: Path, made: dict) -> Path:
     """Plots per output and index.html for a finished sweep."""
     spec, table = result.spec, result.table
     parameters = [p.name for p in spec.parameters]
     sections = []
+    jobs = []
+    ok = table[table["status"] == "ok"]
     for j, output in enumerate(spec.outputs):
         files = {kind: f"{kind}_{output.name}.png" for kind in ("envelope", "tornado", "scatter")}
-        plot_envelope(result.times, result.trajectories[:, :, j], result.nominal.trajectory[:, j],
-                      output.name, output.unit, out / files["envelope"])
-        plot_tornado(correlations, output.name, out / files["tornado"])
-        plot_scatter(table, output.name, output.unit, parameters, out / files["scatter"])
+        kept = len(result.trajectory_runs)
+        title = f"{output.name}: {kept} of {len(table)} runs, evenly spaced" if kept < len(table) else ""
+        columns = ["status", *parameters, *(c for c in ok.columns if c.startswith(f"{output.name}."))]
+        jobs.append((result.times, result.trajectories[:, :, j], result.nominal.trajectory[:, j], output.name,
+                     output.unit, title, correlations, ok[list(dict.fromkeys(columns))], parameters,
+                     {kind: out / name for kind, name in files.items()}))
         images = "".join(f'<img src="{f}" alt="{output.name}: {k}">' for k, f in files.items())
         sections.append(f'<h3>{html.escape(output.name)} [{html.escape(output.unit)}]</h3>\n<div class="plots">{images}</div>')
+    _render(jobs)
     failed = table[table["status"] != "ok"]
     failures = html_table(["run", *parameters, "error"],
                           [[r["run"], *(f"{r[p]:.6g}" for p in parameters), r["error"]] for _, r in failed.iterrows()],

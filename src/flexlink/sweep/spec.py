@@ -221,8 +221,10 @@ def build_fmu(spec: SweepSpec, folder: Path) -> SweepSpec:
     if source.path is not None:
         return spec
     if source.variant == "native":
-        from ..native import build_native_fmu
-        fmu = build_native_fmu(source.model, folder)
+        from fmpy import platform
+        from ..native import FMI2_PLATFORMS, build_native_fmu
+        # the binary of this platform only (a cross-compiler takes seconds more per platform)
+        fmu = build_native_fmu(source.model, folder, [platform] if platform in FMI2_PLATFORMS else None)
     else:
         from ..build import build_python_fmu
         fmu = build_python_fmu(source.model, folder)
