@@ -146,7 +146,7 @@ def samples_of(spec):
 def bench_model(model: str, folder: Path, one: Cluster, two: Cluster) -> list[str]:
     scenario, parameter, _, runs, goal = CASES[model]
     runs //= SCALE
-    fmu = build_native_fmu(model, folder / "native")
+    fmu = build_native_fmu(model, folder / "native", ["linux64"])  # as the sweep builds it
     floor = floor_run_seconds(model, fmu, folder)
     lines = [f"{model}: {scenario}, runs of {parameter}; floor (bench/floor.c, C, FMI 2.0): "
              f"{1e3 * floor:.3f} ms per run, {1 / floor:.0f} runs/s per core"]

@@ -122,6 +122,7 @@ def execute(spec: SweepSpec, scheduler: str | None = None, workers: int | None =
             parts = run_on_dask(cluster.client, plan, samples, size, progress, sink)
     wall = time.perf_counter() - started
     rows = joined(previous + parts)
+    del previous, parts, samples  # the joined rows hold everything now
     columns = metric_columns(plan)
     nominal = RunResult(rows.status[0], rows.error[0], dict(zip(columns, rows.metrics[0].tolist())),
                         rows.trajectories[NOMINAL])
@@ -133,7 +134,8 @@ def execute(spec: SweepSpec, scheduler: str | None = None, workers: int | None =
     table = pandas.concat([table, pandas.DataFrame(rows.metrics[1:], columns=columns)], axis=1)
     times = plan.times()[::plan.trajectory_every]
     kept = np.array(sorted(plan.kept_runs - {NOMINAL}), dtype=np.int64)
-    trajectories = np.stack([rows.trajectories[run] for run in kept]) if len(kept) else np.empty((0, len(times), len(plan.output_names)))
+    shape = (len(times), len(plan.output_names))
+    trajectories = np.stack([rows.trajectories[run] for run in kept]) if len(kept) else np.empty((0, *shape))
     return SweepResult(spec, table, nominal, times, trajectories, kept, wall, used)
 
 
