@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import tempfile
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -83,6 +84,17 @@ def nominal_values(spec: SweepSpec) -> tuple[float, ...]:
     return tuple(spec.start_values.get(p.name, spec.fmu.variables[p.name].start) for p in spec.parameters)
 
 
+@contextmanager
+def fmu_built(spec: SweepSpec):
+    """The spec with the FMU it names by model built, into a temporary folder that goes at
+    the end of the block (a spec that names a file, as it is)."""
+    if spec.fmu.path is not None:
+        yield spec
+        return
+    with tempfile.TemporaryDirectory(prefix="flexlink_sweep_") as folder:
+        yield build_fmu(spec, Path(folder))
+
+
 def execute(spec: SweepSpec, scheduler: str | None = None, workers: int | None = None,
             batch_size: int | None = None, in_process: bool = False, progress=None,
             path: str = "auto", out: Path | None = None, resume: bool = False) -> SweepResult:
@@ -94,9 +106,8 @@ def execute(spec: SweepSpec, scheduler: str | None = None, workers: int | None =
     `resume` keeps the rows a stopped run of the same sweep left there."""
     import pandas
     if spec.fmu.path is None:
-        with tempfile.TemporaryDirectory(prefix="flexlink_sweep_") as folder:
-            return execute(build_fmu(spec, Path(folder)), scheduler, workers, batch_size, in_process, progress,
-                           path, out, resume)
+        with fmu_built(spec) as built:
+            return execute(built, scheduler, workers, batch_size, in_process, progress, path, out, resume)
     plan = plan_of(spec, path)
     values = spec.samples
     samples = [(NOMINAL, nominal_values(spec))] + [(run, tuple(row)) for run, row in enumerate(values.tolist())]
@@ -149,9 +160,10 @@ def sweep_to(spec: SweepSpec, out: str | Path | None = None, scheduler: str | No
     check_options(scheduler, workers)
     if out is not None:
         check_out_folder(Path(out), spec)
-    bar = Progress(spec.runs + 1) if progress else None  # and the nominal run
-    result = execute(spec, scheduler, workers, batch_size, progress=bar, out=None if out is None else Path(out),
-                     resume=resume)
+    with fmu_built(spec) as built:  # before the progress line starts its clock
+        bar = Progress(built.runs + 1) if progress else None  # and the nominal run
+        result = execute(built, scheduler, workers, batch_size, progress=bar,
+                         out=None if out is None else Path(out), resume=resume)
     if out is not None:
         write_results(result, Path(out))
         stream.remove_parts(Path(out))
