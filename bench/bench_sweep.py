@@ -23,7 +23,6 @@ import platform
 import subprocess
 import sys
 import tempfile
-import textwrap
 import threading
 import time
 from datetime import datetime, timezone
@@ -33,15 +32,17 @@ import psutil
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(HERE.parent / "dev"))
 
+from c_host import unpack  # noqa: E402
+from flexlink.build.native import FMI_HEADERS, build_native_fmu  # noqa: E402
+from flexlink.build.toolchain import compile_native  # noqa: E402
 from flexlink.catalog import MODELS  # noqa: E402
 from flexlink.harness.scenario import load_scenario  # noqa: E402
-from flexlink.native import FMI_HEADERS, build_native_fmu, unpack  # noqa: E402
 from flexlink.paths import HARNESS  # noqa: E402
 from flexlink.sweep import NOMINAL, nominal_values, plan_of  # noqa: E402
 from flexlink.sweep.cluster import Cluster, default_batch_size, run_in_process, run_on_dask  # noqa: E402
 from flexlink.sweep.spec import load_spec  # noqa: E402
-from flexlink.toolchain import compile_native  # noqa: E402
 
 SCALE = int(os.environ.get("FLEXLINK_BENCH_SCALE", "1"))
 CORES = 2
@@ -146,7 +147,7 @@ def samples_of(spec):
 def bench_model(model: str, folder: Path, one: Cluster, two: Cluster) -> list[str]:
     scenario, parameter, _, runs, goal = CASES[model]
     runs //= SCALE
-    fmu = build_native_fmu(model, folder / "native", ["linux64"])  # as the sweep builds it
+    fmu = build_native_fmu(model, folder / "native", targets=["x86_64-linux"])  # as the sweep builds it
     floor = floor_run_seconds(model, fmu, folder)
     lines = [f"{model}: {scenario}, runs of {parameter}; floor (bench/floor.c, C, FMI 2.0): "
              f"{1e3 * floor:.3f} ms per run, {1 / floor:.0f} runs/s per core"]

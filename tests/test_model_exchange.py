@@ -1,7 +1,7 @@
 """FMI 2.0 Model Exchange of the native FMUs: the importer's solver integrates the models'
 right-hand sides.
 
-fmpy integrates each FMU with CVode and with explicit Euler; the C host (native/host/host.c)
+fmpy integrates each FMU with CVode and with explicit Euler; the C host (dev/host/host.c)
 with classic RK4 under valgrind. Each result is held against a solution that shares no code
 with the C model files: the harness reference data (scipy at tight tolerance) or, for Euler,
 the same Euler recursion computed here from the Python models.
@@ -14,10 +14,10 @@ from fmpy import simulate_fmu
 from fmpy.validation import validate_fmu
 from host_support import FMI_ERROR, FMI_OK, run_host
 from host_support import table as host_table
-from native_support import pulse_scenario
+from pulse_cases import pulse_scenario
 from shared_cases import CASES, case, cvode_errors, input_table
 
-from flexlink.catalog import MODELS
+from flexlink.catalog import CATALOG, MODELS
 
 @pytest.mark.parametrize("model", sorted(MODELS))
 def test_validate_fmu_reports_nothing(model, native_fmus):
@@ -128,7 +128,7 @@ def test_host_rk4_is_the_rk4_recursion_of_the_python_model(model, host, unpacked
     the host's result is held against the same RK4 recursion in Python."""
     scenario = me_scenario(model, unpacked)
     times, outputs = host_table(run_host(host, scenario, "me", tmp_path), model)
-    pulse, _ = case(f"{model.removeprefix('flexlink_')}_pulse", model)
+    pulse, _ = case(f"{CATALOG[model].case_prefix}_pulse", model)
     assert_same_recursion(outputs, python_solution(model, pulse, times, rk4))
 
 

@@ -19,11 +19,12 @@ import zipfile
 import pytest
 from host_support import (AARCH64_SYSROOT, MACHO_LINKER_SYMBOLS, expected_exports, exports, llvm, mach_header,
                           run, table, windows_path)
-from native_support import assert_matches_reference, pulse_scenario
+from pulse_cases import assert_matches_reference, pulse_scenario
 
 from flexlink.catalog import MODELS
-from flexlink.native import FMI_HEADERS, native_identifier, stage_sources, unpack
-from flexlink.toolchain import TARGETS, compile_native
+from flexlink.build.native import FMI_HEADERS, native_identifier, stage_sources
+from c_host import unpack
+from flexlink.build.toolchain import TARGETS, compile_native
 
 
 # --- win64 under Wine -----------------------------------------------------------------------
@@ -112,7 +113,7 @@ def test_every_fmu_carries_all_three_desktop_platforms(native_fmus):
 
 def test_a_warning_fails_the_build_on_every_target(tmp_path):
     """-Werror everywhere: an unused variable stops every compiler, with its message."""
-    from flexlink.toolchain import CompileError
+    from flexlink.build.toolchain import CompileError
     source = tmp_path / "warns.c"
     source.write_text("int f(void) { int unused; return 0; }\n")
     for target in TARGETS:

@@ -20,8 +20,7 @@ class UsageError(Exception):
 
 def _build(args) -> int:
     from .build import build_all
-    for fmu in build_all(Path(args.out), args.model):
-        print(f"built {fmu}")
+    build_all(Path(args.out), args.model, progress=lambda line: print(line, flush=True))
     return 0
 
 
@@ -104,7 +103,7 @@ def _user_errors(run):
     def guarded(args) -> int:
         from .build import UnknownModel
         from .inputs.errors import InputError
-        from .toolchain import CompileError
+        from .build.toolchain import CompileError
         try:
             return run(args)
         except (UsageError, UnknownModel, InputError, CompileError) as error:

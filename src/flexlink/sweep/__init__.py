@@ -53,7 +53,7 @@ def uses_fast_path(spec: SweepSpec, path: str = "auto") -> bool:
     if path not in PATHS:
         raise ValueError(f"path {path!r} must be one of {', '.join(PATHS)}")
     if path == "auto":
-        from ..native import native_identifier
+        from ..build.native import native_identifier
         return spec.fmu.model is not None and spec.fmu.identifier == native_identifier(spec.fmu.model)
     return path == "fast"
 

@@ -1,7 +1,7 @@
 """The fast path of a sweep: a whole batch of runs of a native FMU stepped in C.
 
 The runner (runner.c beside this module) is compiled once per sweep for the machine the sweep
-starts on, with the FMUs' own toolchain (flexlink.toolchain), and its bytes travel with the
+starts on, with the FMUs' own toolchain (flexlink.build.toolchain), and its bytes travel with the
 run plan; each worker process loads it once through ctypes beside the unpacked FMU. It makes
 the general path's FMI calls in the general path's order (see runner.c), so a batch gives the
 same outputs bit for bit on either path; the metrics of both come from flexlink.sweep.metrics.
@@ -59,8 +59,8 @@ def host_target() -> str | None:
 def runner_binary() -> bytes | None:
     """The runner compiled for this machine (once per process), or None when it cannot be
     (no compiler, an unknown platform): the sweep then takes the general path."""
-    from ..native import FMI_HEADERS
-    from ..toolchain import TARGETS, CompileError, compile_native
+    from ..build.native import FMI_HEADERS
+    from ..build.toolchain import TARGETS, CompileError, compile_native
     target = host_target()
     if target is None:
         return None

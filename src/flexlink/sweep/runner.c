@@ -1,7 +1,7 @@
 /* The sweep's fast path: a batch of runs of one FMI 2.0 co-simulation FMU, stepped in C.
  *
  * flexlink.sweep.fast compiles this file for the machine it runs on (the FMUs' own
- * toolchain, flexlink.toolchain) and loads it once per worker process through ctypes. For
+ * toolchain, flexlink.build.toolchain) and loads it once per worker process through ctypes. For
  * every run of a batch it makes exactly the FMI calls of the general path (the Python loop
  * of flexlink.sweep.batch), in the same order and with the same arguments, so that the two
  * give the same outputs bit for bit:

@@ -1,4 +1,4 @@
-"""Helpers shared by the native-FMU tests and bench/bench_native.py: the harness's pulse
+"""Helpers shared by the native-FMU tests and the benchmarks: the harness's pulse
 scenario of each model, its reference data, the host scenario built from it and the
 comparison with the reference, and the environment a C host needs for a pythonfmu FMU."""
 from __future__ import annotations
@@ -9,17 +9,18 @@ from pathlib import Path
 
 import numpy as np
 
-from flexlink.catalog import MODELS
+from flexlink.catalog import CATALOG, MODELS
 from flexlink.harness.refdata import load_reference
 from flexlink.harness.scenario import load_scenario
-from flexlink.native import HostScenario
 from flexlink.paths import HARNESS
+
+from c_host import HostScenario
 
 
 def pulse_case(model: str):
     """The harness's pulse scenario of a model and its reference data (scipy solve_ivp at
     tight tolerance, restarted at the input's edges; no FMU code)."""
-    scenario = load_scenario(HARNESS / f"{model.removeprefix('flexlink_')}_pulse" / "scenario.toml")
+    scenario = load_scenario(HARNESS / f"{CATALOG[model].case_prefix}_pulse" / "scenario.toml")
     return scenario, load_reference(scenario, model).data
 
 
