@@ -127,7 +127,7 @@ def test_worker_killed_mid_sweep_on_the_fast_path(tmp_path, native_fmus):
     """A LocalCluster of 2 workers, one killed after the first batch: every row once, equal
     to the general path's in this process."""
     from flexlink.sweep.cluster import Cluster, run_on_dask
-    from flexlink.sweep.rows import joined
+    from flexlink.sweep.rows import joined, metric_columns
     from flexlink.sweep import NOMINAL, nominal_values
     spec = spec_of(tmp_path, native_fmus["flexlink_slfm"], "flexlink_slfm", 200)
     plan = plan_of(spec)
@@ -143,9 +143,10 @@ def test_worker_killed_mid_sweep_on_the_fast_path(tmp_path, native_fmus):
 
         rows = joined(run_on_dask(cluster.client, plan, samples, 10, kill_one))
     assert killed and rows.run.tolist() == [NOMINAL, *range(200)]
-    general = execute(spec, in_process=True, path="general")
-    np.testing.assert_array_equal(rows.metrics[1:], general.table.iloc[:, 4:].to_numpy(float))
-    assert rows.status[1:] == general.table["status"].tolist()
+    general = execute(spec, in_process=True, path="general").table
+    np.testing.assert_array_equal(rows.metrics[1:], general[metric_columns(plan)].to_numpy(float))
+    np.testing.assert_array_equal(rows.stopped_at[1:], general["stopped_at"].to_numpy(float))
+    assert rows.status[1:] == general["status"].tolist() and rows.error[1:] == general["error"].tolist()
 
 
 def test_envelope_of_the_kept_runs_against_exact_quantiles(tmp_path, native_fmus, monkeypatch):
