@@ -14,7 +14,7 @@ from flexlink.build.native import FMI_HEADERS, fmi3_binary, platform_binary
 from flexlink.build.toolchain import compile_native
 
 HOST_DIR = Path(__file__).resolve().parent / "host"
-HOST_SOURCES = [HOST_DIR / "host.c"]
+HOST_SOURCES = sorted(HOST_DIR.glob("host*.c"))  # host.c and its parts (host.h says which does what)
 FUZZ_DRIVER_SOURCE = HOST_DIR / "fuzz_driver.c"
 
 

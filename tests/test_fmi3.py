@@ -14,7 +14,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi3 import FMU3Model, FMU3Slave
 from fmpy.validation import validate_fmu
 from pulse_cases import assert_matches_reference, pulse_scenario
-from host_support import (AARCH64_SYSROOT, MACHO_LINKER_SYMBOLS, exports, header_functions, llvm, mach_header, run,
+from host_support import (AARCH64_SYSROOT, MACHO_LINKER_SYMBOLS, exports, llvm, mach_header, run,
                           run_host, table)
 from shared_cases import CASES, case, cvode_errors, input_table
 
@@ -160,9 +160,8 @@ def fmi3_functions() -> set[str]:
 
 
 def expected_fmi3_exports() -> set[str]:
-    """The FMI 3.0 functions, and the FMI 2.0 ones that fmi3.c is built on."""
-    fmi2 = {name for section in ("Common", "Model Exchange", "Co-Simulation") for name in header_functions(section)}
-    return fmi3_functions() | fmi2
+    """The FMI 3.0 functions and nothing else: no fmi2 symbol, no framework function."""
+    return fmi3_functions()
 
 
 def test_an_fmi3_fmu_carries_every_platform_tuple(fmi3_fmus):

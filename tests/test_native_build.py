@@ -44,7 +44,9 @@ def test_validates_and_describes_a_self_contained_fmu(model, native_fmus):
     with zipfile.ZipFile(fmu) as archive:
         names = set(archive.namelist())
     sources = description.buildConfigurations[0].sourceFileSets[0].sourceFiles
-    assert {"fmi2.c", "interface.c", "linalg.c", *CATALOG[model].native_sources} <= set(sources)
+    c_files = {name for name in CATALOG[model].native_sources if name.endswith(".c")}
+    assert {"fmi2.c", "fmi2_me.c", "core.c", "interface.c", "linalg.c", *c_files} <= set(sources)
+    assert "fmi3.c" not in sources
     assert {f"sources/{name}" for name in sources} <= names
     assert f"binaries/linux64/{cosim.modelIdentifier}.so" in names
 

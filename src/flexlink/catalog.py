@@ -26,7 +26,7 @@ class Entry:
 CATALOG = {entry.model.interface.model_identifier: entry for entry in (
     Entry(SLFM, ("slfm.c",), "slfm"),
     Entry(TLFMDecoupled, ("tlfm_decoupled.c",), "tlfm_decoupled"),
-    Entry(TLFMAmm, ("tlfm_amm.c",), "tlfm_amm"),
+    Entry(TLFMAmm, ("tlfm_amm.c", "tlfm_amm.h", "tlfm_amm_dynamics.c", "tlfm_amm_modes.c"), "tlfm_amm"),
 )}
 MODELS = {identifier: entry.model for identifier, entry in CATALOG.items()}
 
