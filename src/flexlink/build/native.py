@@ -55,16 +55,15 @@ class NativeStandard:
     # binaries/<platform>/ -> the targets of its binary (more than one: a universal binary)
     platforms: dict[str, tuple[str, ...]]
     adapters: tuple[str, ...]  # framework files of this version only (the rest is shared)
-    fmi_headers: str | None    # fmpy's FMI headers (glob) copied into sources/, if any
     build_description: bool    # sources/buildDescription.xml (FMI 3.0's list of sources)
 
 
 STANDARDS = {standard.version: standard for standard in (
     NativeStandard("2.0", "native", {"linux64": ("x86_64-linux",), "win64": ("x86_64-windows",),
                                      "darwin64": ("x86_64-darwin", "aarch64-darwin")},
-                   adapters=(), fmi_headers=None, build_description=False),
+                   adapters=("fmi2.c", "fmi2_me.c"), build_description=False),
     NativeStandard("3.0", "fmi3", {target: (target,) for target in TARGETS},
-                   adapters=("fmi3.c",), fmi_headers="fmi2*.h", build_description=True),
+                   adapters=("fmi3.c",), build_description=True),
 )}
 FMI2_PLATFORMS = STANDARDS["2.0"].platforms
 
@@ -170,8 +169,7 @@ def _hand_written_sources(model_identifier: str, standard: NativeStandard) -> li
     missing = [p for p in model if not p.exists()]
     if missing:
         raise FileNotFoundError(f"{model_identifier} has no native model file {missing[0]}")
-    headers = sorted(FMI_HEADERS.glob(standard.fmi_headers)) if standard.fmi_headers else []
-    return framework + model + headers
+    return framework + model
 
 
 def native_model_description(model_identifier: str, standard: NativeStandard, guid: str,

@@ -17,11 +17,22 @@ from pathlib import Path
 
 import numpy as np
 
-from .batch import RunPlan, RunResult, metric_columns
+from . import fast, stream
+from .batch import RunPlan
 from .cluster import Cluster, Progress, check_options, default_batch_size, run_in_process, run_on_dask
+from .rows import joined, kept_runs, metric_columns
 from .spec import SweepSpec, build_fmu, load_spec
 
 NOMINAL = -1  # run number of the run with every parameter at its nominal value
+PATHS = ("auto", "fast", "general")  # auto: the fast path for our native FMUs
+
+
+@dataclass
+class RunResult:
+    status: str
+    error: str
+    metrics: dict[str, float]   # "<output>.<metric>" -> value (NaN for a failed run)
+    trajectory: np.ndarray      # decimated outputs, shape (points, outputs); NaN where not reached
 
 
 @dataclass
@@ -30,12 +41,24 @@ class SweepResult:
     table: object                 # pandas DataFrame, one row per run: parameters, status, error, metrics
     nominal: RunResult
     times: np.ndarray             # decimated communication points of the trajectories
-    trajectories: np.ndarray      # runs x points x outputs (NaN for failed runs)
+    trajectories: np.ndarray      # kept runs x points x outputs (NaN for failed runs)
+    trajectory_runs: np.ndarray   # the run numbers of those (rows.kept_runs)
     wall_time: float
     workers: int                  # 0: run in this process without Dask
 
 
-def plan_of(spec: SweepSpec) -> RunPlan:
+def uses_fast_path(spec: SweepSpec, path: str = "auto") -> bool:
+    """The fast path runs native FMUs of ours (their binary needs nothing but the C library);
+    pythonfmu FMUs and foreign ones take the general path."""
+    if path not in PATHS:
+        raise ValueError(f"path {path!r} must be one of {', '.join(PATHS)}")
+    if path == "auto":
+        from ..build.native import native_identifier
+        return spec.fmu.model is not None and spec.fmu.identifier == native_identifier(spec.fmu.model)
+    return path == "fast"
+
+
+def plan_of(spec: SweepSpec, path: str = "auto") -> RunPlan:
     variables, grid = spec.fmu.variables, spec.grid
     steps = grid.count
     changes = sorted({0, *(k for s in spec.inputs for k in s.edges if k < steps)})
@@ -52,7 +75,9 @@ def plan_of(spec: SweepSpec) -> RunPlan:
         output_names=tuple(o.name for o in spec.outputs),
         output_refs=tuple(variables[o.name].value_reference for o in spec.outputs),
         settling_bands=tuple(o.settling_band for o in spec.outputs),
-        reference=spec.reference, trajectory_every=every)
+        reference=spec.reference, trajectory_every=every,
+        kept_runs=kept_runs(spec.runs) | {NOMINAL},
+        runner=fast.runner_binary() if uses_fast_path(spec, path) else None)
 
 
 def nominal_values(spec: SweepSpec) -> tuple[float, ...]:
@@ -71,54 +96,77 @@ def fmu_built(spec: SweepSpec):
 
 
 def execute(spec: SweepSpec, scheduler: str | None = None, workers: int | None = None,
-            batch_size: int | None = None, in_process: bool = False, progress=None) -> SweepResult:
+            batch_size: int | None = None, in_process: bool = False, progress=None,
+            path: str = "auto", out: Path | None = None, resume: bool = False) -> SweepResult:
     """Run every sample and the nominal run. `in_process`: no Dask (the reference the Dask
     runs are checked against, and the benchmark's bare loop). An FMU the spec names by model
-    is built first, into a temporary folder that goes when the runs are done."""
+    is built first, into a temporary folder that goes when the runs are done. `path`: "fast"
+    or "general" forces one (the rows are the same; the tests compare them). With `out`,
+    every finished batch goes to out/samples.parts/ at once (flexlink.sweep.stream), and
+    `resume` keeps the rows a stopped run of the same sweep left there."""
     import pandas
     if spec.fmu.path is None:
         with fmu_built(spec) as built:
-            return execute(built, scheduler, workers, batch_size, in_process, progress)
-    plan = plan_of(spec)
+            return execute(built, scheduler, workers, batch_size, in_process, progress, path, out, resume)
+    plan = plan_of(spec, path)
     values = spec.samples
-    samples = [(run, tuple(row)) for run, row in enumerate(values.tolist())]
-    samples.append((NOMINAL, nominal_values(spec)))
+    samples = [(NOMINAL, nominal_values(spec))] + [(run, tuple(row)) for run, row in enumerate(values.tolist())]
+    previous, sink = [], None
+    if out is not None:
+        key = stream.sweep_key(plan, values)
+        previous = stream.read_parts(out, plan, key) if resume else []
+        if not resume:
+            stream.remove_parts(out)  # the rows of an earlier sweep
+        sink = stream.PartsWriter(out, plan, key)
+        samples = stream.without_done(samples, previous)
+        if progress and previous:
+            progress(sum(len(p) for p in previous))
     started = time.perf_counter()
-    if in_process:
-        size = batch_size or default_batch_size(len(samples), 1)
-        results, used = run_in_process(plan, samples, size, progress), 0
-    else:
+    parts, used = [], 0
+    if samples and in_process:
+        size = batch_size or default_batch_size(len(samples), 1, plan)
+        parts = run_in_process(plan, samples, size, progress, sink)
+    elif samples:
         with Cluster(scheduler, workers) as cluster:
             used = cluster.workers
-            size = batch_size or default_batch_size(len(samples), used)
-            results = run_on_dask(cluster.client, plan, samples, size, progress)
+            size = batch_size or default_batch_size(len(samples), used, plan)
+            parts = run_on_dask(cluster.client, plan, samples, size, progress, sink)
     wall = time.perf_counter() - started
-    nominal = results.pop()
+    rows = joined(previous + parts)
+    del previous, parts, samples  # the joined rows hold everything now
+    columns = metric_columns(plan)
+    nominal = RunResult(rows.status[0], rows.error[0], dict(zip(columns, rows.metrics[0].tolist())),
+                        rows.trajectories[NOMINAL])
     table = pandas.DataFrame(values, columns=[p.name for p in spec.parameters])
-    table.insert(0, "run", np.arange(len(results)))
-    table["status"] = [r.status for r in results]
-    table["error"] = [r.error for r in results]
-    table["stopped_at"] = [r.stopped_at for r in results]
-    for column in metric_columns(plan):
-        table[column] = [r.metrics[column] for r in results]
+    table.insert(0, "run", rows.run[1:])
+    table["status"] = rows.status[1:]
+    table["error"] = rows.error[1:]
+    table["stopped_at"] = rows.stopped_at[1:]
+    table = pandas.concat([table, pandas.DataFrame(rows.metrics[1:], columns=columns)], axis=1)
     times = plan.times()[::plan.trajectory_every]
-    trajectories = np.stack([r.trajectory for r in results])
-    return SweepResult(spec, table, nominal, times, trajectories, wall, used)
+    kept = np.array(sorted(plan.kept_runs - {NOMINAL}), dtype=np.int64)
+    shape = (len(times), len(plan.output_names))
+    trajectories = np.stack([rows.trajectories[run] for run in kept]) if len(kept) else np.empty((0, *shape))
+    return SweepResult(spec, table, nominal, times, trajectories, kept, wall, used)
 
 
 def sweep_to(spec: SweepSpec, out: str | Path | None = None, scheduler: str | None = None,
-             workers: int | None = None, batch_size: int | None = None, progress: bool = False) -> SweepResult:
+             workers: int | None = None, batch_size: int | None = None, progress: bool = False,
+             resume: bool = False) -> SweepResult:
     """Run a loaded spec and, with `out` (checked before anything runs), write the results
-    folder there. The CLI and `run` both come through here."""
+    folder there; `resume` continues a sweep stopped before it wrote them. The CLI and `run`
+    both come through here."""
     from .output import check_out_folder, write_results
     check_options(scheduler, workers)
     if out is not None:
         check_out_folder(Path(out), spec)
     with fmu_built(spec) as built:  # before the progress line starts its clock
         bar = Progress(built.runs + 1) if progress else None  # and the nominal run
-        result = execute(built, scheduler, workers, batch_size, progress=bar)
+        result = execute(built, scheduler, workers, batch_size, progress=bar,
+                         out=None if out is None else Path(out), resume=resume)
     if out is not None:
         write_results(result, Path(out))
+        stream.remove_parts(Path(out))
     return result
 
 
