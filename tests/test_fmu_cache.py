@@ -16,6 +16,7 @@ from fmu_cache import builder_files, fmi3_targets
 
 from flexlink.build.python_fmu import build_python_fmu
 from flexlink.catalog import MODELS
+from flexlink.sweep.fast import RUNNER_SOURCE
 from flexlink.build.native import build_native_fmu
 from c_host import compile_host
 from flexlink.paths import CHECKOUT
@@ -51,6 +52,8 @@ def test_the_digest_covers_the_builders_sources_and_templates():
     tracked = subprocess.run(["git", "ls-files", "--", "src", "native", "fmus", "dev"], cwd=CHECKOUT,
                              capture_output=True, text=True, check=True).stdout.split()
     c_sources_and_templates = {CHECKOUT / name for name in tracked if name.endswith((".c", ".h", ".in"))}
+    # the sweep's batch runner is compiled by each sweep process, never cached here
+    c_sources_and_templates.discard(RUNNER_SOURCE)
     assert any(p.suffix == ".in" for p in c_sources_and_templates)
     assert builders | models | c_sources_and_templates <= covered
 

@@ -102,7 +102,7 @@ def test_a_grid_of_1000_to_the_4th(tmp_path, capsys):
     names = ("link_stiffness", "viscous_damping", "link_inertia", "hub_inertia")
     body = "".join(f"[parameters.{n}]\nlinspace = [0.5, 1.0, 1000]\n" for n in names)
     err, spec = sweep_exit_2(capsys, tmp_path, spec_with(body))
-    assert "1,000,000,000,001 runs in a sweep exceeds the limit of 1,000,000" in err  # and the nominal run
+    assert "1,000,000,000,001 runs in a sweep exceeds the limit of 10,000,000" in err  # and the nominal run
     assert f"{spec}: [parameters]" in err
 
 

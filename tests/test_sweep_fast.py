@@ -106,6 +106,19 @@ def test_a_few_runs_of_each_path_are_the_same_bits(tmp_path, native_fmus):
     assert "B(q) at the last accepted state is near-singular" in fast.table["error"][1]
 
 
+def test_sweeps_of_one_fmu_in_one_process_each_use_their_own_plan(tmp_path, native_fmus):
+    """The loaded FMU is kept per process; a later sweep of it with other parameters (two,
+    then one) still runs its own plan, as the general path does."""
+    fmu = native_fmus["flexlink_slfm"]
+    spec_of(tmp_path, fmu, "flexlink_slfm", 0, values=[0.7, 0.9])
+    path = tmp_path / "flexlink_slfm.toml"
+    path.write_text(path.read_text().replace("[outputs.", "[parameters.gear_ratio]\nvalues = [60.0, 70.0]\n[outputs.", 1))
+    two = load_spec(path)
+    same_result(execute(two, in_process=True, path="fast"), execute(two, in_process=True, path="general"))
+    one = spec_of(tmp_path, fmu, "flexlink_slfm", 0, values=[0.8])
+    same_result(execute(one, in_process=True, path="fast"), execute(one, in_process=True, path="general"))
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("model", sorted(MODELS))
 def test_hundreds_of_runs_are_the_same_bits_on_both_paths(tmp_path, native_fmus, model):

@@ -186,10 +186,21 @@ def run_batch(plan: RunPlan, samples: list[tuple[int, tuple[float, ...]]]) -> Ro
 
 
 def _fast_batch(plan: RunPlan, runner, samples) -> Rows:
-    from .fast import failure_message
     y, outcomes = runner.run(np.array([values for _, values in samples], dtype=float).reshape(len(samples), -1))
     failures = {i: failure_message(plan, outcome) for i, outcome in enumerate(outcomes) if outcome.call}
     return batch_rows(plan, [run for run, _ in samples], y, failures)
+
+
+def failure_message(plan, outcome) -> tuple[str, float]:
+    """The general path's error text and time for a run the runner ended (Instance)."""
+    from .fast import CALLS
+    function = CALLS[outcome.call]
+    if function == "fmi2Instantiate":
+        return "Exception: Failed to instantiate model", plan.start
+    status = STATUS_NAMES.get(outcome.status, str(outcome.status))
+    time = plan.start + max(outcome.step, 0) * plan.step
+    last = f": {outcome.message.decode(errors='replace').strip()}" if outcome.logged else ""
+    return f"{function} returned {status} at t = {time:.6g} s{last}", time
 
 
 def _general_batch(plan: RunPlan, samples) -> Rows:

@@ -97,9 +97,14 @@ class Runner:
         self.handle = self.dll.runner_load(str(binary).encode(), error, len(error))
         if not self.handle:
             raise OSError(error.value.decode(errors="replace"))
-        self.plan = plan
         self.guid = plan.guid.encode()
         self.resources = (folder / "resources").as_uri().encode()
+        self.use(plan)
+
+    def use(self, plan) -> None:
+        """Take this plan for the next batches: one loaded FMU serves every sweep of it in
+        this process, each with its own parameters, inputs and outputs."""
+        self.plan = plan
         self._c_plan, self._keep = self._plan_struct(plan)
 
     @staticmethod
@@ -149,18 +154,6 @@ class Runner:
         return outputs, outcomes
 
 
-def failure_message(plan, outcome) -> tuple[str, float]:
-    """The general path's error text and time for a run the runner ended (batch.Instance)."""
-    from .batch import STATUS_NAMES
-    function = CALLS[outcome.call]
-    if function == "fmi2Instantiate":
-        return "Exception: Failed to instantiate model", plan.start
-    status = STATUS_NAMES.get(outcome.status, str(outcome.status))
-    time = plan.start + max(outcome.step, 0) * plan.step
-    last = f": {outcome.message.decode(errors='replace').strip()}" if outcome.logged else ""
-    return f"{function} returned {status} at t = {time:.6g} s{last}", time
-
-
 _RUNNERS: dict[str, Runner | None] = {}  # per worker process: FMU digest -> its runner (None: unusable)
 
 
@@ -170,4 +163,7 @@ def runner_for(plan, folder: Path) -> Runner | None:
             _RUNNERS[plan.digest] = Runner(plan, folder)
         except OSError:  # a worker on another platform than the client: the general path
             _RUNNERS[plan.digest] = None
-    return _RUNNERS[plan.digest]
+    runner = _RUNNERS[plan.digest]
+    if runner is not None and runner.plan is not plan:
+        runner.use(plan)
+    return runner
