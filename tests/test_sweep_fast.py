@@ -185,21 +185,27 @@ def test_envelope_of_the_kept_runs_against_exact_quantiles(tmp_path, native_fmus
 
 # ---- streaming to disk and --resume -------------------------------------------------------------
 
-def test_a_stopped_sweep_keeps_its_rows_and_resume_runs_only_the_rest(tmp_path, native_fmus):
+def test_a_stopped_sweep_keeps_its_rows_and_resume_runs_only_the_rest(tmp_path, native_fmus, monkeypatch):
+    import os
+
     import pandas
-    from flexlink.sweep.stream import PARTS
+    from flexlink.sweep import stream
     spec = spec_of(tmp_path, native_fmus["flexlink_slfm"], "flexlink_slfm", 300)
     out = tmp_path / "out"
     counts = []
+    rename = os.replace
 
-    def stop_after_four_batches(count):
-        counts.append(count)
-        if len(counts) == 4:
-            raise KeyboardInterrupt
+    def killed_before_the_fifth_rename(source, target):
+        if Path(target).parent == out / stream.PARTS and len(list(Path(target).parent.glob("part-*.parquet"))) == 4:
+            raise KeyboardInterrupt  # the fifth batch is written but never renamed
+        rename(source, target)
 
+    monkeypatch.setattr(stream.os, "replace", killed_before_the_fifth_rename)
     with pytest.raises(KeyboardInterrupt):
-        execute(spec, in_process=True, batch_size=25, progress=stop_after_four_batches, out=out)
-    kept = pandas.read_parquet(out / PARTS)
+        execute(spec, in_process=True, batch_size=25, progress=counts.append, out=out)
+    monkeypatch.undo()
+    assert len(list((out / stream.PARTS).iterdir())) == 5  # four whole files and the half-done one
+    kept = pandas.read_parquet(out / stream.PARTS)
     assert sorted(kept["run"]) == [-1, *range(99)]  # the nominal run and the first 99 samples
     counts.clear()
     resumed = execute(spec, in_process=True, batch_size=25, progress=counts.append, out=out, resume=True)

@@ -58,7 +58,9 @@ class PartsWriter:
                          metadata={KEY: self.key.encode()})
         path = self.folder / f"part-{self.count:06d}.parquet"
         self.count += 1
-        temporary = path.with_suffix(".tmp")
+        # a leading dot: Parquet readers skip the file, so a sweep killed mid-write leaves a
+        # folder that pandas.read_parquet still reads whole
+        temporary = path.with_name(f".{path.name}.tmp")
         pq.write_table(table, temporary)
         os.replace(temporary, path)
 
