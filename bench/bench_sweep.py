@@ -6,9 +6,11 @@
 - libcosim (libcosimpy) and ecos on the same FMU, per step and per run;
 - the fast path bare (the sweep's batches in this process, no Dask), on Dask with 1 and with
   2 workers, and the general path bare (the Python FMI loop, a shorter sweep);
+- Dask's share: the fast path on Dask with 1 worker against the same batches bare;
 - end to end, as a user runs it: `flexlink sweep SPEC --out DIR --workers 2` (start-up, FMU
-  build, runs, outputs and report), with the peak memory of all its processes together
-  (the sum of their resident sets, sampled every 50 ms).
+  build, runs, outputs and report), split into the runs (the closing screen's time) and the
+  rest, with the peak memory of all its processes together (the sum of their resident sets,
+  sampled every 50 ms).
 
 Cases: the AMM pulse (5 s at 1 ms, default inertia model), 2000 Monte-Carlo runs of
 payload_mass (goal: within 1.5x of the floor over 2 cores); the SLFM pulse (3 s at 1 ms),
@@ -20,6 +22,7 @@ from __future__ import annotations
 
 import os
 import platform
+import re
 import subprocess
 import sys
 import tempfile
@@ -41,7 +44,7 @@ from flexlink.catalog import MODELS  # noqa: E402
 from flexlink.harness.scenario import load_scenario  # noqa: E402
 from flexlink.paths import HARNESS  # noqa: E402
 from flexlink.sweep import NOMINAL, nominal_values, plan_of  # noqa: E402
-from flexlink.sweep.cluster import Cluster, default_batch_size, run_in_process, run_on_dask  # noqa: E402
+from flexlink.sweep.cluster import Cluster, batches, run_in_process, run_on_dask  # noqa: E402
 from flexlink.sweep.spec import load_spec  # noqa: E402
 
 SCALE = int(os.environ.get("FLEXLINK_BENCH_SCALE", "1"))
@@ -125,8 +128,10 @@ class PeakMemory:
         return self.peak
 
 
-def end_to_end(spec: Path, out: Path) -> tuple[float, int]:
-    """Wall time and peak memory (bytes, every process) of the CLI, as a user runs it."""
+def end_to_end(spec: Path, out: Path) -> tuple[float, float, int]:
+    """Wall time, the runs' part of it (the closing screen's time: from the end of the build
+    to the last row, start-up of the cluster included) and peak memory (bytes, every process)
+    of the CLI, as a user runs it."""
     flexlink = Path(sys.executable).with_name("flexlink")
     start = time.perf_counter()
     process = subprocess.Popen([str(flexlink), "sweep", str(spec), "--out", str(out), "--workers", str(CORES)],
@@ -137,44 +142,60 @@ def end_to_end(spec: Path, out: Path) -> tuple[float, int]:
     peak = memory.stop()
     if process.returncode != 0:
         raise RuntimeError(f"flexlink sweep failed ({process.returncode}): {stderr[-2000:]}")
-    return wall, peak
+    runs = float(re.search(r" in ([0-9.]+) s on ", stdout).group(1))
+    return wall, runs, peak
+
+
+def end_to_end_line(model: str, runs: int, floor: float, folder: Path, goal: float | None) -> str:
+    wall, running, peak = end_to_end(spec_file(folder, model, runs), folder / f"{model}_{runs}_out")
+    floor_wall = (runs + 1) * floor / CORES
+    verdict = f"goal {goal}x: {'met' if wall <= goal * floor_wall else 'NOT met'}; " if goal else ""
+    return (f"  end to end, flexlink sweep --workers {CORES}, {runs} runs: {wall:.1f} s = {wall / floor_wall:.2f}x "
+            f"the floor over {CORES} cores ({floor_wall:.1f} s; {verdict}runs {running:.1f} s, the rest "
+            f"{wall - running:.1f} s: start-up, build, outputs and report); peak memory {peak / GIB:.2f} GiB "
+            f"(goal <= 2 GiB: {'met' if peak <= 2 * GIB else 'NOT met'})")
 
 
 def samples_of(spec):
     return [(NOMINAL, nominal_values(spec))] + [(run, tuple(row)) for run, row in enumerate(spec.samples.tolist())]
 
 
-def bench_model(model: str, folder: Path, one: Cluster, two: Cluster) -> list[str]:
-    scenario, parameter, _, runs, goal = CASES[model]
-    runs //= SCALE
+def bench_model(model: str, folder: Path, one: Cluster, two: Cluster) -> tuple[list[str], float]:
+    """The lines of everything but the end-to-end runs, and the floor's cost of a run."""
+    scenario, parameter, *_ = CASES[model]
     fmu = build_native_fmu(model, folder / "native", targets=["x86_64-linux"])  # as the sweep builds it
     floor = floor_run_seconds(model, fmu, folder)
     lines = [f"{model}: {scenario}, runs of {parameter}; floor (bench/floor.c, C, FMI 2.0): "
              f"{1e3 * floor:.3f} ms per run, {1 / floor:.0f} runs/s per core"]
     bare = load_spec(spec_file(folder, model, BARE_RUNS[model] // SCALE, fmu))
     plan, samples = plan_of(bare), samples_of(bare)
-    size = default_batch_size(len(samples), CORES, plan)
-    modes = {"fast path, bare (no Dask)": (lambda: run_in_process(plan, samples, size), 1),
-             "fast path, Dask 1 worker": (lambda: run_on_dask(one.client, plan, samples, size), 1),
-             "fast path, Dask 2 workers": (lambda: run_on_dask(two.client, plan, samples, size), 2)}
+    modes = {"fast path, bare (no Dask)": (lambda: run_in_process(plan, samples), 1),
+             "fast path, Dask 1 worker": (lambda: run_on_dask(one.client, plan, samples, workers=1), 1),
+             "fast path, Dask 2 workers": (lambda: run_on_dask(two.client, plan, samples, workers=2), 2)}
+    walls = {}
     for label, (function, cores) in modes.items():
-        wall, _ = rate(function)
-        per_run = wall / len(samples)
-        lines.append(f"  {label:<28} {len(samples) / wall:9.0f} runs/s  ({len(samples)} runs, batches of {size}; "
-                     f"{per_run * cores / floor:.2f}x the floor per core)")
+        walls[label], _ = rate(function)
+        per_run = walls[label] / len(samples)
+        lines.append(f"  {label:<28} {len(samples) / walls[label]:9.0f} runs/s  ({len(samples)} runs, "
+                     f"{len(batches(samples, None, cores, plan))} batches; {per_run * cores / floor:.2f}x the floor per core)")
+    share = walls["fast path, Dask 1 worker"] / walls["fast path, bare (no Dask)"] - 1
+    lines.append(f"  Dask's share: 1 worker against bare {100 * share:+.1f} % (goal <= 10 %: "
+                 f"{'met' if share <= 0.10 else 'NOT met'})")
     lines += engines(model, fmu, floor, folder)
     general = load_spec(spec_file(folder, model, GENERAL_RUNS[model] // SCALE, fmu))
     general_samples = samples_of(general)
     wall, _ = rate(lambda: run_in_process(plan_of(general, "general"), general_samples, 20))
     lines.append(f"  {'general path, bare':<28} {len(general_samples) / wall:9.0f} runs/s  "
                  f"({len(general_samples)} runs; {wall / len(general_samples) / floor:.1f}x the floor)")
-    wall, peak = end_to_end(spec_file(folder, model, runs), folder / f"{model}_out")
-    floor_wall = (runs + 1) * floor / CORES
-    verdict = "met" if wall <= goal * floor_wall else "NOT met"
-    lines.append(f"  end to end, flexlink sweep --workers {CORES}, {runs} runs (build, start-up, runs, outputs, "
-                 f"report): {wall:.1f} s = {wall / floor_wall:.2f}x the floor over {CORES} cores "
-                 f"({floor_wall:.1f} s; goal {goal}x: {verdict}); peak memory {peak / GIB:.2f} GiB "
-                 f"(goal <= 2 GiB: {'met' if peak <= 2 * GIB else 'NOT met'})")
+    return lines, floor
+
+
+def end_to_end_lines(model: str, floor: float, folder: Path) -> list[str]:
+    """The sweeps as a user runs them (with no other cluster of the benchmark alive)."""
+    _, _, _, runs, goal = CASES[model]
+    lines = [end_to_end_line(model, runs // SCALE, floor, folder, goal)]
+    if model == "flexlink_slfm" and os.environ.get("FLEXLINK_BENCH_MILLION") == "1":
+        lines.append(end_to_end_line(model, MILLION // SCALE, floor, folder, None))
     return lines
 
 
@@ -222,27 +243,21 @@ def engines(model: str, fmu: Path, floor: float, folder: Path) -> list[str]:
     return lines
 
 
-def million(folder: Path) -> list[str]:
-    runs = MILLION // SCALE
-    wall, peak = end_to_end(spec_file(folder, "flexlink_slfm", runs), folder / "million_out")
-    return [f"flexlink_slfm: {runs} runs end to end: {wall:.0f} s, peak memory {peak / GIB:.2f} GiB"]
-
-
 def main() -> None:
     lines = [f"flexlink sweep benchmark, {datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC, "
              f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, load average "
              f"{os.getloadavg()[0]:.1f} at the start"]
-    with tempfile.TemporaryDirectory(prefix="flexlink_bench_sweep_") as tmp, Cluster(None, 1) as one, \
-            Cluster(None, 2) as two:
+    with tempfile.TemporaryDirectory(prefix="flexlink_bench_sweep_") as tmp:
         folder = Path(tmp)
-        for model in CASES:
-            block = bench_model(model, folder, one, two)
-            print("\n".join(block), flush=True)
-            lines += block
-        if os.environ.get("FLEXLINK_BENCH_MILLION") == "1":
-            block = million(folder)
-            print("\n".join(block), flush=True)
-            lines += block
+        blocks, floors = {}, {}
+        with Cluster(None, 1) as one, Cluster(None, 2) as two:
+            for model in CASES:
+                blocks[model], floors[model] = bench_model(model, folder, one, two)
+                print("\n".join(blocks[model]), flush=True)
+        for model, block in blocks.items():
+            ends = end_to_end_lines(model, floors[model], folder)
+            print(f"{model}:\n" + "\n".join(ends), flush=True)
+            lines += block + ends
     lines.append(f"load average at the end {os.getloadavg()[0]:.1f}")
     results = HERE / "results"
     results.mkdir(exist_ok=True)

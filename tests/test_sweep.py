@@ -147,6 +147,46 @@ def test_grid_is_every_combination(tmp_path, native_fmus):
                                [1.0, 0.002], [1.0, 0.004]]
 
 
+def test_uniform_draws_are_scipys_and_grid_rows_repeat_the_draws(tmp_path, native_fmus):
+    """The uniform distribution without scipy.stats gives scipy's uniform ppf bit for bit;
+    a grid combined with draws gives every combination with the same draws, in order."""
+    spec = load_spec(write_spec(tmp_path, f"""
+        scenario = "slfm_pulse"
+        [fmu]
+        path = "{native_fmus['flexlink_slfm']}"
+        [sampling]
+        method = "montecarlo"
+        count = 5000
+        seed = 11
+        [parameters.viscous_damping]
+        values = [0.002, 0.004]
+        [parameters.link_stiffness]
+        distribution = "uniform"
+        low = 0.6
+        high = 1.0
+        """))
+    u = np.random.default_rng(11).random((5000, 1))[:, 0]
+    np.testing.assert_array_equal(spec.parameters[1].from_unit(u), stats.uniform(loc=0.6, scale=1.0 - 0.6).ppf(u))
+    values = sample_table(spec.parameters, spec.method, spec.count, spec.seed)
+    np.testing.assert_array_equal(values[:, 0], [0.002] * 5000 + [0.004] * 5000)
+    np.testing.assert_array_equal(values[:5000, 1], values[5000:, 1])
+
+
+def test_rank_correlations_are_scipys():
+    from flexlink.sweep.output import spearman
+    rng = np.random.default_rng(2)
+    x = rng.random(500)
+    y = np.round(10 * x + rng.normal(size=500), 1)  # ties
+    y[::9] = np.nan  # a settling time that never came: left out
+    table = pandas.DataFrame({"status": ["ok"] * 499 + ["failed"], "k": x, "theta.max": y,
+                              "theta.min": np.ones(500)})
+    ours = spearman(table, ["k"])
+    finite = np.isfinite(y[:499])
+    assert ours.loc["theta.max", "k"] == pytest.approx(stats.spearmanr(x[:499][finite], y[:499][finite]).statistic,
+                                                       rel=1e-12)
+    assert np.isnan(ours.loc["theta.min", "k"])  # a constant column
+
+
 # ---- runs in this process -----------------------------------------------------------------------
 
 def test_nominal_run_matches_the_reference_and_a_stiffer_link_differs(tmp_path, native_fmus):

@@ -18,7 +18,7 @@ import numpy as np
 
 from . import fast, stream
 from .batch import RunPlan
-from .cluster import Progress, check_options, run_samples
+from .cluster import Progress, StartingCluster, check_options, run_samples
 from .rows import joined, kept_runs, metric_columns
 from .spec import SweepSpec, build_fmu, load_spec
 
@@ -96,22 +96,23 @@ def fmu_built(spec: SweepSpec):
 
 def execute(spec: SweepSpec, scheduler: str | None = None, workers: int | None = None,
             batch_size: int | None = None, in_process: bool = False, progress=None,
-            path: str = "auto", out: Path | None = None, resume: bool = False) -> SweepResult:
+            path: str = "auto", out: Path | None = None, resume: bool = False, cluster=None) -> SweepResult:
     """Run every sample and the nominal run. `in_process`: no Dask (the reference the Dask
     runs are checked against, and the benchmark's bare loop). An FMU the spec names by model
     is built first, into a temporary folder that goes when the runs are done. `path`: "fast"
     or "general" forces one (the rows are the same; the tests compare them). With `out`,
     every finished batch goes to out/samples.parts/ at once (flexlink.sweep.stream), and
-    `resume` keeps the rows a stopped run of the same sweep left there."""
+    `resume` keeps the rows a stopped run of the same sweep left there. `cluster`: a
+    StartingCluster to run on (left open) instead of one of `scheduler` and `workers`."""
     import pandas
     if spec.fmu.path is None:
         with fmu_built(spec) as built:
-            return execute(built, scheduler, workers, batch_size, in_process, progress, path, out, resume)
+            return execute(built, scheduler, workers, batch_size, in_process, progress, path, out, resume, cluster)
     plan = plan_of(spec, path)
     values = spec.samples
     samples = [(NOMINAL, nominal_values(spec))] + [(run, tuple(row)) for run, row in enumerate(values.tolist())]
     parts, wall, used = run_samples(plan, samples, values, scheduler, workers, batch_size, in_process,
-                                    progress, out, resume)
+                                    progress, out, resume, cluster)
     rows = joined(parts)
     del parts, samples  # the joined rows hold everything now
     columns = metric_columns(plan)
@@ -144,13 +145,14 @@ def sweep_to(spec: SweepSpec, out: str | Path | None = None, scheduler: str | No
     check_options(scheduler, workers)
     if out is not None:
         check_out_folder(Path(out), spec)
-    with fmu_built(spec) as built:  # before the progress line starts its clock
+    # the cluster starts while the FMU is built, and draws the report's figures at the end
+    with StartingCluster(scheduler, workers, plots=out is not None) as cluster, fmu_built(spec) as built:
         bar = Progress(built.runs + 1) if progress else None  # and the nominal run
         result = execute(built, scheduler, workers, batch_size, progress=bar,
-                         out=None if out is None else Path(out), resume=resume)
-    if out is not None:
-        write_results(result, Path(out))
-        stream.remove_parts(Path(out))
+                         out=None if out is None else Path(out), resume=resume, cluster=cluster)
+        if out is not None:
+            write_results(result, Path(out), cluster.get().client)
+            stream.remove_parts(Path(out))
     return result
 
 

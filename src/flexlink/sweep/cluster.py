@@ -14,14 +14,18 @@ import os
 import sys
 import time
 import uuid
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import nullcontext
 
 from .batch import RunPlan, run_batch
 from .loop_batch import LoopPlan, run_loop_batch
 from .rows import Rows, failed_rows
 
 MAX_BATCH = 20  # a 5 s AMM run takes about 40 ms in the general path: 20 runs per task keep the tail short
-MAX_FAST_BATCH_SECONDS = 2.0   # the fast path's batches: about this long at the floor's speed
-BATCHES_PER_WORKER = 4   # enough tasks for an even spread, few enough to keep overhead low
+MAX_FAST_BATCH_SECONDS = 2.0   # the fast path's batches: at most about this long at the floor's speed
+MIN_FAST_BATCH_SECONDS = 0.05  # and at least this long: a task costs Dask some milliseconds
+STEP_SECONDS = 1e-6  # an upper bound of a native doStep with set and get (bench_sweep.py)
+BATCHES_PER_WORKER = 4   # of what is left: enough tasks for an even spread, few enough to keep overhead low
 MAX_BATCH_BYTES = 64 * 2**20   # a batch's outputs (runs x outputs x points) held at once
 
 
@@ -32,27 +36,41 @@ def run_any_batch(plan, samples: list) -> Rows:
     return run_batch(plan, samples)
 
 
-def batches(samples: list, size: int) -> list[list]:
-    return [samples[i:i + size] for i in range(0, len(samples), size)]
+def batches(samples: list, size: int | None = None, workers: int = 1, plan=None) -> list[list]:
+    """`samples` in batches of `size` runs, or (no size) of the default sizes: each batch
+    about a quarter of each worker's share of the runs still to go, within the bounds of
+    batch_bounds, so that the batches shrink towards the end and the workers finish together."""
+    if size:
+        return [samples[i:i + size] for i in range(0, len(samples), size)]
+    smallest, largest = batch_bounds(plan)
+    result, first = [], 0
+    while first < len(samples):
+        left = len(samples) - first
+        size = max(smallest, min(largest, math.ceil(left / (BATCHES_PER_WORKER * max(1, workers)))))
+        result.append(samples[first:first + size])
+        first += size
+    return result
 
 
-def default_batch_size(runs: int, workers: int, plan: RunPlan | None = None) -> int:
-    """Enough batches for an even spread over the workers; a batch of the fast path takes
-    up to a few seconds (a per-task cost of some milliseconds is then negligible), and its
-    outputs fit in MAX_BATCH_BYTES."""
-    largest = MAX_BATCH
-    if plan is not None and plan.runner is not None:
-        run_bytes = 8 * len(plan.output_refs) * (plan.steps + 1)
-        step_seconds = 1e-6  # an upper bound of a native doStep with set and get (bench_sweep.py)
-        largest = max(1, min(MAX_BATCH_BYTES // run_bytes, int(MAX_FAST_BATCH_SECONDS / (step_seconds * plan.steps))))
-    return max(1, min(largest, math.ceil(runs / (BATCHES_PER_WORKER * max(1, workers)))))
+def batch_bounds(plan=None) -> tuple[int, int]:
+    """The smallest and largest default batch (runs): at most MAX_BATCH on the general path;
+    on the fast path as many runs as take MIN_ to MAX_FAST_BATCH_SECONDS at STEP_SECONDS a
+    step (a per-task cost of some milliseconds is then negligible), with outputs that fit in
+    MAX_BATCH_BYTES."""
+    if plan is None or getattr(plan, "runner", None) is None:
+        return 1, MAX_BATCH
+    run_bytes = 8 * len(plan.output_refs) * (plan.steps + 1)
+    run_seconds = STEP_SECONDS * max(1, plan.steps)
+    largest = max(1, min(MAX_BATCH_BYTES // run_bytes, int(MAX_FAST_BATCH_SECONDS / run_seconds)))
+    return min(largest, max(1, int(MIN_FAST_BATCH_SECONDS / run_seconds))), largest
 
 
-def run_in_process(plan: RunPlan, samples: list, batch_size: int, progress=None, sink=None) -> list[Rows]:
-    """The same batches as on Dask, one after the other, without Dask; `sink` receives
-    each batch's rows as it finishes."""
+def run_in_process(plan: RunPlan, samples: list, batch_size: int | None = None, progress=None,
+                   sink=None) -> list[Rows]:
+    """Batches (of `batch_size`, or of the default sizes for one worker) one after the other,
+    without Dask; `sink` receives each batch's rows as it finishes."""
     results = []
-    for batch in batches(samples, batch_size):
+    for batch in batches(samples, batch_size, 1, plan):
         rows = run_any_batch(plan, batch)
         results.append(rows)
         if sink:
@@ -62,17 +80,22 @@ def run_in_process(plan: RunPlan, samples: list, batch_size: int, progress=None,
     return results
 
 
-def _import_batch_code() -> None:
+def _import_batch_code(plots: bool) -> None:
     import fmpy.fmi2  # noqa: F401
     from . import batch  # noqa: F401
+    if plots:
+        from ..pages import load_pyplot
+        load_pyplot()
 
 
 def run_samples(plan, samples: list, key_values, scheduler=None, workers=None, batch_size=None,
-                in_process: bool = False, progress=None, out=None, resume: bool = False):
+                in_process: bool = False, progress=None, out=None, resume: bool = False, cluster=None):
     """Every sample's rows: with `out`, each finished batch streamed to out/samples.parts/
     (flexlink.sweep.stream, keyed by the plan and `key_values`, the sample table), and with
     `resume` the rows a stopped run of the same sweep left there kept and not run again.
-    Returns (the Rows parts, the wall time of the runs, the Dask workers used; 0 in process)."""
+    On `cluster` (a StartingCluster, left open) if given, else on a Cluster of `scheduler`
+    and `workers` started and stopped here. Returns (the Rows parts, the wall time of the
+    runs, the Dask workers used; 0 in process)."""
     import time
     from . import stream
     previous, sink = [], None
@@ -88,12 +111,11 @@ def run_samples(plan, samples: list, key_values, scheduler=None, workers=None, b
     started = time.perf_counter()
     parts, used = [], 0
     if samples and in_process:
-        parts = run_in_process(plan, samples, batch_size or default_batch_size(len(samples), 1, plan), progress, sink)
+        parts = run_in_process(plan, samples, batch_size, progress, sink)
     elif samples:
-        with Cluster(scheduler, workers) as cluster:
-            used = cluster.workers
-            size = batch_size or default_batch_size(len(samples), used, plan)
-            parts = run_on_dask(cluster.client, plan, samples, size, progress, sink)
+        with nullcontext(cluster.get()) if cluster else Cluster(scheduler, workers) as running:
+            used = running.workers
+            parts = run_on_dask(running.client, plan, samples, batch_size, progress, sink, used)
     return previous + parts, time.perf_counter() - started, used
 
 
@@ -129,7 +151,7 @@ def check_options(scheduler: str | None, workers: int | None) -> None:
 class Cluster:
     """A Dask client on an existing scheduler, or on a LocalCluster started (and stopped) here."""
 
-    def __init__(self, scheduler: str | None = None, workers: int | None = None):
+    def __init__(self, scheduler: str | None = None, workers: int | None = None, plots: bool = False):
         from distributed import Client, LocalCluster
         check_options(scheduler, workers)
         self.cluster = None
@@ -144,8 +166,9 @@ class Cluster:
             self.cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
                                         processes=True, dashboard_address=":0", silence_logs=logging.ERROR)
             self.client = Client(self.cluster)
-        # every worker imports fmpy, numpy and the batch code now, not in its first batch
-        self.client.run(_import_batch_code)
+        # every worker imports fmpy, numpy and the batch code (and with `plots` matplotlib,
+        # for the report's figures) now, not in its first batch
+        self.client.run(_import_batch_code, plots)
 
     @property
     def workers(self) -> int:
@@ -155,6 +178,29 @@ class Cluster:
         self.client.close()
         if self.cluster is not None:
             self.cluster.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+class StartingCluster:
+    """A Cluster started in a thread of its own, so that the FMU is built and the runner
+    compiled meanwhile; `get` waits for it (and raises what its start raised)."""
+
+    def __init__(self, scheduler: str | None = None, workers: int | None = None, plots: bool = False):
+        pool = ThreadPoolExecutor(1)
+        self._started = pool.submit(Cluster, scheduler, workers, plots)
+        pool.shutdown(wait=False)  # its one thread ends when the start has
+
+    def get(self) -> Cluster:
+        return self._started.result()
+
+    def close(self) -> None:
+        if self._started.exception() is None:
+            self._started.result().close()
 
     def __enter__(self):
         return self
@@ -180,9 +226,10 @@ def _run_packed(plan, packed: Packed) -> Rows:
 ISOLATED_CRASHES = 2  # a run alone on its worker that kills it this often is a crash
 
 
-def run_on_dask(client, plan: RunPlan, samples: list, batch_size: int, progress=None, sink=None) -> list[Rows]:
-    """Every sample's row once, a Rows per finished batch (in the order they finished; `sink`
-    receives each as it comes). A batch that Dask gives up on (KilledWorker: its worker
+def run_on_dask(client, plan: RunPlan, samples: list, batch_size: int | None = None, progress=None, sink=None,
+                workers: int = 1) -> list[Rows]:
+    """Every sample's row once, a Rows per finished batch (of `batch_size`, or of the default
+    sizes for `workers`; in the order they finished; `sink` receives each as it comes). A batch that Dask gives up on (KilledWorker: its worker
     died too often while it was running or queued there) is split into single runs, which go
     one at a time, so a crash can be blamed only on the run that caused it."""
     from distributed import KilledWorker, as_completed
@@ -191,7 +238,7 @@ def run_on_dask(client, plan: RunPlan, samples: list, batch_size: int, progress=
     # Dask can recompute it if the worker holding it dies
     shared = client.submit(_identity, plan, key=f"flexlink-plan-{token}", pure=False)
     pending = {client.submit(_run_packed, shared, Packed(batch), key=f"flexlink-batch-{token}-{i}", pure=False): batch
-               for i, batch in enumerate(batches(samples, batch_size))}
+               for i, batch in enumerate(batches(samples, batch_size, workers, plan))}
     suspects: list = []                 # single samples of split batches, waiting their turn
     crashes: dict[int, int] = {}        # run -> KilledWorker count while isolated
     isolated = None                     # the one suspect in flight

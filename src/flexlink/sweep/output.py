@@ -58,10 +58,10 @@ def summary(table, columns=None):
 
 
 def spearman(table, parameters: list[str]):
-    """Rank correlation of every metric with every parameter over the finished runs (NaN for
-    a constant column)."""
+    """Spearman's rank correlation of every metric with every parameter over the finished
+    runs (NaN for a constant column): the Pearson correlation of the ranks, ties given their
+    mean rank (pandas' rank and numpy's corrcoef: scipy.stats's import would cost a second)."""
     import pandas
-    from scipy.stats import spearmanr
     ok = table[table["status"] == "ok"]
     result = pandas.DataFrame(index=metric_columns(table), columns=parameters, dtype=float)
     for metric in result.index:
@@ -69,15 +69,19 @@ def spearman(table, parameters: list[str]):
             x, y = ok[parameter].to_numpy(float), ok[metric].to_numpy(float)
             x, y = x[np.isfinite(y)], y[np.isfinite(y)]
             if len(x) > 2 and np.ptp(x) > 0 and np.ptp(y) > 0:
-                result.loc[metric, parameter] = spearmanr(x, y).statistic
+                ranks = pandas.DataFrame({"x": x, "y": y}).rank().to_numpy()
+                result.loc[metric, parameter] = np.corrcoef(ranks[:, 0], ranks[:, 1])[0, 1]
     return result
 
 
-def write_results(result, out: Path) -> Path:
-    from .report import write_sweep_report
+def write_results(result, out: Path, client=None) -> Path:
+    """The results folder; the report's figures are drawn on the Dask workers of `client`,
+    if given, while the tables are written here."""
+    from .report import start_figures, write_sweep_report
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     table = result.table
+    figures = start_figures(result, spearman(table, [p.name for p in result.spec.parameters]), client)
     table.to_parquet(out / TABLE, index=False)
     write_table_csv(table, out / TABLE_CSV)
     stats = summary(table)
@@ -87,9 +91,8 @@ def write_results(result, out: Path) -> Path:
     # in a 2000-run AMM sweep
     np.savez(out / TRAJECTORIES, time=result.times, runs=result.trajectory_runs,
              nominal=result.nominal.trajectory, **{name: result.trajectories[:, :, j] for j, name in enumerate(names)})
-    correlations = spearman(table, [p.name for p in result.spec.parameters])
     made = write_provenance(result.spec, out)
-    return write_sweep_report(result, stats, correlations, out, made)
+    return write_sweep_report(result, stats, out, made, figures())
 
 
 def write_table_csv(table, path: Path) -> None:

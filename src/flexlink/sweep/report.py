@@ -3,9 +3,11 @@ parameter influence and scatter plots of the metrics, and index.html."""
 from __future__ import annotations
 
 import html
+import io
 import os
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 
@@ -14,7 +16,7 @@ from ..pages import html_page, html_table, load_pyplot, plot_unit
 ENVELOPE_BANDS = ((5, 95), (25, 75))
 
 
-def plot_envelope(times, trajectories, nominal, name: str, unit: str, path: Path, title: str = "") -> None:
+def plot_envelope(times, trajectories, nominal, name: str, unit: str, file: BinaryIO, title: str = "") -> None:
     """Percentile envelopes (5-95 %, 25-75 %, median) of one output over the finished runs,
     with the nominal run on top."""
     pyplot = load_pyplot()
@@ -35,11 +37,11 @@ def plot_envelope(times, trajectories, nominal, name: str, unit: str, path: Path
     axis.set_title(title or f"{name}: {len(finished)} runs", fontsize="medium")
     axis.legend(fontsize="small", loc="best", frameon=False)
     _margins(figure, left=0.85, bottom=0.5, top=0.35)
-    figure.savefig(path, dpi=90)
+    figure.savefig(file, dpi=90, format="png")
     pyplot.close(figure)
 
 
-def plot_tornado(correlations, output: str, path: Path, metrics=("max", "min", "final", "settling_time")) -> None:
+def plot_tornado(correlations, output: str, file: BinaryIO, metrics=("max", "min", "final", "settling_time")) -> None:
     """Spearman rank correlation of each parameter with the output's metrics, parameters sorted
     by their largest |rho|: the most influential on top."""
     pyplot = load_pyplot()
@@ -61,11 +63,11 @@ def plot_tornado(correlations, output: str, path: Path, metrics=("max", "min", "
                 ncol=len(rows))
     axis.grid(True, axis="x", alpha=0.3)
     # the saved area grows to the labels, however long the parameter names
-    figure.savefig(path, dpi=90, bbox_inches="tight")
+    figure.savefig(file, dpi=90, format="png", bbox_inches="tight")
     pyplot.close(figure)
 
 
-def plot_scatter(table, output: str, unit: str, parameters: list[str], path: Path,
+def plot_scatter(table, output: str, unit: str, parameters: list[str], file: BinaryIO,
                  metrics=("max", "final", "settling_time")) -> None:
     """Each metric of one output against each parameter, finished runs only."""
     pyplot = load_pyplot()
@@ -86,7 +88,7 @@ def plot_scatter(table, output: str, unit: str, parameters: list[str], path: Pat
             axis.tick_params(labelsize="x-small")
     figure.suptitle(f"{output}: metrics against parameters", fontsize="medium")
     _margins(figure, left=0.75, bottom=0.45, top=0.4, wspace=0.45, hspace=0.3)
-    figure.savefig(path, dpi=80)
+    figure.savefig(file, dpi=80, format="png")
     pyplot.close(figure)
 
 
@@ -98,44 +100,60 @@ def _margins(figure, left: float, bottom: float, top: float, right: float = 0.15
                            top=1 - top / height, **space)
 
 
-def _plots_of_one_output(job) -> None:
-    times, trajectories, nominal, name, unit, title, correlations, ok, parameters, paths = job
-    plot_envelope(times, trajectories, nominal, name, unit, paths["envelope"], title)
-    plot_tornado(correlations, name, paths["tornado"])
-    plot_scatter(ok, name, unit, parameters, paths["scatter"])
+PLOTS = ("envelope", "tornado", "scatter")  # each output's figures, in the page's order
 
 
-def _render(jobs) -> None:
-    """Each output's plots, on every core at once (matplotlib draws on one)."""
-    workers = min(len(jobs), os.cpu_count() or 1)
-    if workers < 2:
-        for job in jobs:
-            _plots_of_one_output(job)
-        return
-    import multiprocessing
-    # spawn: this process may hold threads (Dask's client) that a fork would copy mid-work
-    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-        list(pool.map(_plots_of_one_output, jobs))
+def _plots_of_one_output(job) -> dict[str, bytes]:
+    """One output's figures as PNG bytes, wherever this runs (a Dask worker may be on
+    another machine than the results folder)."""
+    times, trajectories, nominal, name, unit, title, correlations, ok, parameters = job
+    images = {kind: io.BytesIO() for kind in PLOTS}
+    plot_envelope(times, trajectories, nominal, name, unit, images["envelope"], title)
+    plot_tornado(correlations, name, images["tornado"])
+    plot_scatter(ok, name, unit, parameters, images["scatter"])
+    return {kind: image.getvalue() for kind, image in images.items()}
 
 
-def write_sweep_report(result, stats, correlations, out: Path, made: dict) -> Path:
-    """Plots per output and index.html for a finished sweep."""
-    spec, table = result.spec, result.table
-    parameters = [p.name for p in spec.parameters]
-    sections = []
-    jobs = []
+def start_figures(result, correlations, client=None):
+    """Start drawing every output's figures: on the Dask workers of `client` (warm, and idle
+    once the runs are done) while this process writes the tables, else (when waited for) on
+    every core in processes started here (matplotlib draws on one). Returns the function
+    that waits for them: per output, kind -> PNG bytes."""
+    table, parameters = result.table, [p.name for p in result.spec.parameters]
     ok = table[table["status"] == "ok"]
-    for j, output in enumerate(spec.outputs):
-        files = {kind: f"{kind}_{output.name}.png" for kind in ("envelope", "tornado", "scatter")}
-        kept = len(result.trajectory_runs)
+    kept = len(result.trajectory_runs)
+    jobs = []
+    for j, output in enumerate(result.spec.outputs):
         title = f"{output.name}: {kept} of {len(table)} runs, evenly spaced" if kept < len(table) else ""
         columns = ["status", *parameters, *(c for c in ok.columns if c.startswith(f"{output.name}."))]
         jobs.append((result.times, result.trajectories[:, :, j], result.nominal.trajectory[:, j], output.name,
-                     output.unit, title, correlations, ok[list(dict.fromkeys(columns))], parameters,
-                     {kind: out / name for kind, name in files.items()}))
-        images = "".join(f'<img src="{f}" alt="{output.name}: {k}">' for k, f in files.items())
-        sections.append(f'<h3>{html.escape(output.name)} [{html.escape(output.unit)}]</h3>\n<div class="plots">{images}</div>')
-    _render(jobs)
+                     output.unit, title, correlations, ok[list(dict.fromkeys(columns))], parameters))
+    if client is not None:
+        futures = client.map(_plots_of_one_output, jobs, pure=False)
+        return lambda: client.gather(futures)
+    return lambda: _render_here(jobs)
+
+
+def _render_here(jobs) -> list[dict[str, bytes]]:
+    workers = min(len(jobs), os.cpu_count() or 1)
+    if workers < 2:
+        return [_plots_of_one_output(job) for job in jobs]
+    import multiprocessing
+    # spawn: this process may hold threads (Dask's client) that a fork would copy mid-work
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        return list(pool.map(_plots_of_one_output, jobs))
+
+
+def write_sweep_report(result, stats, out: Path, made: dict, figures: list[dict[str, bytes]]) -> Path:
+    """The figures (start_figures's, per output) and index.html of a finished sweep."""
+    spec, table = result.spec, result.table
+    parameters = [p.name for p in spec.parameters]
+    sections = []
+    for output, images in zip(spec.outputs, figures):
+        for kind, image in images.items():
+            (out / f"{kind}_{output.name}.png").write_bytes(image)
+        tags = "".join(f'<img src="{kind}_{output.name}.png" alt="{output.name}: {kind}">' for kind in PLOTS)
+        sections.append(f'<h3>{html.escape(output.name)} [{html.escape(output.unit)}]</h3>\n<div class="plots">{tags}</div>')
     failed = table[table["status"] != "ok"]
     failures = html_table(["run", *parameters, "error"],
                           [[r["run"], *(f"{r[p]:.6g}" for p in parameters), r["error"]] for _, r in failed.iterrows()],

@@ -53,6 +53,11 @@ class Parameter:
         return stats.lognorm(s=b, scale=a)  # median a, log-standard deviation b
 
     def from_unit(self, u: np.ndarray) -> np.ndarray:
+        if self.distribution == "uniform":
+            # scipy.stats.uniform(loc=a, scale=b - a).ppf(u), the same expression and bits,
+            # without the second that importing scipy.stats takes
+            a, b = self.arguments
+            return np.clip(u * (b - a) + a, self.low, self.high)
         dist = self.frozen()
         lo, hi = dist.cdf(self.low), dist.cdf(self.high)
         return np.clip(dist.ppf(lo + u * (hi - lo)), self.low, self.high)
@@ -160,13 +165,13 @@ def sample_table(parameters: list[Parameter], method: str, count: int, seed: int
         draws = np.column_stack([p.from_unit(u[:, j]) for j, p in enumerate(random)])
     else:
         draws = np.zeros((1, 0))
-    rows = []
-    for combination in combinations:
-        for draw in draws:
-            values = dict(zip([p.name for p in grid], combination))
-            values.update(zip([p.name for p in random], draw))
-            rows.append([values[p.name] for p in parameters])
-    return np.array(rows, dtype=float).reshape(len(rows), len(parameters))
+    # each grid combination with every draw, the combinations in order: the same numbers as
+    # a row by row loop, without one Python list per run
+    combos = np.array(combinations, dtype=float).reshape(len(combinations), len(grid))
+    columns = {p.name: np.repeat(combos[:, i], len(draws)) for i, p in enumerate(grid)}
+    columns.update({p.name: np.tile(draws[:, j], len(combinations)) for j, p in enumerate(random)})
+    runs = len(combinations) * len(draws)
+    return np.column_stack([columns[p.name] for p in parameters]) if parameters else np.zeros((runs, 0))
 
 
 def check_size(path, parameters, count, points, outputs) -> None:

@@ -147,11 +147,24 @@ def _check_samples(path, fmu: FmuSource, parameters, samples) -> None:
     interface = MODELS[fmu.model].interface
     for j, parameter in enumerate(parameters):
         variable = interface[parameter.name] if parameter.name in interface else None
-        for value in samples[:, j] if variable is not None else ():
+        if variable is None or _all_admitted(variable, samples[:, j]):
+            continue
+        for value in samples[:, j]:
             reason = variable.problem(float(value))
             if reason is not None:
                 raise InputError(at_key(path, f"parameters.{parameter.name}"),
                                  f"{float(value)!r} is not a valid {parameter.name}: {reason}")
+
+
+def _all_admitted(variable, values: np.ndarray) -> bool:
+    """Whether every value passes the variable's rule, from its extremes: the rule is an
+    interval (and whole numbers, for an Integer), so a column between two admitted values
+    passes. False sends the caller through every value, to name the first that fails."""
+    if not len(values) or not np.isfinite(values).all():
+        return not len(values)
+    if variable.bounds.integer and not np.array_equal(values, np.floor(values)):
+        return False
+    return variable.problem(float(values.min())) is None and variable.problem(float(values.max())) is None
 
 
 def _scenario(path, data, harness):

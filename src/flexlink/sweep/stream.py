@@ -61,7 +61,8 @@ class PartsWriter:
         # a leading dot: Parquet readers skip the file, so a sweep killed mid-write leaves a
         # folder that pandas.read_parquet still reads whole
         temporary = path.with_name(f".{path.name}.tmp")
-        pq.write_table(table, temporary)
+        # parts are read back once (or by --resume): no dictionary pages or statistics to make
+        pq.write_table(table, temporary, use_dictionary=False, write_statistics=False)
         os.replace(temporary, path)
 
 
