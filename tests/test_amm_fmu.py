@@ -84,6 +84,7 @@ def run(fmu: FmuSession, times: np.ndarray, torque) -> np.ndarray:
 
 
 @pytest.mark.parametrize("scenario", SCENARIOS)
+@pytest.mark.slow  # AMM runs at tight tolerances
 def test_fmu_matches_tight_reference_and_tolerance_tightens(session, references, scenario):
     grid, reference = references
     errors = {}
@@ -96,6 +97,7 @@ def test_fmu_matches_tight_reference_and_tolerance_tightens(session, references,
     assert errors[1e-8] < errors[1e-6] / 10, errors
 
 
+@pytest.mark.slow  # long AMM runs against a tight reference
 def test_variable_communication_steps(session, references):
     grid, reference = references
     rng = np.random.default_rng(7)

@@ -122,6 +122,7 @@ def sympy_model(default_model):
     return lagrangian_model(INTERFACE.defaults(), default_model.link1, default_model.link2)
 
 
+@pytest.mark.slow  # a sympy derivation
 def test_closed_form_agrees_with_sympy_lagrangian(default_model, sympy_model):
     rng = np.random.default_rng(20240503)
     dynamics = default_model.dynamics
@@ -164,6 +165,7 @@ def equation_residual(sympy_model, y, force, q_ddot, stiffness, damping, truncat
 
 
 @pytest.mark.parametrize("inertia_model", [FIRST_ORDER, UNTRUNCATED])
+@pytest.mark.slow  # a sympy derivation
 def test_production_derivative_satisfies_the_sympy_lagrangian(default_model, sympy_model,
                                                               native_derivative, inertia_model):
     """The right-hand side the FMUs integrate (Python `derivative` and C `amm_derivative`),
@@ -194,6 +196,7 @@ def test_production_derivative_satisfies_the_sympy_lagrangian(default_model, sym
     assert worst["B"] < 1e-13 and worst["h"] < 1e-12, worst
 
 
+@pytest.mark.slow  # long AMM integrations
 def test_untruncated_model_with_other_mode_counts(native_derivative):
     """One mode on link 1, two on link 2, other masses: the indexing of both links' modal
     rows in the untruncated B and h, Python and C, against a sympy Lagrangian of its own."""
@@ -226,6 +229,7 @@ def test_untruncated_inertia_stays_positive_definite_where_first_order_fails():
         assert np.linalg.eigvalsh(untruncated.inertia(q)).min() > 0
 
 
+@pytest.mark.slow  # a sympy derivation
 def test_truncation_drops_only_second_order_terms(sympy_model):
     """The untruncated kinetic energy differs from the De Luca-Siciliano B(q) by terms of
     second and higher order in delta: scaling the deflections by 1/10 scales the difference by
@@ -262,6 +266,7 @@ DEFLECTED = dict(delta11_start=0.02, delta21_start=0.01, delta12_start=-0.003,
 
 
 @pytest.mark.parametrize("inertia_model", [FIRST_ORDER, UNTRUNCATED])
+@pytest.mark.slow  # long AMM integrations
 def test_energy_conserved_without_damping(inertia_model):
     m = model(modal_damping_ratio=0.0, inertia_model=inertia_model, **DEFLECTED)
     energies = energy_history(m, 200, 0.01)

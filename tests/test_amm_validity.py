@@ -71,6 +71,7 @@ def tight_solution():
 
 
 @pytest.mark.parametrize("variant", VARIANTS)
+@pytest.mark.slow  # a sweep of AMM runs
 def test_payload_sweep_runs_to_the_end_where_the_first_order_model_holds(fmus, variant,
                                                                          tight_solution):
     """0.10, 0.11 and 0.12 kg run the 5 s pulse. At 0.12 kg a trial stage leaves the region
@@ -106,6 +107,7 @@ def tight_failure_interval(payload: float) -> tuple[float, float]:
 
 @pytest.mark.parametrize("variant", VARIANTS)
 @pytest.mark.parametrize("payload, fails_at", [(0.15, 0.494), (0.30, 0.327)])
+@pytest.mark.slow  # a validation run of the AMM
 def test_payload_beyond_the_first_order_model_fails_naming_the_inertia_matrix(
         fmus, variant, payload, fails_at):
     """Where the first-order B(q) turns singular (a tight scipy run of the same equations
@@ -122,6 +124,7 @@ def test_payload_beyond_the_first_order_model_fails_naming_the_inertia_matrix(
     assert "smallest eigenvalue" in failure and "inertia_model = 1" in failure
 
 
+@pytest.mark.slow  # a pythonfmu AMM run
 def test_fmpy_returns_a_short_pythonfmu_result_without_raising(fmus):
     """The trap the harness guards against: after fmi2Discard, fmpy's simulate_fmu stops and
     returns the rows it has."""
@@ -134,6 +137,7 @@ def test_fmpy_returns_a_short_pythonfmu_result_without_raising(fmus):
 
 
 @pytest.mark.parametrize("variant", VARIANTS)
+@pytest.mark.slow  # a validation run of the AMM
 def test_three_modes_per_link_fail_naming_a_near_singular_inertia_matrix(fmus, variant):
     """The nominal +-0.2 N.m square with 3 modes per link: the first-order B(q) becomes
     near-singular at t = 1.343 s (smallest eigenvalue about 1e-7 and falling, against 1.6e-5
@@ -168,6 +172,7 @@ def test_a_tiny_first_step_does_not_poison_later_steps(fmus, variant):
         plain.close()
 
 
+@pytest.mark.slow  # a validation run of the AMM
 def test_harness_refuses_a_short_pythonfmu_result(python_fmus, tmp_path, capsys):
     """The untruncated scenario with the first-order model: the pythonfmu FMU discards the
     step at t = 0.327 s and fmpy hands back the rows up to there without an exception. The

@@ -86,6 +86,7 @@ def test_a_sweep_reuses_the_dist_fmu_of_the_same_sources(native_fmus, no_compile
     assert sweep_fmu(MODEL, "native", tmp_path / "scratch", dist) == dist / "native" / native_fmus[MODEL].name
 
 
+@pytest.mark.slow  # compiles
 def test_a_changed_source_rebuilds_for_this_machine_only(native_fmus, tmp_path, monkeypatch):
     dist = tmp_path / "dist"
     (dist / "native").mkdir(parents=True)

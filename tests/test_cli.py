@@ -29,6 +29,7 @@ def test_unknown_model_lists_the_valid_names(tmp_path, capsys):
     assert "Traceback" not in out + err and not (tmp_path / "dist").exists()
 
 
+@pytest.mark.slow  # compiles for every target
 def test_a_native_identifier_builds_just_that_fmu(tmp_path, capsys, native_fmus):
     """A real build: also the test cache's check (tests/fmu_cache.py) that a fresh native
     build is the cached FMU byte for byte (the builds are reproducible)."""
@@ -39,6 +40,7 @@ def test_a_native_identifier_builds_just_that_fmu(tmp_path, capsys, native_fmus)
     assert (tmp_path / "native" / "flexlink_slfm_native.fmu").read_bytes() == native_fmus["flexlink_slfm"].read_bytes()
 
 
+@pytest.mark.slow  # compiles for every target
 def test_a_failing_compiler_shows_its_messages(tmp_path, capsys, monkeypatch):
     models = tmp_path / "models"
     shutil.copytree(flexlink.build.native.MODELS_DIR, models)
@@ -51,6 +53,7 @@ def test_a_failing_compiler_shows_its_messages(tmp_path, capsys, monkeypatch):
     assert not (tmp_path / "dist" / "native" / "flexlink_slfm_native.fmu").exists()
 
 
+@pytest.mark.slow  # a validation run
 def test_validate_runs_the_cases_of_another_harness_folder(native_fmus, tmp_path, capsys):
     cases = tmp_path / "my_cases"
     copy_case("slfm_pulse", cases).rename(cases / "my_slfm_case")

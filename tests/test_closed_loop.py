@@ -49,6 +49,7 @@ def test_every_closed_loop_case_names_a_known_controller():
     assert RUNNABLE
 
 
+@pytest.mark.slow  # a validation run of every closed-loop case
 def test_closed_loop_cases_pass_on_both_plant_variants(loop_run):
     code, out, _ = loop_run
     assert code == 0, out
@@ -68,6 +69,7 @@ def metric_rows(out: str) -> dict[tuple[str, str, str], list[str]]:
     return rows
 
 
+@pytest.mark.slow  # a validation run of every closed-loop case
 def test_the_summary_gives_the_metrics_of_run_and_reference_alike(loop_run):
     """The FMUs agree with the reference to rounding, so every printed metric is the
     reference's to its printed digits (an error of rounding size may print other digits)."""
@@ -80,6 +82,7 @@ def test_the_summary_gives_the_metrics_of_run_and_reference_alike(loop_run):
         np.testing.assert_allclose(run, reference, rtol=2e-3, atol=1e-9, err_msg=f"{case} {joint}")
 
 
+@pytest.mark.slow  # a validation run of every closed-loop case
 def test_the_report_shows_metrics_and_set_point_plots(loop_run):
     _, _, report = loop_run
     index = (report / "index.html").read_text()
@@ -137,6 +140,7 @@ def test_the_measured_errors_on_the_page_are_inside_the_bounds():
                                                     ("slfm_smc_step", "torque_constant", "V_m"),
                                                     ("tlfm_lqr_move", "shoulder_hub_acc_per_volt", "alpha1"),
                                                     ("tlfm_smc_move", "shoulder_hub_acc_per_volt", "surface1")])
+@pytest.mark.slow  # a closed-loop validation run
 def test_a_plant_one_percent_off_fails_the_engineering_bounds(case, parameter, worst, loop_dist, tmp_path, capsys):
     """What the scenarios' engineering reasoning claims: the plant with one input
     coefficient 1 % off, under the same controller, against the committed reference, fails

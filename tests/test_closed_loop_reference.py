@@ -75,6 +75,7 @@ def stage_matrices(plant: str, joint: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 @pytest.mark.parametrize("case", LINEAR)
+@pytest.mark.slow  # closed-loop runs
 def test_linear_reference_is_the_exactly_sampled_loop(case):
     """x_k+1 = Phi x_k + Gamma u_k with u_0 = 0 and u_k+1 = sat(law(x_k, r(t_k))): the loop
     the contract's timing describes, solved exactly, with the law in matrix form (the LQR's
@@ -194,6 +195,7 @@ def jacobian(f, x0: np.ndarray, eps: float = 1e-7) -> np.ndarray:
     return np.array([(f(x0 + eps * e) - f(x0 - eps * e)) / (2 * eps) for e in np.eye(len(x0))]).T
 
 
+@pytest.mark.slow  # closed-loop AMM runs
 def test_amm_reference_of_a_small_move_is_the_linearised_sampled_loop():
     """A 1e-3 rad move of the AMM under its SMC: the nonlinear closed-loop reference against
     the AMM linearised at rest (central differences of its equations of motion), sampled

@@ -43,6 +43,7 @@ def platforms_in(fmu: Path) -> set[str]:
         return {name.split("/")[1] for name in archive.namelist() if name.startswith("binaries/")}
 
 
+@pytest.mark.slow  # exports and checks every FMU
 def test_one_folder_per_fmu_interface_and_platform_each_valid_for_fmpy(tree, session_fmus):
     out, folders = tree
     expected = set()
@@ -59,6 +60,7 @@ def test_one_folder_per_fmu_interface_and_platform_each_valid_for_fmpy(tree, ses
         assert (folder / "LICENSE.txt").read_text() == (CHECKOUT / "LICENSE").read_text()
 
 
+@pytest.mark.slow  # exports every FMU
 def test_each_folder_holds_its_fmu_and_its_case(tree, session_fmus):
     out, folders = tree
     for (version, model), fmu in session_fmus.items():
@@ -78,6 +80,7 @@ def test_each_folder_holds_its_fmu_and_its_case(tree, session_fmus):
             assert np.all(np.abs(written[column] - harness[column]) <= ROUNDING * np.abs(harness[column])), column
 
 
+@pytest.mark.slow  # exports every FMU
 def test_the_amm_reference_is_rounded_below_the_limit_it_exceeds_at_full_precision(tree):
     assert (case_of("flexlink_tlfm_amm") / "flexlink_tlfm_amm_ref.csv").stat().st_size > CSV_LIMIT
 
@@ -88,6 +91,7 @@ def report_rows(html: str) -> dict[str, str]:
     return {folder: re.findall(r'label label-(\w+)">([^<]*)<', cells)[-1] for folder, cells in rows}
 
 
+@pytest.mark.slow  # runs every exported FMU
 def test_fmpys_importer_passes_every_fmi2_folder_of_this_platform(tree, tmp_path):
     """fmpy's importer runs FMI 1.0 and 2.0 folders; the other platforms' folders hold the
     same file as linux64's."""
@@ -105,6 +109,7 @@ def test_fmpys_importer_passes_every_fmi2_folder_of_this_platform(tree, tmp_path
         assert (folder / f"{folder.name}.fmu").read_bytes() == (same / f"{folder.name}.fmu").read_bytes()
 
 
+@pytest.mark.slow  # runs every exported FMU
 def test_every_interface_runnable_here_passes_the_importers_tube_test(tree):
     """What fmpy's importer does (it runs co-simulation for an FMU that has both interfaces,
     and skips FMI 3.0), done for the interface of each folder that runs on this machine."""
@@ -132,6 +137,7 @@ def dist(native_fmus, fmi3_fmus, tmp_path_factory):
     return root
 
 
+@pytest.mark.slow  # exports every FMU
 def test_cli_writes_the_tree_from_a_dist_folder_and_overwrites_nothing(tmp_path, capsys, dist):
     code, out, _ = run_cli(capsys, "crosscheck", "--out", tmp_path / "xc", "--dist", dist)
     written = len(list((tmp_path / "xc" / "fmus").glob("*/*/*/flexlink/*/*")))

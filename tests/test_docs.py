@@ -236,6 +236,7 @@ def run_in(folder: Path, script: str, shell: bool) -> subprocess.CompletedProces
 
 
 @pytest.mark.parametrize("page", SNIPPET_PAGES)
+@pytest.mark.slow  # runs the pages' examples: validations and sweeps
 def test_every_snippet_runs_as_written(page, checkout_like):
     blocks = [(language, text) for language, text in code_blocks(page) if language in ("sh", "python")]
     assert blocks

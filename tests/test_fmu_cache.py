@@ -12,6 +12,8 @@ import subprocess
 import zipfile
 from pathlib import Path
 
+import pytest
+
 from fmu_cache import builder_files, fmi3_targets
 
 from flexlink.build.python_fmu import build_python_fmu
@@ -29,6 +31,7 @@ def members(fmu: Path) -> dict[str, bytes]:
         return {name: archive.read(name) for name in archive.namelist()}
 
 
+@pytest.mark.slow  # compiles for every target
 def test_a_fresh_fmi3_build_is_the_cached_fmu_byte_for_byte(fmi3_fmus, tmp_path):
     fresh = build_native_fmu(MODEL, tmp_path, "3.0", fmi3_targets(MODEL))
     assert fresh.read_bytes() == fmi3_fmus[MODEL].read_bytes()
@@ -40,6 +43,7 @@ def test_a_fresh_pythonfmu_build_has_the_cached_contents(python_fmus, tmp_path):
     assert members(build_python_fmu(MODEL, tmp_path)) == members(python_fmus[MODEL])
 
 
+@pytest.mark.slow  # compiles the host
 def test_a_fresh_host_is_the_cached_host(host, tmp_path):
     assert compile_host(tmp_path / "host").read_bytes() == host.read_bytes()
 

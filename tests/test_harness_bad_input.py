@@ -160,6 +160,7 @@ def test_bad_table_signal_csv_names_file_and_row(tmp_path, capsys, slfm):
     assert f"{path.parent / 'voltage.csv'}:4: " in err and "non-decreasing" in err
 
 
+@pytest.mark.slow  # a validation run
 def test_table_signal_reproduces_the_pulse(tmp_path, capsys, slfm):
     """A table shape reading the committed _in.csv is the same input: the case passes."""
     case = copy_case("slfm_pulse", tmp_path)

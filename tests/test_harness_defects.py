@@ -28,6 +28,7 @@ def validate(capsys, *args):
     ("flexlink_tlfm_decoupled", "tlfm_decoupled_square", DECOUPLED_SOURCE, "-140.47, -288.12),",
      "-140.47, -288.12 * 1.01),"),
 ])
+@pytest.mark.slow  # validation runs of rebuilt FMUs
 def test_fmu_with_a_parameter_changed_by_one_percent_fails(python_fmus, tmp_path, capsys, model, case,
                                                            member, old, new):
     defective = patched_fmu(python_fmus[model], tmp_path / f"{model}.fmu", member, old, new)
@@ -38,6 +39,7 @@ def test_fmu_with_a_parameter_changed_by_one_percent_fails(python_fmus, tmp_path
     assert "max |error|" in out
 
 
+@pytest.mark.slow  # validation runs of rebuilt FMUs
 def test_the_unchanged_copy_passes(python_fmus, tmp_path, capsys):
     """The copying itself is not what makes the defective FMUs fail."""
     same = patched_fmu(python_fmus["flexlink_slfm"], tmp_path / "flexlink_slfm.fmu", SLFM_SOURCE,
@@ -47,6 +49,7 @@ def test_the_unchanged_copy_passes(python_fmus, tmp_path, capsys):
     assert code == 0, out
 
 
+@pytest.mark.slow  # validation runs of rebuilt FMUs
 def test_amm_with_payload_inertia_one_percent_higher_fails(python_fmus, tmp_path, capsys):
     """The parameter with the weakest effect on the AMM cases (about 35 times the 1e-6 rad bound)."""
     case = copy_case("tlfm_amm_pulse", tmp_path / "cases")
@@ -58,6 +61,7 @@ def test_amm_with_payload_inertia_one_percent_higher_fails(python_fmus, tmp_path
     assert "tip_angle2: max |error|" in out
 
 
+@pytest.mark.slow  # validation runs of rebuilt FMUs
 def test_native_fmu_with_a_start_value_changed_by_one_percent_fails(native_fmus, tmp_path, capsys):
     fmu = native_fmus["flexlink_slfm"]
     case = copy_case("slfm_square", tmp_path / "cases")
@@ -76,6 +80,7 @@ def _rewrite_reference(path, change):
         handle.writelines(",".join(row) + "\n" for row in rows[1:])
 
 
+@pytest.mark.slow  # a validation run
 def test_reference_with_one_sample_displaced_fails(python_fmus, tmp_path, capsys):
     reference = tmp_path / "reference"
     copy_case("slfm_pulse", reference)
@@ -88,6 +93,7 @@ def test_reference_with_one_sample_displaced_fails(python_fmus, tmp_path, capsys
     assert code == 1 and "theta: max |error| 1e-06" in out
 
 
+@pytest.mark.slow  # a validation run
 def test_reference_delayed_by_one_sample_fails(python_fmus, tmp_path, capsys):
     reference = tmp_path / "reference"
     copy_case("slfm_square", reference)

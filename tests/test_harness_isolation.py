@@ -28,6 +28,7 @@ def misbehaving(tmp_path_factory):
     }
 
 
+@pytest.mark.slow  # waits for a case's timeout
 def test_aborting_and_hanging_fmus_fail_only_their_own_cases(python_fmus, misbehaving, tmp_path, capsys):
     junit = tmp_path / "junit.xml"
     code, out, _ = run_cli(capsys, "validate", "--fmu", misbehaving["abort"], "--fmu", python_fmus["flexlink_slfm"],

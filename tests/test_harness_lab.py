@@ -3,6 +3,7 @@ measurements from a rig, with the thesis's Table 2.3 side by side."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from flexlink.inputs.csvio import read_csv, write_csv
 from harness_support import HARNESS, run_cli
@@ -58,6 +59,7 @@ def l1_against(measured, result_csv, name):
     return float(np.sum(np.abs(error)))
 
 
+@pytest.mark.slow  # validation runs
 def test_two_models_against_one_measured_set(python_fmus, tmp_path, capsys):
     case = tmp_path / "cases" / "tlfm_lab_square"
     case.mkdir(parents=True)
@@ -98,6 +100,7 @@ def test_the_side_by_side_table_for_a_measured_set_in_the_case_folder(python_fmu
     assert "||e_theta1||_1" in out and code == 1
 
 
+@pytest.mark.slow  # validation runs
 def test_no_side_by_side_table_against_the_committed_references(python_fmus, native_fmus, tmp_path, capsys):
     """Every FMU of a model matches the committed reference to rounding: no table to read."""
     code, out, _ = run_cli(capsys, "validate", "--fmu", python_fmus["flexlink_slfm"], "--fmu",

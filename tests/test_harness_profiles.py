@@ -78,6 +78,7 @@ def verdict(text: str, case: str) -> str:
     return next(line.split()[1] for line in text.splitlines() if line.startswith(case + " "))
 
 
+@pytest.mark.slow  # validation runs
 def test_printed_matrix_fmu_passes_engineering_by_default_and_1pc_gain_error_fails(tmp_path, user_fmus):
     code, text = run(tmp_path, user_fmus, ["slfm_pulse"])
     assert "bounds: engineering profile (2 cases)" in text
@@ -88,6 +89,7 @@ def test_printed_matrix_fmu_passes_engineering_by_default_and_1pc_gain_error_fai
     assert code == 1
 
 
+@pytest.mark.slow  # a validation run
 def test_printed_matrix_fmu_fails_strict(tmp_path, user_fmus):
     code, text = run(tmp_path, user_fmus[:1], ["slfm_pulse"], profile="strict")
     assert code == 1 and "bounds: strict profile (1 case)" in text
@@ -113,6 +115,7 @@ def own_bounds_case(root: Path) -> Path:
     return case
 
 
+@pytest.mark.slow  # validation runs
 def test_a_scenario_with_only_its_own_bounds_holds_every_fmu_to_them(tmp_path, user_fmus):
     case = own_bounds_case(tmp_path / "cases")
     lines = []

@@ -31,6 +31,7 @@ def stamp(path):
     return status.st_ino, status.st_mtime_ns, path.read_bytes()
 
 
+@pytest.mark.slow  # validation runs
 def test_an_unchanged_case_keeps_its_plot(validate):
     code, folder = validate()
     first = stamp(folder / "plot.png")
@@ -41,6 +42,7 @@ def test_an_unchanged_case_keeps_its_plot(validate):
     assert f'<img src="{folder.name}/plot.png"' in index
 
 
+@pytest.mark.slow  # validation runs
 def test_other_bounds_or_a_changed_scenario_draw_the_plot_anew(validate, tmp_path):
     _, folder = validate()
     strict = (folder / "plot.png").read_bytes()
@@ -54,6 +56,7 @@ def test_other_bounds_or_a_changed_scenario_draw_the_plot_anew(validate, tmp_pat
     assert (folder / "plot.png").read_bytes() not in (strict, engineering)
 
 
+@pytest.mark.slow  # validation runs
 def test_a_case_without_a_result_keeps_no_earlier_plot_or_result(validate):
     _, folder = validate()
     assert (folder / "plot.png").is_file() and (folder / "result.csv").is_file()

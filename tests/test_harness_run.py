@@ -226,6 +226,7 @@ def test_progress_bar_draws_on_a_terminal_only():
     assert log.text == ""
 
 
+@pytest.mark.slow  # regenerates the AMM reference
 def test_amm_reference_matches_the_current_model():
     """Regenerated from the AMM's current rhs, the committed reference moves by rounding only
     (measured 8e-9 after rewrites of the rhs), far inside the 1e-6 rad bound. A change of the
@@ -238,6 +239,7 @@ def test_amm_reference_matches_the_current_model():
         assert np.max(np.abs(fresh[name] - committed[name])) < 1e-7, name
 
 
+@pytest.mark.slow  # a validation run
 def test_own_fmu_without_scenario_runs_every_case_of_its_model(python_fmus, tmp_path, capsys):
     """`flexlink validate --fmu PATH` alone, as the README shows it: the cases of the FMU's
     model run and the other models' cases are not forced on it."""

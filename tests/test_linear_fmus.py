@@ -59,7 +59,8 @@ def session(open_fmu):
 
 
 @pytest.mark.parametrize("model", LINEAR)
-@pytest.mark.parametrize("steps", [steps_ending_on_edges(1e-4), steps_ending_on_edges(1e-3),
+@pytest.mark.parametrize("steps", [pytest.param(steps_ending_on_edges(1e-4), marks=pytest.mark.slow),  # 30 000 steps
+                                   steps_ending_on_edges(1e-3),
                                    steps_ending_on_edges(1e-2), variable_steps()],
                          ids=["h=1e-4", "h=1e-3", "h=1e-2", "variable"])
 def test_fmu_matches_independent_solution(session, model, steps):

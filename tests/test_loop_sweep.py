@@ -76,6 +76,7 @@ def test_every_system_runs_every_sample_and_the_nominal_run(spec, result):
     assert nominal["plant.link_stiffness"] == 0.7883   # the plant's default
 
 
+@pytest.mark.slow  # a closed-loop sweep
 def test_rows_match_the_independent_closed_loop_reference(spec, result):
     """The plant ODE by scipy with the law re-implemented (flexlink.harness.loop_reference) at
     each sample's values: the metrics agree to far below what a control engineer reads. The
@@ -126,6 +127,7 @@ def test_pass_ranges_are_the_blocks_of_passing_values():
     assert pass_ranges(values, np.zeros(7, dtype=bool)) == []
 
 
+@pytest.mark.slow  # a closed-loop sweep
 def test_the_page_states_the_answer_and_the_files(result, tmp_path):
     index = write_loop_results(result, tmp_path)
     text = index.read_text()
@@ -288,6 +290,7 @@ def test_the_example_studys_answer_is_the_one_the_docs_give(native_fmus, control
             assert float(value) == pytest.approx(float(run[column].iloc[0]), rel=5e-3), (system, payload, column)
 
 
+@pytest.mark.slow  # a closed-loop sweep
 def test_the_command_line_runs_a_closed_loop_sweep(tmp_path, capsys):
     """`flexlink sweep` on a closed-loop spec: the FMUs built for this machine, the answer on
     the closing screen, the results folder written."""

@@ -99,6 +99,7 @@ def assert_same_recursion(outputs: dict[str, np.ndarray], expected: dict[str, np
 
 
 @pytest.mark.parametrize("model, name", CASES)
+@pytest.mark.slow  # full-length runs of every case
 def test_euler_is_the_euler_recursion_of_the_python_model(model, name, native_fmus):
     scenario, _ = case(name, model)
     outputs = [v.name for v in MODELS[model].interface.outputs]

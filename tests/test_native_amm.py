@@ -32,6 +32,7 @@ def pulse(fmu, stop=None, **options):
     return result, reference[:len(result)]
 
 
+@pytest.mark.slow  # AMM runs
 def test_every_parameter_has_the_python_models_effect(native_fmus, python_fmus):
     """Held torques small enough for the first-order B(q) with these softer links."""
     recorded = list(ANGLES) + ["tip_x", "tip_y", "delta13", "delta21", *FREQUENCIES]
@@ -51,6 +52,7 @@ def test_every_parameter_has_the_python_models_effect(native_fmus, python_fmus):
     assert np.all(native["natural_frequency22"] == 0)
 
 
+@pytest.mark.slow  # AMM runs
 def test_master_tolerance_takes_precedence_and_tightening_it_helps(native_fmus):
     errors = []
     for tolerance in (1e-4, 1e-6, 1e-9):

@@ -89,6 +89,7 @@ def test_guid_follows_the_sources(native_fmus, tmp_path):
 
 
 @pytest.mark.parametrize("model", sorted(MODELS))
+@pytest.mark.slow  # compiles for every target
 def test_recompiles_from_its_sources(model, native_fmus, tmp_path):
     """What `fmpy compile` does on another platform: CMake from sources/ alone."""
     folder = tmp_path / "fmu"
@@ -104,6 +105,7 @@ def test_recompiles_from_its_sources(model, native_fmus, tmp_path):
 
 
 @pytest.mark.parametrize("model", sorted(MODELS))
+@pytest.mark.slow  # runs both variants of every case
 def test_native_and_python_variants_agree(model, native_fmus, python_fmus):
     """Within 1e-10 rad on the linear models (both step exactly), within the harness
     tolerance on the AMM (both integrate to the model's tolerance)."""

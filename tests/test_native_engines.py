@@ -54,6 +54,7 @@ def ecos_scenario(model: str, path: Path) -> Path:
 
 
 @pytest.mark.parametrize("model", sorted(MODELS))
+@pytest.mark.slow  # an outside engine
 def test_ecos_command_line(model, native_fmus, ecos, tmp_path):
     grid = pulse_case(model)[0].grid
     scenario = ecos_scenario(model, tmp_path / "scenario.xml")

@@ -111,6 +111,7 @@ def test_every_fmu_carries_all_three_desktop_platforms(native_fmus):
                             f"binaries/darwin64/{identifier}.dylib"}
 
 
+@pytest.mark.slow  # compiles for every target
 def test_a_warning_fails_the_build_on_every_target(tmp_path):
     """-Werror everywhere: an unused variable stops every compiler, with its message."""
     from flexlink.build.toolchain import CompileError

@@ -80,6 +80,7 @@ ENGINES = {"libcosim": lambda ssp, folder, *a: run_libcosim(unpack(ssp, folder),
 
 @pytest.mark.parametrize("engine", ENGINES)
 @pytest.mark.parametrize("case", CASES, ids=lambda c: c.name)
+@pytest.mark.slow  # runs in outside engines
 def test_engine_runs_the_package_to_the_reference(engine, case, packages, tmp_path):
     """The plant's outputs at every communication point the engine reports, against the
     case's reference within its strict bounds (the engines step the same FMUs at the same

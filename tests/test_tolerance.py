@@ -39,6 +39,7 @@ def runs(python_fmus, native_fmus):
 
 
 @pytest.mark.parametrize("variant", ["python", "native"])
+@pytest.mark.slow  # validation runs
 def test_a_masters_loose_tolerance_shows_in_the_error(variant, runs):
     reference = pulse_case(AMM)[1]
     loose = worst_angle_error(runs[variant, "master 1e-6"], reference)
@@ -47,6 +48,7 @@ def test_a_masters_loose_tolerance_shows_in_the_error(variant, runs):
     assert 1e-9 < loose < 1e-6 and tight < 1e-10, (loose, tight)
 
 
+@pytest.mark.slow  # validation runs
 def test_the_two_variants_agree_at_the_same_master_tolerance(runs):
     python, native = runs["python", "master 1e-6"], runs["native", "master 1e-6"]
     assert max(float(np.max(np.abs(python[n] - native[n]))) for n in ANGLES) < 1e-12
