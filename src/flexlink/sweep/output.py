@@ -51,8 +51,10 @@ def summary(table, columns=None):
         values = values[np.isfinite(values)]   # a settling time is NaN in a run that did not settle
         stats = {"metric": column, "runs": len(values)}
         if len(values):
+            # the percentiles in one call: one partition for all of them, the same numbers
             stats.update(mean=np.mean(values), std=np.std(values), min=np.min(values),
-                         **{f"p{q}": np.percentile(values, q) for q in PERCENTILES}, max=np.max(values))
+                         **{f"p{q}": v for q, v in zip(PERCENTILES, np.percentile(values, PERCENTILES))},
+                         max=np.max(values))
         rows.append(stats)
     return pandas.DataFrame(rows)
 

@@ -24,7 +24,8 @@ def plot_envelope(times, trajectories, nominal, name: str, unit: str, file: Bina
     finished = trajectories[np.all(np.isfinite(trajectories), axis=1)]
     figure, axis = pyplot.subplots(figsize=(7, 3.6))
     if len(finished):
-        p = {q: factor * np.percentile(finished, q, axis=0) for q in (5, 25, 50, 75, 95)}
+        quantiles = (5, 25, 50, 75, 95)  # in one call: one partition for all five, the same numbers
+        p = dict(zip(quantiles, factor * np.percentile(finished, quantiles, axis=0)))
         for (low, high), alpha in zip(ENVELOPE_BANDS, (0.25, 0.45)):
             axis.fill_between(times, p[low], p[high], color="C0", alpha=alpha, linewidth=0,
                               label=f"{low}-{high} % of runs")

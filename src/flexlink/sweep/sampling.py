@@ -134,6 +134,8 @@ def _distribution(path, table, name, spec, valid_min, valid_max) -> Parameter:
         if not low < high:
             raise InputError(at_key(path, table, "max"), f"max {high!r} must exceed min {low!r}")
     parameter = Parameter(name, distribution=kind, arguments=(a, b), low=low, high=high)
+    if kind == "uniform":  # all of its probability lies in [low, high]
+        return parameter
     dist = parameter.frozen()
     if dist.cdf(high) - dist.cdf(low) < MIN_MASS:
         raise InputError(at_key(path, table), f"the range [{low:g}, {high:g}] holds almost none "
