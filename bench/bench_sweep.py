@@ -5,7 +5,8 @@
   point, nothing else), compiled as the C test host is;
 - libcosim (libcosimpy) and ecos on the same FMU, per step and per run;
 - the fast path bare (the sweep's batches in this process, no Dask), on Dask with 1 and with
-  2 workers, and the general path bare (the Python FMI loop, a shorter sweep);
+  2 workers (each the median of ROUNDS rounds, the three modes in turn), and the general
+  path bare (the Python FMI loop, a shorter sweep);
 - Dask's share: the fast path on Dask with 1 worker against the same batches bare;
 - end to end, as a user runs it: `flexlink sweep SPEC --out DIR --workers 2` (start-up, FMU
   build, runs, outputs and report), split into the runs (the closing screen's time) and the
@@ -23,6 +24,7 @@ from __future__ import annotations
 import os
 import platform
 import re
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -55,7 +57,8 @@ CASES = {  # model -> scenario, parameter, distribution, runs end to end, goal (
     "flexlink_slfm": ("slfm_pulse", "link_stiffness", 'distribution = "uniform"\nlow = 0.6\nhigh = 1.0',
                       100_000, 3.0),
 }
-BARE_RUNS = {"flexlink_tlfm_amm": 400, "flexlink_slfm": 20_000}      # fast path, in process and on Dask
+BARE_RUNS = {"flexlink_tlfm_amm": 150, "flexlink_slfm": 7000}  # fast path, bare and on Dask, a round
+ROUNDS = 3  # of each mode, the modes in turn: the median
 GENERAL_RUNS = {"flexlink_tlfm_amm": 100, "flexlink_slfm": 300}      # the Python FMI loop
 FLOOR_RUNS = {"flexlink_tlfm_amm": 100, "flexlink_slfm": 2000}       # per pass of floor.c
 MILLION = 1_000_000
@@ -172,12 +175,16 @@ def bench_model(model: str, folder: Path, one: Cluster, two: Cluster) -> tuple[l
     modes = {"fast path, bare (no Dask)": (lambda: run_in_process(plan, samples), 1),
              "fast path, Dask 1 worker": (lambda: run_on_dask(one.client, plan, samples, workers=1), 1),
              "fast path, Dask 2 workers": (lambda: run_on_dask(two.client, plan, samples, workers=2), 2)}
-    walls = {}
-    for label, (function, cores) in modes.items():
-        walls[label], _ = rate(function)
+    rounds = {label: [] for label in modes}
+    for _ in range(ROUNDS):  # the modes in turn, so that a change of the machine's load hits each
+        for label, (function, _) in modes.items():
+            rounds[label].append(rate(function)[0])
+    walls = {label: statistics.median(times) for label, times in rounds.items()}
+    for label, (_, cores) in modes.items():
         per_run = walls[label] / len(samples)
         lines.append(f"  {label:<28} {len(samples) / walls[label]:9.0f} runs/s  ({len(samples)} runs, "
-                     f"{len(batches(samples, None, cores, plan))} batches; {per_run * cores / floor:.2f}x the floor per core)")
+                     f"{len(batches(samples, None, cores, plan))} batches, median of {ROUNDS}; "
+                     f"{per_run * cores / floor:.2f}x the floor per core)")
     share = walls["fast path, Dask 1 worker"] / walls["fast path, bare (no Dask)"] - 1
     lines.append(f"  Dask's share: 1 worker against bare {100 * share:+.1f} % (goal <= 10 %: "
                  f"{'met' if share <= 0.10 else 'NOT met'})")
