@@ -163,8 +163,13 @@ class Cluster:
                 raise InputError("--scheduler", f"cannot reach a Dask scheduler at {scheduler!r}: "
                                  f"{type(error).__name__}: {error}") from None
         else:
-            self.cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
-                                        processes=True, dashboard_address=":0", silence_logs=logging.ERROR)
+            import dask
+            # Dask sets MALLOC_TRIM_THRESHOLD_ in its workers, which turns off glibc's dynamic
+            # mmap threshold: every array over 128 kB (a batch's outputs, the metrics'
+            # temporaries) would then be mapped and faulted in afresh, not reused
+            with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+                self.cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
+                                            processes=True, dashboard_address=":0", silence_logs=logging.ERROR)
             self.client = Client(self.cluster)
         # every worker imports fmpy, numpy and the batch code (and with `plots` matplotlib,
         # for the report's figures) now, not in its first batch
