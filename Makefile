@@ -55,8 +55,8 @@ validate: fmus
 # lists its slowest tests; `test-fast` leaves out the tests marked slow (pyproject.toml), for
 # the edit loop. Both run one pytest worker per core (pytest-xdist), a test file per worker,
 # so a module's fixtures (a full validation run, a Dask cluster, the Wine prefix of
-# test_platforms.py) are made once.
-PYTEST_PARALLEL := -n auto --dist loadfile
+# test_platforms.py) are made once; the longest files first (tests/conftest.py).
+PYTEST_PARALLEL := -n auto --dist loadfile --no-loadscope-reorder
 test: system-packages $(STAMP)
 	$(BIN)/pytest -q $(PYTEST_PARALLEL) --durations=15
 

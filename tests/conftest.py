@@ -19,6 +19,20 @@ from c_host import compile_host, unpack
 from flexlink.paths import CHECKOUT
 
 
+# The test files that take longest under `make test` (its --durations), longest first; the
+# Makefile keeps this order (--no-loadscope-reorder) so that no long file starts last and
+# leaves the other worker idle. Any other file follows in pytest's order.
+LONGEST_FIRST = ["test_sweep_fast.py", "test_wheel.py", "test_closed_loop.py", "test_pythonfmu_exit.py",
+                 "test_harness_run.py", "test_docs.py", "test_fuzz_native.py", "test_amm_validity.py",
+                 "test_loop_sweep.py", "test_user_pages.py", "test_sweep.py", "test_amm_model.py",
+                 "test_model_exchange.py", "test_platforms.py", "test_native_build.py"]
+
+
+def pytest_collection_modifyitems(items):
+    rank = {name: place for place, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
+
+
 @pytest.fixture(scope="session")
 def fmu_cache() -> FmuCache:
     return FmuCache()

@@ -3,9 +3,12 @@ variant, and `run` to fuzz a target with given hypothesis settings (the CI test 
 long campaign, tests/fuzz_campaign.py, both call it)."""
 from __future__ import annotations
 
+import hashlib
+import inspect
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import fmpy
 from hypothesis import HealthCheck, settings
 from hypothesis.stateful import run_state_machine_as_test
 
@@ -14,7 +17,7 @@ from flexlink.runtime.interface import ModelInterface
 from flexlink.runtime.model import LinearModel
 from fuzz_machine import F, FOREIGN_STATE, FmiSequences, Recorded, Snapshot, hexf
 from fuzz_oracle import OK, Phase, PythonRules, Rules
-from fuzz_process import Driver, Library, compile_driver, compile_sanitized_fmu, fmpy_driver, native_driver
+from fuzz_process import SANITIZE, Driver, Library, compile_driver, compile_sanitized_fmu, fmpy_driver, native_driver
 from fuzz_values import crc_position
 
 # Another valid parameter set per model, for the blob "from an instance with other
@@ -60,11 +63,21 @@ class Target:
         return self._crc[len(blob)]
 
 
-def native_targets(fmus: dict[str, Path], folder: Path, timeout: float = 60.0) -> dict[str, Target]:
-    """Every native FMU rebuilt from its sources with the sanitizers, in one driver."""
+def native_targets(fmus: dict[str, Path], folder: Path, timeout: float = 60.0, cache=None) -> dict[str, Target]:
+    """Every native FMU rebuilt from its sources with the sanitizers, in one driver. With a
+    test cache (tests/fmu_cache.py) the sanitized builds are kept there, under the
+    compile commands (the cache's digest covers the FMUs' sources and the driver's)."""
     models = sorted(fmus)
-    libraries = [Library(*compile_sanitized_fmu(fmus[m], folder / m)) for m in models]
-    driver = native_driver(compile_driver(folder / "fuzz_driver"), libraries, timeout)
+    if cache is None:
+        libraries = [Library(*compile_sanitized_fmu(fmus[m], folder / m)) for m in models]
+        driver_binary = compile_driver(folder / "fuzz_driver")
+    else:
+        commands = inspect.getsource(compile_sanitized_fmu) + inspect.getsource(compile_driver) + " ".join(SANITIZE)
+        flags = hashlib.sha256(commands.encode()).hexdigest()[:12]
+        libraries = [Library(cache.get(f"sanitized-{m}-{flags}", lambda out, m=m: compile_sanitized_fmu(fmus[m], out)[0]),
+                             fmpy.read_model_description(str(fmus[m])).guid) for m in models]
+        driver_binary = cache.get(f"fuzz-driver-{flags}", lambda out: compile_driver(out / "fuzz_driver"))
+    driver = native_driver(driver_binary, libraries, timeout)
     targets = {m: Target(f"{m} (native, sanitized)", m, driver, i, Rules()) for i, m in enumerate(models)}
     attach_foreign_blobs(targets)
     return targets

@@ -17,8 +17,8 @@ STEPS = 40
 
 
 @pytest.fixture(scope="module")
-def targets(native_fmus, tmp_path_factory):
-    built = native_targets(native_fmus, tmp_path_factory.mktemp("fuzz_native"))
+def targets(native_fmus, fmu_cache, tmp_path_factory):
+    built = native_targets(native_fmus, tmp_path_factory.mktemp("fuzz_native"), cache=fmu_cache)
     yield built
     leaks = next(iter(built.values())).driver.close()
     assert not leaks, f"the sanitized driver reported at exit:\n{leaks}"
