@@ -10,6 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from flexlink.build import fmu_builders
@@ -210,19 +211,19 @@ def command(line: str) -> str:
     return line.split("  #", 1)[0].strip()
 
 
-@pytest.fixture
-def checkout_like(tmp_path, python_fmus, native_fmus, fmi3_fmus, controller_fmus):
+def make_checkout_like(folder: Path, fmus: dict[str, dict[str, Path]]) -> Path:
     """A folder like a checkout after `make validate`: .venv, examples/, and dist/ of the
     session's FMUs with the SSP packages made from them."""
-    (tmp_path / ".venv").symlink_to(Path(sys.prefix))
-    (tmp_path / "examples").symlink_to(CHECKOUT / "examples")
-    for variant, fmus in (("python", python_fmus), ("native", native_fmus | controller_fmus), ("fmi3", fmi3_fmus)):
-        (tmp_path / "dist" / variant).mkdir(parents=True)
-        for fmu in fmus.values():
-            (tmp_path / "dist" / variant / fmu.name).symlink_to(fmu)
+    folder.mkdir(parents=True)
+    (folder / ".venv").symlink_to(Path(sys.prefix))
+    (folder / "examples").symlink_to(CHECKOUT / "examples")
+    for variant, built in fmus.items():
+        (folder / "dist" / variant).mkdir(parents=True)
+        for fmu in built.values():
+            (folder / "dist" / variant / fmu.name).symlink_to(fmu)
     for case in ssp_cases():
-        build_case_ssp(case, tmp_path / "dist")
-    return tmp_path
+        build_case_ssp(case, folder / "dist")
+    return folder
 
 
 def run_in(folder: Path, script: str, shell: bool) -> subprocess.CompletedProcess:
@@ -235,16 +236,67 @@ def run_in(folder: Path, script: str, shell: bool) -> subprocess.CompletedProces
     return subprocess.run(command_line, cwd=folder, env=env, capture_output=True, text=True, timeout=600)
 
 
+@pytest.fixture(scope="module")
+def snippets_run(tmp_path_factory, python_fmus, native_fmus, fmi3_fmus, controller_fmus):
+    """run(page) -> the checkout-like folder its snippets ran in, in order, each asserted to
+    exit 0; each page once per module, in a folder of its own (the tests below read what a
+    page's commands wrote)."""
+    fmus = {"python": python_fmus, "native": native_fmus | controller_fmus, "fmi3": fmi3_fmus}
+    folders = {}
+
+    def run(page: str) -> Path:
+        if page not in folders:
+            folder = make_checkout_like(tmp_path_factory.mktemp("page") / "checkout", fmus)
+            blocks = [(language, text) for language, text in code_blocks(page) if language in ("sh", "python")]
+            assert blocks
+            for language, text in blocks:
+                if language == "sh":
+                    text = "\n".join(line for line in text.splitlines() if command(line) not in NOT_RUN_AS_WRITTEN)
+                result = run_in(folder, text, shell=language == "sh")
+                assert result.returncode == 0, (page, text, result.stdout[-2000:], result.stderr[-3000:])
+            folders[page] = folder
+        return folders[page]
+    return run
+
+
 @pytest.mark.parametrize("page", SNIPPET_PAGES)
 @pytest.mark.slow  # runs the pages' examples: validations and sweeps
-def test_every_snippet_runs_as_written(page, checkout_like):
-    blocks = [(language, text) for language, text in code_blocks(page) if language in ("sh", "python")]
-    assert blocks
-    for language, text in blocks:
-        if language == "sh":
-            text = "\n".join(line for line in text.splitlines() if command(line) not in NOT_RUN_AS_WRITTEN)
-        result = run_in(checkout_like, text, shell=language == "sh")
-        assert result.returncode == 0, (page, text, result.stdout[-2000:], result.stderr[-3000:])
+def test_every_snippet_runs_as_written(page, snippets_run):
+    snippets_run(page)
+
+
+STUDY_PAGE = "docs/closed_loop_sweeps.md"
+
+
+@pytest.mark.slow  # runs the page's examples: a closed-loop sweep
+def test_the_example_studys_answer_is_the_one_the_docs_give(snippets_run):
+    """docs/closed_loop_sweeps.md quotes the answer of the study its command runs: it must be
+    what that command gives."""
+    import pandas
+    from types import SimpleNamespace
+    from flexlink.sweep.loop_report import answer_lines
+    from flexlink.sweep.spec import load_spec
+    folder = snippets_run(STUDY_PAGE)
+    command_line = next(line for language, text in code_blocks(STUDY_PAGE) if language == "sh"
+                        for line in text.splitlines() if line.startswith("flexlink sweep "))
+    spec_file, out = re.fullmatch(r"flexlink sweep (\S+) --out (\S+)", command(command_line)).groups()
+    table = pandas.read_parquet(folder / out / "samples.parquet")
+    assert (table["status"] == "ok").all(), table["error"].tolist()
+    page = (CHECKOUT / STUDY_PAGE).read_text()
+    block = page[page.index("<!-- study-answer"):page.index("<!-- end study-answer -->")]
+    quoted = [line[2:] for line in block.splitlines() if line.startswith("- ")]
+    assert quoted == answer_lines(SimpleNamespace(spec=load_spec(CHECKOUT / spec_file), table=table))
+    rows_quoted = page[page.index("<!-- study-table"):page.index("<!-- end study-table -->")]
+    columns = ("theta1.overshoot", "theta2.overshoot", "theta1.peak_deflection", "theta2.peak_deflection",
+               "theta1.peak_effort")
+    rows = [[c.strip() for c in line.strip("|").split("|")] for line in rows_quoted.splitlines()
+            if line.startswith("| tlfm_amm")]
+    assert len(rows) == 6
+    for system, payload, *values in rows:
+        run = table[(table["system"] == system) & np.isclose(table["plant.payload_mass"], float(payload))]
+        assert len(run) == 1, (system, payload)
+        for column, value in zip(columns, values):
+            assert float(value) == pytest.approx(float(run[column].iloc[0]), rel=5e-3), (system, payload, column)
 
 
 def test_every_line_not_run_as_written_is_in_a_page():

@@ -260,36 +260,6 @@ def test_bad_ssp_packages_are_refused(tmp_path, case_ssp):
         assert str(spec_path) in str(error.value) and message in str(error.value), str(error.value)
 
 
-STUDY = Path(__file__).resolve().parents[1] / "examples" / "sweeps" / "amm_smc_vs_lqr_payload.toml"
-STUDY_PAGE = Path(__file__).resolve().parents[1] / "docs" / "closed_loop_sweeps.md"
-
-
-@pytest.mark.slow
-def test_the_example_studys_answer_is_the_one_the_docs_give(native_fmus, controller_fmus):
-    """docs/closed_loop_sweeps.md quotes the study's answer: it must be what a run gives."""
-    from flexlink.sweep.loop_report import answer_lines
-    loaded = load_spec(STUDY)
-    systems = tuple(replace(s, plant_fmu=native_fmus[s.plant], controller_fmu=controller_fmus[s.controller])
-                    for s in loaded.systems)
-    ran = execute(replace(loaded, systems=systems), in_process=True)
-    assert (ran.table["status"] == "ok").all(), ran.table["error"].tolist()
-    page = STUDY_PAGE.read_text()
-    block = page[page.index("<!-- study-answer"):page.index("<!-- end study-answer -->")]
-    quoted = [line[2:] for line in block.splitlines() if line.startswith("- ")]
-    assert quoted == answer_lines(ran)
-    table = page[page.index("<!-- study-table"):page.index("<!-- end study-table -->")]
-    columns = ("theta1.overshoot", "theta2.overshoot", "theta1.peak_deflection", "theta2.peak_deflection",
-               "theta1.peak_effort")
-    rows = [[c.strip() for c in line.strip("|").split("|")] for line in table.splitlines()
-            if line.startswith("| tlfm_amm")]
-    assert len(rows) == 6
-    for system, payload, *values in rows:
-        run = ran.table[(ran.table["system"] == system) & np.isclose(ran.table["plant.payload_mass"], float(payload))]
-        assert len(run) == 1, (system, payload)
-        for column, value in zip(columns, values):
-            assert float(value) == pytest.approx(float(run[column].iloc[0]), rel=5e-3), (system, payload, column)
-
-
 @pytest.mark.slow  # a closed-loop sweep
 def test_the_command_line_runs_a_closed_loop_sweep(tmp_path, capsys):
     """`flexlink sweep` on a closed-loop spec: the FMUs built for this machine, the answer on
