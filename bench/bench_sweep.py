@@ -109,7 +109,9 @@ def rate(function) -> tuple[float, object]:
 
 
 class PeakMemory:
-    """The largest sum of resident set sizes of a process and its children, sampled."""
+    """The largest sum of resident set sizes of a process and its children, sampled every
+    50 ms; the list of children is taken once a second (walking every process of the
+    machine at each sample took a tenth of a core from the sweep it measures)."""
 
     def __init__(self, pid: int):
         self.root, self.peak, self._stop = psutil.Process(pid), 0, threading.Event()
@@ -117,12 +119,16 @@ class PeakMemory:
         self._thread.start()
 
     def _sample(self):
+        processes, sample = [self.root], 0
         while not self._stop.is_set():
             try:
-                processes = [self.root, *self.root.children(recursive=True)]
+                if sample % 20 == 0:
+                    processes = [self.root, *self.root.children(recursive=True)]
                 self.peak = max(self.peak, sum(p.memory_info().rss for p in processes if p.is_running()))
             except psutil.Error:
-                pass
+                processes = [self.root]
+                sample = -1  # a process ended: take the list again at the next sample
+            sample += 1
             self._stop.wait(0.05)
 
     def stop(self) -> int:
