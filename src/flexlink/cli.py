@@ -193,7 +193,8 @@ def parser() -> argparse.ArgumentParser:
     sweep.add_argument("--scheduler", help="address of a running Dask scheduler (default: a local "
                        "cluster started for this sweep)")
     sweep.add_argument("--workers", type=int, help="worker processes of the local cluster (default: one per core; not with --scheduler)")
-    sweep.add_argument("--batch-size", type=int, help="runs per Dask task (default: about four tasks per worker)")
+    sweep.add_argument("--batch-size", type=int, help="runs per Dask task (default: batches that shrink towards the end, "
+                       "so that the workers finish together)")
     sweep.add_argument("--resume", action="store_true", help="continue a sweep of the same spec that stopped "
                        "before it finished: keep the rows it left in OUT/samples.parts/ and run the rest")
     sweep.set_defaults(run=_user_errors(_sweep))
