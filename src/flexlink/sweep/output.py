@@ -78,14 +78,16 @@ def spearman(table, parameters: list[str]):
 
 def write_results(result, out: Path, client=None) -> Path:
     """The results folder; the report's figures are drawn on the Dask workers of `client`,
-    if given, while the tables are written here."""
+    if given, while the summary and the trajectories are written here."""
     from .report import start_figures, write_sweep_report
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     table = result.table
-    figures = start_figures(result, spearman(table, [p.name for p in result.spec.parameters]), client)
+    # the two copies of the whole table (Arrow's, for Parquet and CSV) come and go before
+    # the figures' columns are sent: their memory does not add up in a 10^6-run sweep
     table.to_parquet(out / TABLE, index=False)
     write_table_csv(table, out / TABLE_CSV)
+    figures = start_figures(result, spearman(table, [p.name for p in result.spec.parameters]), client)
     stats = summary(table)
     stats.to_csv(out / SUMMARY, index=False, float_format="%.17g")
     names = [o.name for o in result.spec.outputs]

@@ -68,11 +68,14 @@ def plot_tornado(correlations, output: str, file: BinaryIO, metrics=("max", "min
     pyplot.close(figure)
 
 
-def plot_scatter(table, output: str, unit: str, parameters: list[str], file: BinaryIO,
-                 metrics=("max", "final", "settling_time")) -> None:
-    """Each metric of one output against each parameter, finished runs only."""
+SCATTER_METRICS = ("max", "final", "settling_time")
+
+
+def plot_scatter(ok, output: str, unit: str, parameters: list[str], file: BinaryIO,
+                 metrics=SCATTER_METRICS) -> None:
+    """Each metric of one output against each parameter; `ok`: the finished runs' columns
+    by name (each parameter and `<output>.<metric>`), a DataFrame or a dict of arrays."""
     pyplot = load_pyplot()
-    ok = table[table["status"] == "ok"]
     shown, factor = plot_unit(unit)
     figure, axes = pyplot.subplots(len(metrics), len(parameters), squeeze=False,
                                    figsize=(2.6 * len(parameters) + 0.8, 2.0 * len(metrics) + 0.4))
@@ -121,14 +124,17 @@ def start_figures(result, correlations, client=None):
     every core in processes started here (matplotlib draws on one). Returns the function
     that waits for them: per output, kind -> PNG bytes."""
     table, parameters = result.table, [p.name for p in result.spec.parameters]
-    ok = table[table["status"] == "ok"]
+    finished = (table["status"] == "ok").to_numpy()
     kept = len(result.trajectory_runs)
     jobs = []
     for j, output in enumerate(result.spec.outputs):
         title = f"{output.name}: {kept} of {len(table)} runs, evenly spaced" if kept < len(table) else ""
-        columns = ["status", *parameters, *(c for c in ok.columns if c.startswith(f"{output.name}."))]
+        # only the columns the scatter plot draws travel (a 10^6-run table would be copied
+        # whole for every output)
+        columns = dict.fromkeys([*parameters, *(f"{output.name}.{m}" for m in SCATTER_METRICS)])
+        ok = {c: table[c].to_numpy(dtype=float)[finished] for c in columns}
         jobs.append((result.times, result.trajectories[:, :, j], result.nominal.trajectory[:, j], output.name,
-                     output.unit, title, correlations, ok[list(dict.fromkeys(columns))], parameters))
+                     output.unit, title, correlations, ok, parameters))
     if client is not None:
         futures = client.map(_plots_of_one_output, jobs, pure=False)
         return lambda: client.gather(futures)
