@@ -114,7 +114,8 @@ DopriStatus dopri_integrate(DopriRhs f, const void *context, int n, const double
         double remaining = span - t, h, err = 0.0, factor;
         int last = h_wanted >= remaining * (1.0 - 1e-12);
         DopriTrial trial = DOPRI_TRIAL_OK;
-        h = last ? remaining : h_wanted;
+        /* the span left in equal steps no longer than the wanted one (rk.py says why) */
+        h = last ? remaining : remaining / ceil(remaining / h_wanted * (1.0 - 1e-12));
         result->t_failed = t, result->h_failed = h;
         if (h < settings->h_min || steps >= settings->max_steps) {
             memcpy(result->y, y, sizeof(double) * n);

@@ -7,7 +7,12 @@ estimates the error (Hairer, Norsett and Wanner, Solving ODEs I, section II.4 an
 
 Error norm: the root mean square of e_i / (atol_i + rtol max(|y_i|, |y_new_i|)); a step is
 accepted when it is at most 1. Step-size controller: h_new = h min(5, max(0.2,
-0.9 err^(-1/5))), no growth right after a rejection. A failed trial counts as a rejection
+0.9 err^(-1/5))), no growth right after a rejection. The span left is cut into equal steps
+no longer than the wanted one (ceil(left / h_new) of them), not into wanted steps and a
+short remainder: a co-simulation step of 1 ms that needs steps of 0.4 ms takes three of
+0.33 ms, where wanted steps land on the end with a short one, whose optimistic estimate
+then makes the first trial of the next span fail (a quarter of all trials were rejected
+so in a closed loop whose torque changes at every communication point). A failed trial counts as a rejection
 with a step ten times smaller: one that gives a non-finite value, or one where f raises
 StageFailure (the model cannot be evaluated at a stage, e.g. its inertia matrix is not
 positive definite there). A trial that leaves the valid region is thus retried closer to
@@ -84,7 +89,7 @@ class Result(NamedTuple):
 def error_norm(error: np.ndarray, y: np.ndarray, y_new: np.ndarray, rtol: float,
                atol: np.ndarray) -> float:
     scaled = error / (atol + rtol * np.maximum(np.abs(y), np.abs(y_new)))
-    return math.sqrt(float(scaled @ scaled) / scaled.size)
+    return math.sqrt(float(scaled.dot(scaled)) / scaled.size)
 
 
 _combinations: dict[float, list[np.ndarray]] = {}
@@ -107,14 +112,16 @@ def dopri_step(f, y: np.ndarray, k1: np.ndarray, h: float):
     k[0] = y
     k[1] = k1
     _, c1, c2, c3, c4, c5, c_new, c_error = combinations(h)
-    k[2] = f(c1 @ k)
-    k[3] = f(c2 @ k)
-    k[4] = f(c3 @ k)
-    k[5] = f(c4 @ k)
-    k[6] = f(c5 @ k)
-    y_new = c_new @ k
+    # ndarray.dot, not @: at these sizes the matmul ufunc's dispatch costs more than the
+    # product (about 40 % of a step's time outside f)
+    k[2] = f(c1.dot(k))
+    k[3] = f(c2.dot(k))
+    k[4] = f(c3.dot(k))
+    k[5] = f(c4.dot(k))
+    k[6] = f(c5.dot(k))
+    y_new = c_new.dot(k)
     k[7] = f(y_new)
-    return y_new, k[7], c_error @ k
+    return y_new, k[7], c_error.dot(k)
 
 
 def initial_step(f0: np.ndarray, y: np.ndarray, rtol: float, atol: np.ndarray,
@@ -155,7 +162,7 @@ def _integrate(f, y, k1, h_wanted, span, rtol, atol, h_min, max_steps) -> Result
     while True:
         remaining = span - t
         last = h_wanted >= remaining * (1.0 - 1e-12)
-        h = remaining if last else h_wanted
+        h = remaining if last else remaining / math.ceil(remaining / h_wanted * (1.0 - 1e-12))
         if h < h_min or accepted + rejected >= max_steps:
             cause = (f"step size {h:.3g} s fell below the minimum {h_min:.3g} s" if h < h_min
                      else f"more than {max_steps} internal steps were needed")
