@@ -10,7 +10,6 @@ on the measurements and set-point at t_k-1. No FMU code and no controller packag
 from __future__ import annotations
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from ..catalog import MODELS
 from ..inputs.signals import Grid
@@ -19,6 +18,7 @@ from .reference import ContinuousModel, continuous_model
 
 
 def _step(plant: ContinuousModel, t0: float, t1: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    from scipy.integrate import solve_ivp  # not at import: see reference.integrate_held
     solution = solve_ivp(plant.rhs, (t0, t1), x, method=plant.method, args=(u,), rtol=plant.rtol,
                          atol=plant.atol)
     if not solution.success:

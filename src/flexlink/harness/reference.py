@@ -11,7 +11,6 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from ..catalog import MODELS
 from ..runtime.amm import TLFMAmm
@@ -94,6 +93,9 @@ def integrate_held(rhs, x0, times: np.ndarray, u: np.ndarray, *, method: str = "
 
     Each run of constant input is one solve_ivp call, so the solver restarts exactly at each
     discontinuity and nowhere else."""
+    # imported here: scipy.integrate takes a second to import, and a validation run that
+    # only reads the committed references never needs it
+    from scipy.integrate import solve_ivp
     states = np.empty((len(times), len(x0)))
     states[0] = x0
     for first, last in _segments(u):

@@ -22,6 +22,7 @@ import numpy as np
 
 from .cases import Case
 from .report import discard_case_files
+from .worker_server import worker_context
 
 LOG_TAIL_LINES = 30
 LOG_LINE_CHARS = 200
@@ -192,44 +193,21 @@ class _Running:
 
 
 def expected_cost(case: Case) -> float:
-    """Relative run time: communication steps, times ten for a model that integrates with
-    error control inside each step (the AMM; measured about 10 times a linear model)."""
+    """Relative run time: communication steps, times ten for our pythonfmu variant of a model
+    that integrates with error control inside each step (the AMM in Python: 0.5-1 ms a step,
+    against 0.05-0.15 ms for every other case, fmpy's master included). Our pythonfmu FMUs
+    carry the model's identifier itself, the native ones a suffix."""
     from ..catalog import MODELS
     model = MODELS.get(case.model)
-    weight = 10.0 if model is not None and model.interface.needs_tolerance else 1.0
-    return weight * case.scenario.grid.count
-
-
-# scipy.ndimage and scipy.interpolate: fmpy's validate_signal; the harness modules a worker
-# unpickles its case with and runs it by (0.7 s of imports a case otherwise). The pythonfmu
-# FMUs carry their runtime under their own package names, so nothing here shadows an FMU's code.
-PRELOAD = ("matplotlib", "fmpy.simulation", "fmpy.util", "matplotlib.pyplot", "scipy.ndimage",
-           "scipy.interpolate", "flexlink.harness.cases", "flexlink.harness.report",
-           "flexlink.harness.metrics", "flexlink.inputs.fmu_archive")
-
-
-def _worker_context():
-    """Workers fork from a fresh server process, not from the caller: a caller that has
-    loaded a pythonfmu FMU itself (a test suite, a notebook) would otherwise hand its
-    imported FMU modules to every worker, and a rebuilt FMU of the same name would run the
-    old code. The server imports matplotlib, fmpy and scipy once for all workers."""
-    os.environ.setdefault("MPLBACKEND", "Agg")  # the server imports pyplot: no display
-    context = multiprocessing.get_context("forkserver")
-    context.set_forkserver_preload(list(PRELOAD))
-    return context
-
-
-def start_workers() -> None:
-    """Start the server now: its imports (2 s) overlap the caller's reading of the cases."""
-    _worker_context()
-    from multiprocessing import forkserver
-    forkserver.ensure_running()
+    python_amm = (model is not None and model.interface.needs_tolerance
+                  and case.fmu.identifier == case.model)
+    return (10.0 if python_amm else 1.0) * case.scenario.grid.count
 
 
 def run_cases(cases: list[Case], report: Path, jobs: int = 2, timeout: float | None = None,
               progress=None) -> list[CaseResult]:
     """Results in the order of `cases`. `timeout` overrides each scenario's own."""
-    context = _worker_context()
+    context = worker_context()
     # longest first, so that a slow case does not start last and leave a core idle
     pending = sorted(enumerate(cases), key=lambda item: -expected_cost(item[1]))
     running: dict[int, _Running] = {}

@@ -14,8 +14,9 @@ from .junit import write_junit
 from .progress import Progress
 from .refdata import load_reference, write_reference
 from .report import failure_details, loop_metrics_table, side_by_side, summary_table, write_index
-from .runner import run_cases, start_workers
+from .runner import run_cases
 from .scenario import PROFILES, Scenario, find_scenarios, load_scenario
+from .worker_server import start_workers
 from ..paths import HARNESS
 EXIT_PASS, EXIT_FAIL = 0, 1  # unusable input raises InputError: exit 2 in the CLI
 
