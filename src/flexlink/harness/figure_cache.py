@@ -1,12 +1,14 @@
-"""Keeping a case's plot when a run would draw the same figure again.
+"""Keeping a case's plot and result file when a run would write the same again.
 
 Drawing a case's figure takes most of a case's time (matplotlib's axes and ticks: 1-3 s
-against 0.1-0.6 s for a native FMU's run). A second `flexlink validate` into the same report
-folder usually draws the very same figures, so each plot.png is stored with a key beside it:
-a hash of everything the figure is drawn from (the simulated result, the case with each
-FMU by its label) and of the code that draws it (every flexlink module,
-the matplotlib version). The plot is reused only when the key matches; anything else draws
-it anew.
+against 0.1-0.6 s for a native FMU's run), and writing its result.csv (every value's repr)
+up to a quarter of a second more. A second `flexlink validate` into the same report folder
+usually writes the very same files, so each (plot.png, result.csv) is stored with a key file
+beside it (.plot-key, .result-key): a hash of everything the file is made from (the simulated
+result, the case with each FMU by its label) and of the code that makes it (every flexlink
+module, the matplotlib version), and the digest of the file's bytes as written. The file is
+kept only when both match: the run computed the same result, and nobody changed the file
+since; anything else writes it anew.
 """
 from __future__ import annotations
 
@@ -18,7 +20,11 @@ from pathlib import Path
 
 import numpy as np
 
-KEY_FILE = ".plot-key"
+KEY_FILE = ".plot-key"  # beside plot.png; result.csv has .result-key
+
+
+def key_file(path: Path) -> Path:
+    return path.with_name(f".{path.stem}-key")
 
 
 @lru_cache(maxsize=1)
@@ -31,10 +37,11 @@ def _code_digest() -> bytes:
     return sha.digest()
 
 
-def plot_key(case, result: np.ndarray) -> str:
-    """The FMUs (plant, controller) stand in by what the figure shows of them, their label
-    and interface: their variable sets are frozensets, whose pickles follow the string hash
-    seed, and their file may be a new copy of the same FMU (a fresh folder each time)."""
+def files_key(case, result: np.ndarray) -> str:
+    """The key of the files drawn and written from `result`. The FMUs (plant, controller)
+    stand in by what the figure shows of them, their label and interface: their variable
+    sets are frozensets, whose pickles follow the string hash seed, and their file may be a
+    new copy of the same FMU (a fresh folder each time)."""
     from .cases import FmuInfo
     fmus = {f.name: (v.label, v.interface, v.fmi_version) for f in fields(case)
             if isinstance(v := getattr(case, f.name), FmuInfo)}
@@ -42,16 +49,20 @@ def plot_key(case, result: np.ndarray) -> str:
     return hashlib.sha256(_code_digest() + pickle.dumps(drawn_from, protocol=5)).hexdigest()
 
 
-def is_current(plot: Path, key: str) -> bool:
-    key_file = plot.with_name(KEY_FILE)
-    return plot.is_file() and key_file.is_file() and key_file.read_text() == key
+def _digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def remember(plot: Path, key: str) -> None:
-    plot.with_name(KEY_FILE).write_text(key)
+def is_current(path: Path, key: str) -> bool:
+    keys = key_file(path)
+    return path.is_file() and keys.is_file() and keys.read_text() == f"{key} {_digest(path)}"
 
 
-def forget(plot: Path) -> None:
-    """A case without a figure this run keeps none from an earlier one."""
-    for path in (plot, plot.with_name(KEY_FILE)):
-        path.unlink(missing_ok=True)
+def remember(path: Path, key: str) -> None:
+    key_file(path).write_text(f"{key} {_digest(path)}")
+
+
+def forget(path: Path) -> None:
+    """A case without this file this run keeps none from an earlier one."""
+    for name in (path, key_file(path)):
+        name.unlink(missing_ok=True)

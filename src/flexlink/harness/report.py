@@ -40,22 +40,23 @@ def _controller_unit(case, name: str) -> str:
 
 
 def write_case_files(case, result: np.ndarray, folder: Path) -> None:
-    """The result and its plot; a plot an earlier run drew from the same data and code is
-    kept (figure_cache.py)."""
+    """The result and its plot; a file an earlier run wrote from the same data and code, and
+    unchanged since, is kept (figure_cache.py)."""
     folder.mkdir(parents=True, exist_ok=True)
-    write_csv(folder / RESULT_FILE, result)
-    plot = folder / PLOT_FILE
-    key = figure_cache.plot_key(case, result)
-    if not figure_cache.is_current(plot, key):
-        figure_cache.forget(plot)  # no key beside a half-written plot
-        plot_case(case, result, plot)
-        figure_cache.remember(plot, key)
+    key = figure_cache.files_key(case, result)
+    for name, write in ((RESULT_FILE, lambda path: write_csv(path, result)),
+                        (PLOT_FILE, lambda path: plot_case(case, result, path))):
+        path = folder / name
+        if not figure_cache.is_current(path, key):
+            figure_cache.forget(path)  # no key beside a half-written file
+            write(path)
+            figure_cache.remember(path, key)
 
 
 def discard_case_files(folder: Path) -> None:
     """A case that produced no result keeps no result or plot of an earlier run."""
-    (folder / RESULT_FILE).unlink(missing_ok=True)
-    figure_cache.forget(folder / PLOT_FILE)
+    for name in (RESULT_FILE, PLOT_FILE):
+        figure_cache.forget(folder / name)
 
 
 def allowed_error(tolerance, reference_range: float) -> float:
