@@ -111,11 +111,12 @@ DopriStatus dopri_integrate(DopriRhs f, const void *context, int n, const double
     }
     h_wanted = fmax(h_start > 0.0 ? h_start : initial_step(n, k[0], y, settings, span), settings->h_min);
     for (;;) {
-        double remaining = span - t, h, err = 0.0, factor;
+        double remaining = span - t, h, err = 0.0, factor, steps_left;
         int last = h_wanted >= remaining * (1.0 - 1e-12);
         DopriTrial trial = DOPRI_TRIAL_OK;
         /* the span left in equal steps no longer than the wanted one (rk.py says why) */
-        h = last ? remaining : remaining / ceil(remaining / h_wanted * (1.0 - 1e-12));
+        steps_left = remaining / h_wanted * (1.0 - 1e-12); /* inf for a span of 1e308 at 1e-6 */
+        h = last ? remaining : isfinite(steps_left) ? remaining / ceil(steps_left) : h_wanted;
         result->t_failed = t, result->h_failed = h;
         if (h < settings->h_min || steps >= settings->max_steps) {
             memcpy(result->y, y, sizeof(double) * n);

@@ -162,7 +162,11 @@ def _integrate(f, y, k1, h_wanted, span, rtol, atol, h_min, max_steps) -> Result
     while True:
         remaining = span - t
         last = h_wanted >= remaining * (1.0 - 1e-12)
-        h = remaining if last else remaining / math.ceil(remaining / h_wanted * (1.0 - 1e-12))
+        if last:
+            h = remaining
+        else:  # equal steps; a count beyond the float range (1e308 s at 1e-6) keeps the wanted one
+            steps_left = remaining / h_wanted * (1.0 - 1e-12)
+            h = remaining / math.ceil(steps_left) if math.isfinite(steps_left) else h_wanted
         if h < h_min or accepted + rejected >= max_steps:
             cause = (f"step size {h:.3g} s fell below the minimum {h_min:.3g} s" if h < h_min
                      else f"more than {max_steps} internal steps were needed")
