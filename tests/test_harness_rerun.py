@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from flexlink.harness.figure_cache import KEY_FILE
+from flexlink.harness.figure_cache import key_file
 from harness_support import HARNESS, copy_case, run_cli
 
 PULSE = HARNESS / "slfm_pulse"
@@ -62,5 +62,5 @@ def test_a_case_without_a_result_keeps_no_earlier_plot_or_result(validate):
     assert (folder / "plot.png").is_file() and (folder / "result.csv").is_file()
     code, folder = validate("--timeout", "0.001")  # killed before it can simulate
     assert code == 1
-    assert not any((folder / name).exists() for name in ("plot.png", KEY_FILE, "result.csv"))
+    assert not any(path.exists() for name in ("plot.png", "result.csv") for path in (folder / name, key_file(folder / name)))
     assert "plot.png" not in (folder.parent / "index.html").read_text()

@@ -20,10 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-KEY_FILE = ".plot-key"  # beside plot.png; result.csv has .result-key
-
 
 def key_file(path: Path) -> Path:
+    """plot.png -> .plot-key, result.csv -> .result-key"""
     return path.with_name(f".{path.stem}-key")
 
 
