@@ -15,7 +15,7 @@ import sys
 import time
 import uuid
 from concurrent.futures import ThreadPoolExecutor
-from contextlib import nullcontext
+from contextlib import contextmanager, nullcontext, suppress
 
 from .batch import RunPlan, run_batch
 from .loop_batch import LoopPlan, run_loop_batch
@@ -148,6 +148,29 @@ def check_options(scheduler: str | None, workers: int | None) -> None:
         _check_reachable(scheduler)
 
 
+# where a shutdown race is logged: the workers' and nannies' own loggers, and tornado's and
+# asyncio's for a periodic callback (a heartbeat) that raised
+SHUTDOWN_LOGGERS = ("distributed", "tornado", "asyncio")
+
+
+def _silence_shutdown_logs() -> None:
+    for name in SHUTDOWN_LOGGERS:
+        logging.getLogger(name).setLevel(logging.CRITICAL + 1)
+
+
+@contextmanager
+def _silenced_shutdown_logs():
+    """The nannies of a LocalCluster live in this process: their logs, for the close only."""
+    loggers = [logging.getLogger(name) for name in SHUTDOWN_LOGGERS]
+    levels = [logger.level for logger in loggers]
+    _silence_shutdown_logs()
+    try:
+        yield
+    finally:
+        for logger, level in zip(loggers, levels):
+            logger.setLevel(level)
+
+
 class Cluster:
     """A Dask client on an existing scheduler, or on a LocalCluster started (and stopped) here."""
 
@@ -180,8 +203,15 @@ class Cluster:
         return max(1, len(self.client.scheduler_info(n_workers=-1)["workers"]))
 
     def close(self) -> None:
-        self.client.close()
-        if self.cluster is not None:
+        if self.cluster is None:
+            self.client.close()  # a scheduler given by address: its workers are not ours to quiet
+            return
+        # Every result is in: what a worker's heartbeat or a nanny logs while the scheduler
+        # shuts down under load (a traceback, "Nanny failed ...") is noise to the user
+        with suppress(Exception):
+            self.client.run(_silence_shutdown_logs, on_error="ignore")
+        with _silenced_shutdown_logs():
+            self.client.close()
             self.cluster.close()
 
     def __enter__(self):
