@@ -90,18 +90,25 @@ def _simulate_loop(case: Case, plant: Path, controller: Path, log) -> np.ndarray
 
 
 def _simulate(case: Case, unzipped: Path, log) -> np.ndarray:
-    from fmpy import simulate_fmu
+    from fmpy import read_model_description, simulate_fmu
     from ..inputs.signals import input_table
+    from .cs_master import applies, run_cs
     grid = case.scenario.grid
     logger = _fmu_logger(log)
-
+    table = input_table(case.scenario.inputs_of(case.model), grid)
+    outputs = list(case.scenario.tolerances)
+    description = read_model_description(str(unzipped), validate=True)  # as simulate_fmu reads it
+    # co-simulation: the harness's master makes fmpy's calls without its per-step overhead
+    # (cs_master.py), where it gives what simulate_fmu would
+    if case.fmu.interface == "CoSimulation" and applies(description, table, grid, outputs):
+        return run_cs(unzipped, description, grid, table, dict(case.scenario.start_values), outputs, logger)
     # Model Exchange: fmpy's CVode, tight enough for the co-simulation bounds; one sample per
     # communication point, as in co-simulation
     solver = ({"solver": "CVode", "relative_tolerance": MODEL_EXCHANGE_TOLERANCE, "record_events": False}
               if case.fmu.interface == "ModelExchange" else {})
     return simulate_fmu(str(unzipped), fmi_type=case.fmu.interface, start_time=grid.start, stop_time=grid.stop,
-                        output_interval=grid.step, input=input_table(case.scenario.inputs_of(case.model), grid),
-                        start_values=dict(case.scenario.start_values), output=list(case.scenario.tolerances),
+                        output_interval=grid.step, input=table, model_description=description,
+                        start_values=dict(case.scenario.start_values), output=outputs,
                         debug_logging=True, logger=logger, **solver)
 
 
