@@ -40,18 +40,40 @@ def read_csv(path: Path, required: list[str] = (), strictly_increasing: bool = F
     for name in required:
         if name not in header:
             raise InputError(f"{path}:1", f"missing column {name!r} (columns: {', '.join(header)})")
-    values = array.array("d")   # 8 bytes a value, however many rows
-    count = 0
-    for number, row in enumerate(rows, start=2):
-        if row:
-            count += 1
-            values.extend(_parse_row(path, number, row, header))
-    if not count:
-        raise InputError(path, "no data rows")
-    table = np.frombuffer(values, dtype=float).reshape(count, len(header)).copy()
+    table = _fast_table(text, len(header))
+    if table is None:  # anything unusual: row by row, to name the first bad cell
+        values = array.array("d")   # 8 bytes a value, however many rows
+        count = 0
+        for number, row in enumerate(rows, start=2):
+            if row:
+                count += 1
+                values.extend(_parse_row(path, number, row, header))
+        if not count:
+            raise InputError(path, "no data rows")
+        table = np.frombuffer(values, dtype=float).reshape(count, len(header)).copy()
+    count = len(table)
     table = table.view([(name, float) for name in header]).reshape(count)
     _check_time(path, table[TIME], strictly_increasing)
     return table
+
+
+def _fast_table(text: str, width: int) -> np.ndarray | None:
+    """The data rows as a count x width array when every one is plain: no quote, `width`
+    comma-separated cells that float() reads, all finite; else None (the row-by-row reader
+    then finds the first bad cell). The same float() of the same cells as that reader, so the
+    values are the same; about ten times faster on a reference file."""
+    body = text[text.find("\n") + 1:] if "\n" in text else ""
+    if '"' in body or "\r" in body:
+        return None
+    lines = [line for line in body.split("\n") if line]
+    if not lines or any(line.count(",") != width - 1 for line in lines):
+        return None
+    try:
+        values = list(map(float, ",".join(lines).split(",")))
+    except ValueError:
+        return None
+    table = np.array(values, dtype=float).reshape(len(lines), width)
+    return table if np.isfinite(table).all() else None
 
 
 def _parse_row(path, number, row, header):
