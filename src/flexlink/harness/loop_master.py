@@ -51,9 +51,31 @@ def _wiring(source: _Instance, sink: _Instance, what: str) -> list[tuple[int, in
     return [(source.outputs[name], vr) for name, vr in sink.inputs.items()]
 
 
-def _transfer(source: _Instance, sink: _Instance, wiring) -> None:
-    values = source.fmu.getReal([vr for vr, _ in wiring])
-    sink.fmu.setReal([vr for _, vr in wiring], values)
+class _Reals:
+    """fmi2GetReal or fmi2SetReal of fixed value references on ctypes arrays allocated once
+    (fmpy's getReal and setReal build new ones at every call)."""
+
+    def __init__(self, instance: _Instance, references: list[int]):
+        from fmpy.fmi2 import fmi2Real, fmi2ValueReference
+        self.fmu, self.count = instance.fmu, len(references)
+        self.references = (fmi2ValueReference * self.count)(*references)
+        self.values = (fmi2Real * self.count)()
+        self.view = np.frombuffer(self.values, dtype=np.float64) if self.count else np.zeros(0)
+
+    def get(self) -> np.ndarray:
+        """The values (a view of the array the next get overwrites)."""
+        if self.count:
+            self.fmu.fmi2GetReal(self.fmu.component, self.references, self.count, self.values)
+        return self.view
+
+    def set(self, values) -> None:
+        if self.count:
+            self.view[:] = values
+            self.fmu.fmi2SetReal(self.fmu.component, self.references, self.count, self.values)
+
+
+def _transfer(source: _Reals, sink: _Reals) -> None:
+    sink.set(source.get())
 
 
 def run_loop(plant_dir: Path, plant_values: dict[str, float], controller_dir: Path,
@@ -74,16 +96,26 @@ def run_loop(plant_dir: Path, plant_values: dict[str, float], controller_dir: Pa
         from_controller = [controller.outputs[n] for n in names if n not in plant.outputs]
         order = [n for n in names if n in plant.outputs] + [n for n in names if n not in plant.outputs]
         values = np.empty((grid.count + 1, len(names)))
+        record_plant, record_controller = _Reals(plant, from_plant), _Reals(controller, from_controller)
+        plant_out, controller_in = (_Reals(plant, [vr for vr, _ in to_controller]),
+                                    _Reals(controller, [vr for _, vr in to_controller]))
+        controller_out, plant_in = (_Reals(controller, [vr for vr, _ in to_plant]),
+                                    _Reals(plant, [vr for _, vr in to_plant]))
+        split = len(from_plant)
+        step_plant, step_controller = plant.fmu.fmi2DoStep, controller.fmu.fmi2DoStep
+        from fmpy.fmi2 import fmi2True
         for k in range(grid.count + 1):
             t = grid.time(k)
-            values[k] = plant.fmu.getReal(from_plant) + controller.fmu.getReal(from_controller)
+            row = values[k]
+            row[:split] = record_plant.get()
+            row[split:] = record_controller.get()
             if k == grid.count:
                 break
             # Jacobi: both read the other's outputs at t_k before either steps
-            _transfer(plant, controller, to_controller)
-            _transfer(controller, plant, to_plant)
-            plant.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=grid.step)
-            controller.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=grid.step)
+            _transfer(plant_out, controller_in)
+            _transfer(controller_out, plant_in)
+            step_plant(plant.fmu.component, t, grid.step, fmi2True)
+            step_controller(controller.fmu.component, t, grid.step, fmi2True)
         table = np.empty(grid.count + 1, dtype=[("time", float)] + [(n, float) for n in names])
         table["time"] = grid.times()
         for j, name in enumerate(order):
