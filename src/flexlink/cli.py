@@ -42,7 +42,7 @@ def _check_fmu_paths(paths) -> None:
 
 def _validate(args) -> int:
     from .harness.worker_server import start_workers
-    start_workers()  # first: the workers' server imports while this process imports and plans
+    start_workers(args.report)  # first: the workers' server imports while this process imports and plans
     from .harness.validate import validate
     _check_fmu_paths(args.fmu)
     return validate(scenario_paths=args.scenario, fmu_paths=args.fmu, dist=args.dist,

@@ -18,7 +18,15 @@ from dataclasses import fields, replace
 from functools import lru_cache
 from pathlib import Path
 
-import numpy as np
+PLOT_FILE = "plot.png"  # a case's figure, in its report folder
+
+
+def holds_plots(report) -> bool:
+    """Whether the folder `report` holds a case folder with a plot and its key (an earlier
+    run's)."""
+    return report is not None and Path(report).is_dir() and any(
+        (folder / PLOT_FILE).is_file() and key_file(folder / PLOT_FILE).is_file()
+        for folder in Path(report).iterdir() if folder.is_dir())
 
 
 def key_file(path: Path) -> Path:
@@ -36,7 +44,7 @@ def _code_digest() -> bytes:
     return sha.digest()
 
 
-def files_key(case, result: np.ndarray) -> str:
+def files_key(case, result) -> str:
     """The key of the files drawn and written from `result`. The FMUs (plant, controller)
     stand in by what the figure shows of them, their label and interface: their variable
     sets are frozensets, whose pickles follow the string hash seed, and their file may be a

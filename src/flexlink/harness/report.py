@@ -14,7 +14,7 @@ from ..inputs.csvio import write_csv
 from ..inputs.signals import input_table, reference_at
 from ..pages import html_page, load_pyplot, plot_unit
 
-PLOT_FILE = "plot.png"
+PLOT_FILE = figure_cache.PLOT_FILE
 RESULT_FILE = "result.csv"
 LOG_FILE = "fmu.log"
 

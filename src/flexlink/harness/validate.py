@@ -96,7 +96,7 @@ def validate(scenario_paths=None, fmu_paths=None, dist="dist", reference=None, r
         check_creatable(Path(junit).parent, "--junit")
     if profile is not None and profile not in PROFILES:
         raise InputError("--profile", f"unknown profile {profile!r} (known: {', '.join(PROFILES)})")
-    start_workers()
+    start_workers(report)
     cases = plan(scenarios, fmu_paths, Path(dist), reference_root, named_scenarios=bool(scenario_paths),
                  profile=profile)
     report.mkdir(parents=True, exist_ok=True)
