@@ -393,8 +393,8 @@ class TLFMAmm(Model):
         tip_x, tip_y = tip_position(th1, th2, l1, w1e, slope1, l2, w2e)
         # the tip deflection rates: phi_i(l_i) . delta_i_dot / l_i
         rates = state[n:]
-        alpha1_dot = float(self.link1.tip_value @ rates[d.flex1]) / l1
-        alpha2_dot = float(self.link2.tip_value @ rates[d.flex2]) / l2
+        alpha1_dot = float(self.link1.tip_value.dot(rates[d.flex1])) / l1
+        alpha2_dot = float(self.link2.tip_value.dot(rates[d.flex2])) / l2
         every = [th1, th2, values[n], values[n + 1], alpha1, alpha2, th1 + alpha1,
                  th1 + alpha1 + th2 + alpha2, tip_x, tip_y, energy, alpha1_dot, alpha2_dot]
         every += values

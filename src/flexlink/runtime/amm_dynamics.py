@@ -244,7 +244,9 @@ class Dynamics(Coordinates):
         if not math.isfinite(sum(yl)):  # a diverged trial: let the integrator reject it
             return self._nan
         c, s = math.cos(yl[1]), math.sin(yl[1])
-        linear = (self.linear @ y).tolist()
+        # ndarray.dot, not @: at these sizes the matmul ufunc's dispatch costs more than
+        # the product (rk.py)
+        linear = self.linear.dot(y).tolist()
         w, e, ws, w_dot, e_dot, ws_dot = linear[:6]
         elastic = linear[6:]                                      # K delta + D delta_dot
         h_p, h_t1, h_om, h_s2, h_th, h_e2, h_b, h_a = self._coriolis_coefficients(
@@ -268,7 +270,7 @@ class Dynamics(Coordinates):
         ]
         if not math.isfinite(sum(weights)):  # overflowing forces: a non-finite trial, which
             return self._nan                 # must not pass for an indefinite B(q)
-        assembled = (np.array(weights) @ self.assembly).tolist()
+        assembled = np.array(weights).dot(self.assembly).tolist()
         size2 = SOLVE_SIZE * SOLVE_SIZE
         x = cholesky_solve(assembled[:size2], [
             f - el - hr for f, el, hr in zip(generalized_force, elastic, assembled[size2:])], r)
@@ -306,7 +308,7 @@ class Dynamics(Coordinates):
     def observation(self, y: np.ndarray) -> tuple[float, float, float, float]:
         """(w1e, slope1, w2e, energy) of the state."""
         n, s2 = self.n, self.s2
-        z = (self.observation_rows @ y).tolist()
+        z = self.observation_rows.dot(y).tolist()
         w1e, slope1, w2e, ws, w_dot, e_dot, ws_dot, p_dot = z[:8]
         th1_dot, th2_dot = float(y[n]), float(y[n + 1])
         c, s = math.cos(float(y[1])), math.sin(float(y[1]))
