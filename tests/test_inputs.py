@@ -247,3 +247,25 @@ def test_the_cluster_module_is_a_module():
     import flexlink.sweep
     module = importlib.import_module("flexlink.sweep.cluster")
     assert isinstance(module, types.ModuleType) and flexlink.sweep.cluster is module
+
+
+def test_a_reference_file_reads_as_the_csv_module_reads_it():
+    """read_csv's one-pass parse of plain rows gives what Python's csv module and float() give
+    row by row, bit for bit; a row it cannot take in one pass (a quoted cell) still reads the same."""
+    import csv
+    import numpy as np
+    from flexlink.inputs.csvio import read_csv
+    path = HARNESS / "tlfm_amm_pulse" / "flexlink_tlfm_amm_ref.csv"
+    rows = list(csv.reader(path.read_text().splitlines()))
+    expected = np.array([[float(cell) for cell in row] for row in rows[1:] if row])
+    table = read_csv(path)
+    assert table.dtype.names == tuple(rows[0])
+    assert np.array_equal(np.column_stack([table[n] for n in table.dtype.names]), expected)
+
+
+def test_a_quoted_cell_reads_row_by_row(tmp_path):
+    from flexlink.inputs.csvio import read_csv
+    path = tmp_path / "quoted.csv"
+    path.write_text('"time","x"\n0.0,1.5\n"0.25",2.5\n')
+    table = read_csv(path)
+    assert table["time"].tolist() == [0.0, 0.25] and table["x"].tolist() == [1.5, 2.5]
