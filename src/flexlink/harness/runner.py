@@ -1,7 +1,9 @@
 """Running cases: each in its own worker process, a few at a time, with a timeout.
 
 A worker simulates its case with fmpy (debug logging on, every message to the case's log
-file, together with anything the FMU prints on stdout/stderr), computes the metrics and
+file, together with anything the FMU prints on stdout/stderr; an open-loop FMI 2.0
+co-simulation case on cs_master.py, fmpy's calls without its per-step overhead, a closed loop
+on loop_master.py), computes the metrics and
 writes the case's CSV and plot. An FMU that aborts or hangs takes down only its worker; the
 parent turns that into a failed case with the log's tail.
 """
