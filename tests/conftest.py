@@ -16,7 +16,14 @@ from flexlink.build.python_fmu import build_python_fmu
 from flexlink.catalog import CONTROLLERS, MODELS
 from flexlink.build.native import build_native_fmu
 from c_host import compile_host, unpack
+from flexlink.harness.figure_cache import STORE_VARIABLE
 from flexlink.paths import CHECKOUT
+
+# Every validation of the session (in process, in the harness's workers, in a CLI run as a
+# subprocess) keeps its result files and plots in one store by their content key, so a case
+# drawn once is copied wherever it runs again, this session or the next with the same code
+# (harness/figure_cache.py); the tests of the store itself set their own.
+os.environ.setdefault(STORE_VARIABLE, str(CHECKOUT / "build" / "figure-store"))
 
 
 # The test files that take longest under `make test` (its --durations), longest first; the

@@ -1,11 +1,12 @@
 """A second validation into the same report folder keeps each plot that would be drawn the
 same (harness/figure_cache.py), draws anew what changed, and leaves no earlier plot or result
-beside a case that produced none."""
+beside a case that produced none; a run into another report folder copies the files of the
+figure store."""
 from __future__ import annotations
 
 import pytest
 
-from flexlink.harness.figure_cache import key_file
+from flexlink.harness.figure_cache import STORE_VARIABLE, key_file
 from harness_support import HARNESS, copy_case, run_cli
 
 PULSE = HARNESS / "slfm_pulse"
@@ -64,3 +65,33 @@ def test_a_case_without_a_result_keeps_no_earlier_plot_or_result(validate):
     assert code == 1
     assert not any(path.exists() for name in ("plot.png", "result.csv") for path in (folder / name, key_file(folder / name)))
     assert "plot.png" not in (folder.parent / "index.html").read_text()
+
+
+@pytest.mark.slow  # validation runs
+def test_another_report_folder_copies_the_stores_files(native_fmus, tmp_path, capsys, monkeypatch):
+    """The stored plot is replaced by a marker: a run into a new folder shows the marker
+    (copied, not drawn), a changed scenario draws its own; a new store drops the folders of
+    other code versions."""
+    store = tmp_path / "store"
+    (store / "0123456789abcdef" / "some-key").mkdir(parents=True)  # another version's files
+    monkeypatch.setenv(STORE_VARIABLE, str(store))
+
+    def validate(report, scenario=PULSE):
+        code, _, _ = run_cli(capsys, "validate", "--fmu", native_fmus["flexlink_slfm"], "--scenario", scenario,
+                             "--report", tmp_path / report)
+        assert code == 0
+        (folder,) = [f for f in (tmp_path / report).iterdir() if f.is_dir()]
+        return folder
+
+    first = validate("first")
+    (stored,) = store.glob("*/*/plot.png")
+    assert [p.name for p in store.iterdir()] == [stored.parents[1].name]  # the other version is gone
+    assert stored.read_bytes() == (first / "plot.png").read_bytes()
+    stored.write_bytes(b"marker")
+    assert (validate("second") / "plot.png").read_bytes() == b"marker"
+    assert (validate("second") / "result.csv").read_bytes() == (first / "result.csv").read_bytes()
+    case = copy_case("slfm_pulse", tmp_path / "cases")
+    scenario = case / "scenario.toml"
+    scenario.write_text(scenario.read_text().replace("SLFM pulse:", "SLFM pulse, retitled:"))
+    retitled = validate("third", scenario=case) / "plot.png"
+    assert retitled.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and len(list(store.glob("*/*/plot.png"))) == 2

@@ -9,16 +9,25 @@ result, the case with each FMU by its label) and of the code that makes it (ever
 module, the matplotlib version), and the digest of the file's bytes as written. The file is
 kept only when both match: the run computed the same result, and nobody changed the file
 since; anything else writes it anew.
+
+With FLEXLINK_FIGURE_STORE set to a folder, the files are also kept there by key, for any
+report folder: a run into a new folder copies a file the store holds for its key instead of
+drawing it again (the test suite's validations of the same cases share one store).
 """
 from __future__ import annotations
 
 import hashlib
+import os
 import pickle
+import shutil
 from dataclasses import fields, replace
 from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
+
+
+STORE_VARIABLE = "FLEXLINK_FIGURE_STORE"
 
 
 def key_file(path: Path) -> Path:
@@ -65,3 +74,36 @@ def forget(path: Path) -> None:
     """A case without this file this run keeps none from an earlier one."""
     for name in (path, key_file(path)):
         name.unlink(missing_ok=True)
+
+
+def _store_entry(path: Path, key: str) -> Path | None:
+    """<store>/<code digest>/<key>/<file name>: a folder per version of the drawing code, so
+    that a new version can drop the folders of the others."""
+    store = os.environ.get(STORE_VARIABLE)
+    return Path(store) / _code_digest().hex()[:16] / key / path.name if store else None
+
+
+def fetch(path: Path, key: str) -> bool:
+    """Copy the file made from `key` out of the store; False when the store holds none."""
+    entry = _store_entry(path, key)
+    if entry is None or not entry.is_file():
+        return False
+    shutil.copyfile(entry, path)
+    return True
+
+
+def store(path: Path, key: str) -> None:
+    """Keep a copy of the file just written under its key (a whole file or none: several
+    processes may store the same key at once). The first file of a new code version removes
+    the files of every other version."""
+    entry = _store_entry(path, key)
+    if entry is None or entry.is_file():
+        return
+    version = entry.parents[1]
+    if not version.is_dir():
+        for other in version.parent.glob("*"):
+            shutil.rmtree(other, ignore_errors=True)
+    entry.parent.mkdir(parents=True, exist_ok=True)
+    partial = entry.with_name(f".{entry.name}.{os.getpid()}")
+    shutil.copyfile(path, partial)
+    os.replace(partial, entry)

@@ -41,7 +41,7 @@ def _controller_unit(case, name: str) -> str:
 
 def write_case_files(case, result: np.ndarray, folder: Path) -> None:
     """The result and its plot; a file an earlier run wrote from the same data and code, and
-    unchanged since, is kept (figure_cache.py)."""
+    unchanged since, is kept, or copied from the figure store (figure_cache.py)."""
     folder.mkdir(parents=True, exist_ok=True)
     key = figure_cache.files_key(case, result)
     for name, write in ((RESULT_FILE, lambda path: write_csv(path, result)),
@@ -49,7 +49,9 @@ def write_case_files(case, result: np.ndarray, folder: Path) -> None:
         path = folder / name
         if not figure_cache.is_current(path, key):
             figure_cache.forget(path)  # no key beside a half-written file
-            write(path)
+            if not figure_cache.fetch(path, key):
+                write(path)
+                figure_cache.store(path, key)
             figure_cache.remember(path, key)
 
 

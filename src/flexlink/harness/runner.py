@@ -141,7 +141,11 @@ def execute(case: Case, folder: Path, log) -> CaseResult:
     return outcome
 
 
-def _worker(case: Case, folder: Path, connection) -> None:
+def _worker(case: Case, folder: Path, connection, environment: dict[str, str]) -> None:
+    # the caller's environment as it is now: the server the worker forked from holds the one
+    # of its own start (a limit or the figure store set since would not reach the case)
+    os.environ.clear()
+    os.environ.update(environment)
     folder.mkdir(parents=True, exist_ok=True)
     log = open(folder / "fmu.log", "w", buffering=1)
     # the FMU's own prints and a C library's abort message land in the case log
@@ -222,7 +226,8 @@ def run_cases(cases: list[Case], report: Path, jobs: int = 2, timeout: float | N
 
 def _start(context, case, report, timeout) -> _Running:
     receive, send = context.Pipe(duplex=False)
-    process = context.Process(target=_worker, args=(case, report / case.slug, send), daemon=True)
+    process = context.Process(target=_worker, args=(case, report / case.slug, send, dict(os.environ)),
+                              daemon=True)
     sys.stdout.flush()
     sys.stderr.flush()
     process.start()
