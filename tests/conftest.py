@@ -9,7 +9,7 @@ from functools import partial
 from pathlib import Path
 
 import pytest
-from fmu_cache import FmuCache, fmi3_targets
+from fmu_cache import FmuCache, cache_home, fmi3_targets
 from host_support import run
 
 from flexlink.build.python_fmu import build_python_fmu
@@ -23,7 +23,7 @@ from flexlink.paths import CHECKOUT
 # subprocess) keeps its result files and plots in one store by their content key, so a case
 # drawn once is copied wherever it runs again, this session or the next with the same code
 # (harness/figure_cache.py); the tests of the store itself set their own.
-os.environ.setdefault(STORE_VARIABLE, str(CHECKOUT / "build" / "figure-store"))
+os.environ.setdefault(STORE_VARIABLE, str(cache_home() / "figure-store"))
 
 
 # The test files that take longest under `make test` (its --durations), longest first; the

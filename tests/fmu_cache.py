@@ -1,5 +1,7 @@
 """A content-addressed cache of the FMUs and C hosts a test session builds, in
-build/test-cache/<digest>/<key>/.
+~/.cache/flexlink-fmu/test-cache/<digest>/<key>/ ($XDG_CACHE_HOME if set): like pip's and
+zig's caches, one per user, shared by every clone and worktree, so a fresh clone of sources
+built before builds nothing.
 
 The digest covers everything a build reads: the flexlink modules that `flexlink.build`
 imports and the data files beside them, the package data folders of pyproject.toml (C
@@ -8,9 +10,10 @@ sources, slave template, scenarios) and dev/ (the C test host), and the versions
 would give the same bytes. tests/test_fmu_cache.py builds one FMU of each kind for real and
 compares it with the cached one, so a digest that misses an input fails a test there.
 
-Only the current digest is kept: the others are removed when a session opens the cache. The
-cached FMUs are read-only, so a test cannot change what the next one reads. A lock per
-entry lets the pytest workers of one run share it: one builds, the others wait and read.
+The KEPT_DIGESTS most recently opened digests are kept (clones at other commits), the older
+ones removed when a session opens the cache. The cached FMUs are read-only, so a test cannot
+change what the next one reads. A lock per entry lets the pytest workers of one run (and
+the sessions of several clones) share it: one builds, the others wait and read.
 """
 from __future__ import annotations
 
@@ -29,7 +32,14 @@ from pathlib import Path
 
 from flexlink.paths import CHECKOUT
 
-ROOT = CHECKOUT / "build" / "test-cache"
+
+def cache_home() -> Path:
+    """The user's cache folder of this project's tests."""
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "flexlink-fmu"
+
+
+ROOT = cache_home() / "test-cache"
+KEPT_DIGESTS = 4
 DEV = CHECKOUT / "dev"  # the C test host and the fuzz driver, outside the package
 TOOL_DISTRIBUTIONS = ("pythonfmu", "fmpy", "ziglang")
 
@@ -77,17 +87,23 @@ def fmi3_targets(model: str):
     return None if model == "flexlink_tlfm_amm" else ("x86_64-linux",)
 
 
+def _opened(folder: Path) -> float:
+    try:
+        return folder.stat().st_mtime
+    except FileNotFoundError:  # removed by another session meanwhile
+        return 0.0
+
+
 class FmuCache:
     """get(key, build) -> the cached file of that key (an FMU, a host), built by build(folder)
     on a miss; build returns the one file it wrote into that folder."""
 
     def __init__(self, root: Path = ROOT):
         self.folder = root / digest()
-        if root.is_dir():
-            for old in root.iterdir():
-                if old != self.folder:
-                    shutil.rmtree(old, ignore_errors=True)  # another worker may be at it too
         self.folder.mkdir(parents=True, exist_ok=True)
+        os.utime(self.folder)  # opened now: the most recent
+        for old in sorted(root.iterdir(), key=_opened, reverse=True)[KEPT_DIGESTS:]:
+            shutil.rmtree(old, ignore_errors=True)  # another worker may be at it too
 
     def get(self, key: str, build: Callable[[Path], Path]) -> Path:
         entry = self.folder / key

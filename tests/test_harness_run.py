@@ -34,13 +34,11 @@ def variants(python_fmus, native_fmus, fmi3_fmus):
 
 
 @pytest.fixture(scope="module")
-def full_run(variants, fmu_cache, tmp_path_factory):
+def full_run(variants, tmp_path_factory):
     """One validation of every FMU variant (pythonfmu, native FMI 2.0 and 3.0) on every
-    scenario, from a dist-like folder. The report goes into the FMU cache's folder, as a
-    user's second `make validate` goes into report/: every case runs and is checked again,
-    and a plot whose data and drawing code are bit for bit those of the last session is kept
-    (harness/figure_cache.py), which saves most of the run's time; the cache's folder changes
-    with any source the FMUs or the harness are made of."""
+    scenario, from a dist-like folder: every case runs and is checked; a plot whose data and
+    drawing code are bit for bit those of an earlier session comes from the session's figure
+    store (harness/figure_cache.py, tests/conftest.py)."""
     root = tmp_path_factory.mktemp("validate")
     dist = root / "dist"
     for variant, (fmus, _, _) in variants.items():
@@ -49,10 +47,7 @@ def full_run(variants, fmu_cache, tmp_path_factory):
             (dist / variant / path.name).symlink_to(path)
     before = tree_digest(HARNESS), tree_digest(dist)
     from flexlink.cli import main
-    report = fmu_cache.folder / "full-run-report"
-    (report / "index.html").unlink(missing_ok=True)  # the tests read this run's page only
-    code = main(["validate", "--dist", str(dist), "--report", str(report), "--junit", str(root / "junit.xml")])
-    root.joinpath("report").symlink_to(report)
+    code = main(["validate", "--dist", str(dist), "--report", str(root / "report"), "--junit", str(root / "junit.xml")])
     return dict(code=code, root=root, dist=dist, before=before)
 
 
