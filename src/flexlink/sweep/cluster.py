@@ -171,6 +171,30 @@ def _silenced_shutdown_logs():
             logger.setLevel(level)
 
 
+# what the workers of a local cluster fork from: the server imports them once for all
+WORKER_PRELOAD = ("distributed", "numpy", "fmpy.fmi2", "flexlink.sweep.batch", "flexlink.sweep.fast",
+                  "flexlink.sweep.cluster")
+PLOT_PRELOAD = ("matplotlib.pyplot",)  # importing pyplot loads no backend: the workers choose Agg
+
+
+def worker_start_method(plots: bool) -> str:
+    """How a local cluster starts its workers: forked from multiprocessing's forkserver, a
+    fresh process (not this one, which may hold threads and an FMU's modules) that imports
+    WORKER_PRELOAD (and with `plots` PLOT_PRELOAD) once, where the platform has one; else
+    spawned. The server is one per process and keeps the preload it started with (the
+    harness's case workers fork from it too, flexlink.harness.worker_server): a worker
+    imports whatever is missing itself."""
+    import multiprocessing
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return "spawn"
+    import dask
+    from distributed.utils import get_mp_context
+    with dask.config.set({"distributed.worker.multiprocessing-method": "forkserver"}):
+        context = get_mp_context()  # Dask sets its own preload once per process: ours replaces it
+    context.set_forkserver_preload(list(WORKER_PRELOAD + (PLOT_PRELOAD if plots else ())))
+    return "forkserver"
+
+
 class Cluster:
     """A Dask client on an existing scheduler, or on a LocalCluster started (and stopped) here."""
 
@@ -189,8 +213,15 @@ class Cluster:
             import dask
             # Dask sets MALLOC_TRIM_THRESHOLD_ in its workers, which turns off glibc's dynamic
             # mmap threshold: every array over 128 kB (a batch's outputs, the metrics'
-            # temporaries) would then be mapped and faulted in afresh, not reused
-            with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+            # temporaries) would then be mapped and faulted in afresh, not reused; its workers
+            # sample their own stacks every 10 ms for the dashboard's profile, which takes the
+            # GIL from the batch; and they start by spawn, each a fresh interpreter importing
+            # distributed, numpy, fmpy and matplotlib (and ending with a full interpreter
+            # shutdown), where a fork of one server that imported them once starts in half the
+            # time and exits at once (worker_start_method)
+            with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+                                  "distributed.worker.profile.enabled": False,
+                                  "distributed.worker.multiprocessing-method": worker_start_method(plots)}):
                 self.cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
                                             processes=True, dashboard_address=":0", silence_logs=logging.ERROR)
             self.client = Client(self.cluster)

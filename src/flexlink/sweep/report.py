@@ -49,7 +49,13 @@ def plot_tornado(correlations, output: str, file: BinaryIO, metrics=("max", "min
     rows = [f"{output}.{m}" for m in metrics if f"{output}.{m}" in correlations.index]
     data = correlations.loc[rows].fillna(0.0)
     order = data.abs().max(axis=0).sort_values().index.tolist()
-    figure, axis = pyplot.subplots(figsize=(7, 0.6 + 0.45 * len(order) * max(1, len(rows)) ** 0.5))
+    # fixed margins in inches, the left one as wide as the longest parameter name (one
+    # measurement of the text, not bbox_inches="tight"'s second drawing of the figure)
+    plot_height = 0.45 * len(order) * max(1, len(rows)) ** 0.5
+    top, bottom, right = 0.3, 0.8, 0.3
+    figure, axis = pyplot.subplots(figsize=(7, plot_height + top + bottom))
+    left = _text_width(figure, order, pyplot.rcParams["ytick.labelsize"]) + 0.25
+    figure.set_size_inches(left + 7 - 1.2, plot_height + top + bottom)  # the axes as wide whatever the names
     height = 0.8 / max(1, len(rows))
     for i, metric in enumerate(rows):
         axis.barh(np.arange(len(order)) + (i - (len(rows) - 1) / 2) * height, data.loc[metric, order],
@@ -59,13 +65,23 @@ def plot_tornado(correlations, output: str, file: BinaryIO, metrics=("max", "min
     axis.axvline(0, color="k", linewidth=0.8)
     axis.set_xlabel("Spearman rank correlation with the parameter")
     axis.set_title(f"{output}: influence of each parameter", fontsize="medium")
-    # under the axes: inside, the legend would cover the bars
-    axis.legend(fontsize="small", frameon=False, loc="upper center", bbox_to_anchor=(0.5, -0.3),
-                ncol=len(rows))
+    # under the axes and their label: inside, the legend would cover the bars
+    axis.legend(fontsize="small", frameon=False, loc="lower center", bbox_to_anchor=(0.5, 0.0),
+                bbox_transform=figure.transFigure, ncol=len(rows))
     axis.grid(True, axis="x", alpha=0.3)
-    # the saved area grows to the labels, however long the parameter names
-    figure.savefig(file, dpi=90, format="png", bbox_inches="tight")
+    _margins(figure, left=left, bottom=bottom, top=top, right=right)
+    figure.savefig(file, dpi=90, format="png")
     pyplot.close(figure)
+
+
+def _text_width(figure, texts, size) -> float:
+    """The width in inches of the widest of `texts` at font size `size`, as the figure's
+    renderer lays it out."""
+    from matplotlib.font_manager import FontProperties
+    renderer = figure.canvas.get_renderer()
+    font = FontProperties(size=size)
+    widths = [renderer.get_text_width_height_descent(str(t), font, ismath=False)[0] for t in texts]
+    return max(widths, default=0.0) / figure.dpi
 
 
 SCATTER_METRICS = ("max", "final", "settling_time")
@@ -77,7 +93,9 @@ def plot_scatter(ok, output: str, unit: str, parameters: list[str], file: Binary
     by name (each parameter and `<output>.<metric>`), a DataFrame or a dict of arrays."""
     pyplot = load_pyplot()
     shown, factor = plot_unit(unit)
-    figure, axes = pyplot.subplots(len(metrics), len(parameters), squeeze=False,
+    # a column's plots share their parameter axis and a row's its metric axis: their tick
+    # labels once, under the column and left of the row
+    figure, axes = pyplot.subplots(len(metrics), len(parameters), squeeze=False, sharex="col", sharey="row",
                                    figsize=(2.6 * len(parameters) + 0.8, 2.0 * len(metrics) + 0.4))
     for i, metric in enumerate(metrics):
         scale, label = (1.0, "s") if metric.endswith("time") else (factor, shown)
