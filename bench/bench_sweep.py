@@ -10,8 +10,8 @@
 - Dask's share: the fast path on Dask with 1 worker against the same batches bare;
 - end to end, as a user runs it: `flexlink sweep SPEC --out DIR --workers 2` (start-up, FMU
   build, runs, outputs and report), split into the runs (the closing screen's time) and the
-  rest, with the peak memory of all its processes together (the sum of their resident sets,
-  sampled every 50 ms).
+  rest, with the peak memory of all its processes together (the sum of their proportional
+  set sizes, and of their resident sets, sampled every 50 ms: PeakMemory).
 
 Cases: the AMM pulse (5 s at 1 ms, default inertia model), 2000 Monte-Carlo runs of
 payload_mass (goal: within 1.5x of the floor over 2 cores); the SLFM pulse (3 s at 1 ms),
@@ -109,12 +109,15 @@ def rate(function) -> tuple[float, object]:
 
 
 class PeakMemory:
-    """The largest sum of resident set sizes of a process and its children, sampled every
-    50 ms; the list of children is taken once a second (walking every process of the
-    machine at each sample took a tenth of a core from the sweep it measures)."""
+    """The largest sums over a process and its children of their proportional set sizes (PSS:
+    a page that n processes share counts 1/n in each, so the sum is the memory they use
+    together) and of their resident set sizes (RSS: a shared page counts in every process;
+    workers forked from one server share its imported libraries), sampled every 50 ms; the
+    list of children is taken once a second (walking every process of the machine at each
+    sample took a tenth of a core from the sweep it measures)."""
 
     def __init__(self, pid: int):
-        self.root, self.peak, self._stop = psutil.Process(pid), 0, threading.Event()
+        self.root, self.peak, self.peak_rss, self._stop = psutil.Process(pid), 0, 0, threading.Event()
         self._thread = threading.Thread(target=self._sample, daemon=True)
         self._thread.start()
 
@@ -124,23 +127,26 @@ class PeakMemory:
             try:
                 if sample % 20 == 0:
                     processes = [self.root, *self.root.children(recursive=True)]
-                self.peak = max(self.peak, sum(p.memory_info().rss for p in processes if p.is_running()))
+                memory = [p.memory_full_info() for p in processes if p.is_running()]
+                self.peak = max(self.peak, sum(m.pss for m in memory))
+                self.peak_rss = max(self.peak_rss, sum(m.rss for m in memory))
             except psutil.Error:
                 processes = [self.root]
                 sample = -1  # a process ended: take the list again at the next sample
             sample += 1
             self._stop.wait(0.05)
 
-    def stop(self) -> int:
+    def stop(self) -> tuple[int, int]:
+        """The peaks of the PSS and of the RSS sums (bytes)."""
         self._stop.set()
         self._thread.join()
-        return self.peak
+        return self.peak, self.peak_rss
 
 
-def end_to_end(spec: Path, out: Path) -> tuple[float, float, int]:
+def end_to_end(spec: Path, out: Path) -> tuple[float, float, int, int]:
     """Wall time, the runs' part of it (the closing screen's time: from the end of the build
-    to the last row, start-up of the cluster included) and peak memory (bytes, every process)
-    of the CLI, as a user runs it."""
+    to the last row, start-up of the cluster included) and peak memory (bytes, every process:
+    PSS and RSS sums, PeakMemory) of the CLI, as a user runs it."""
     flexlink = Path(sys.executable).with_name("flexlink")
     start = time.perf_counter()
     process = subprocess.Popen([str(flexlink), "sweep", str(spec), "--out", str(out), "--workers", str(CORES)],
@@ -148,21 +154,22 @@ def end_to_end(spec: Path, out: Path) -> tuple[float, float, int]:
     memory = PeakMemory(process.pid)
     stdout, stderr = process.communicate()
     wall = time.perf_counter() - start
-    peak = memory.stop()
+    peak, peak_rss = memory.stop()
     if process.returncode != 0:
         raise RuntimeError(f"flexlink sweep failed ({process.returncode}): {stderr[-2000:]}")
     runs = float(re.search(r" in ([0-9.]+) s on ", stdout).group(1))
-    return wall, runs, peak
+    return wall, runs, peak, peak_rss
 
 
 def end_to_end_line(model: str, runs: int, floor: float, folder: Path, goal: float | None) -> str:
-    wall, running, peak = end_to_end(spec_file(folder, model, runs), folder / f"{model}_{runs}_out")
+    wall, running, peak, peak_rss = end_to_end(spec_file(folder, model, runs), folder / f"{model}_{runs}_out")
     floor_wall = (runs + 1) * floor / CORES
     verdict = f"goal {goal}x: {'met' if wall <= goal * floor_wall else 'NOT met'}; " if goal else ""
     return (f"  end to end, flexlink sweep --workers {CORES}, {runs} runs: {wall:.1f} s = {wall / floor_wall:.2f}x "
             f"the floor over {CORES} cores ({floor_wall:.1f} s; {verdict}runs {running:.1f} s, the rest "
             f"{wall - running:.1f} s: start-up, build, outputs and report); peak memory {peak / GIB:.2f} GiB "
-            f"(goal <= 2 GiB: {'met' if peak <= 2 * GIB else 'NOT met'})")
+            f"(PSS, all processes; goal <= 2 GiB: {'met' if peak <= 2 * GIB else 'NOT met'}; their RSS summed "
+            f"{peak_rss / GIB:.2f} GiB)")
 
 
 def samples_of(spec):

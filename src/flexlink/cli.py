@@ -62,6 +62,9 @@ def _reference(args) -> int:
 
 
 def _sweep(args) -> int:
+    if not args.scheduler:
+        from .sweep_server import start
+        start(plots=args.out is not None)  # first: the local workers' server imports while this process does
     from .sweep import closing_text, sweep_to
     from .sweep.spec import load_spec
     from .inputs.errors import InputError

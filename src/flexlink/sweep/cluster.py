@@ -37,12 +37,16 @@ def run_any_batch(plan, samples: list) -> Rows:
 
 
 def batches(samples: list, size: int | None = None, workers: int = 1, plan=None) -> list[list]:
-    """`samples` in batches of `size` runs, or (no size) of the default sizes: each batch
-    about a quarter of each worker's share of the runs still to go, within the bounds of
-    batch_bounds, so that the batches shrink towards the end and the workers finish together."""
+    """`samples` in batches of `size` runs, or (no size) of the default sizes: for several
+    workers each batch about a quarter of each worker's share of the runs still to go, within
+    the bounds of batch_bounds, so that the batches shrink towards the end and the workers
+    finish together; for one worker (or none) the largest, as it has no one to wait for (the
+    fewer tasks, the less of Dask's cost per task)."""
+    smallest, largest = batch_bounds(plan)
+    if workers <= 1 and not size:
+        size = largest
     if size:
         return [samples[i:i + size] for i in range(0, len(samples), size)]
-    smallest, largest = batch_bounds(plan)
     result, first = [], 0
     while first < len(samples):
         left = len(samples) - first
@@ -171,27 +175,22 @@ def _silenced_shutdown_logs():
             logger.setLevel(level)
 
 
-# what the workers of a local cluster fork from: the server imports them once for all
-WORKER_PRELOAD = ("distributed", "numpy", "fmpy.fmi2", "flexlink.sweep.batch", "flexlink.sweep.fast",
-                  "flexlink.sweep.cluster")
-PLOT_PRELOAD = ("matplotlib.pyplot",)  # importing pyplot loads no backend: the workers choose Agg
+# a local cluster's housekeeping (Dask's defaults: 20 ms, 500 ms, 100 ms)
+LOOP_INTERVALS = {"distributed.admin.tick.interval": "500ms", "distributed.admin.system-monitor.interval": "2s",
+                  "distributed.worker.memory.monitor-interval": "500ms"}
 
 
 def worker_start_method(plots: bool) -> str:
-    """How a local cluster starts its workers: forked from multiprocessing's forkserver, a
-    fresh process (not this one, which may hold threads and an FMU's modules) that imports
-    WORKER_PRELOAD (and with `plots` PLOT_PRELOAD) once, where the platform has one; else
-    spawned. The server is one per process and keeps the preload it started with (the
-    harness's case workers fork from it too, flexlink.harness.worker_server): a worker
-    imports whatever is missing itself."""
-    import multiprocessing
-    if "forkserver" not in multiprocessing.get_all_start_methods():
+    """How a local cluster starts its workers: forked from flexlink.sweep_server's forkserver
+    where the platform has one (with `plots`, one that imported pyplot), else spawned."""
+    from .. import sweep_server
+    if not sweep_server.available():
         return "spawn"
     import dask
     from distributed.utils import get_mp_context
     with dask.config.set({"distributed.worker.multiprocessing-method": "forkserver"}):
-        context = get_mp_context()  # Dask sets its own preload once per process: ours replaces it
-    context.set_forkserver_preload(list(WORKER_PRELOAD + (PLOT_PRELOAD if plots else ())))
+        get_mp_context()  # Dask sets its own preload once per process: ours replaces it
+    sweep_server.prepare(plots)
     return "forkserver"
 
 
@@ -215,12 +214,14 @@ class Cluster:
             # mmap threshold: every array over 128 kB (a batch's outputs, the metrics'
             # temporaries) would then be mapped and faulted in afresh, not reused; its workers
             # sample their own stacks every 10 ms for the dashboard's profile, which takes the
-            # GIL from the batch; and they start by spawn, each a fresh interpreter importing
-            # distributed, numpy, fmpy and matplotlib (and ending with a full interpreter
-            # shutdown), where a fork of one server that imported them once starts in half the
-            # time and exits at once (worker_start_method)
+            # GIL from the batch; they start by spawn, each a fresh interpreter, where a fork
+            # of one server that imported everything once starts and exits at once
+            # (flexlink.sweep_server); and every server's loop wakes every 20 ms to time
+            # itself, reads the system's counters every 0.5 s and a nanny its worker's memory
+            # every 0.1 s: 4.5 % of a core in this process and 2 % in each worker while idle,
+            # about 1.3 % and 0.5 % at LOOP_INTERVALS
             with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
-                                  "distributed.worker.profile.enabled": False,
+                                  "distributed.worker.profile.enabled": False, **LOOP_INTERVALS,
                                   "distributed.worker.multiprocessing-method": worker_start_method(plots)}):
                 self.cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
                                             processes=True, dashboard_address=":0", silence_logs=logging.ERROR)
