@@ -58,7 +58,7 @@ CASES = {  # model -> scenario, parameter, distribution, runs end to end, goal (
                       100_000, 3.0),
 }
 BARE_RUNS = {"flexlink_tlfm_amm": 150, "flexlink_slfm": 7000}  # fast path, bare and on Dask, a round
-ROUNDS = 3  # of each mode, the modes in turn: the median
+ROUNDS = 5  # of each mode, the modes in turn: the median
 GENERAL_RUNS = {"flexlink_tlfm_amm": 100, "flexlink_slfm": 300}      # the Python FMI loop
 FLOOR_RUNS = {"flexlink_tlfm_amm": 100, "flexlink_slfm": 2000}       # per pass of floor.c
 MILLION = 1_000_000

@@ -154,7 +154,12 @@ def start_figures(result, correlations, client=None):
         jobs.append((result.times, result.trajectories[:, :, j], result.nominal.trajectory[:, j], output.name,
                      output.unit, title, correlations, ok, parameters))
     if client is not None:
-        futures = client.map(_plots_of_one_output, jobs, pure=False)
+        import dask
+        # the jobs carry the kept trajectories (84 MB for 2000 AMM runs), meant to travel
+        # once: not worth Dask's warning of a large graph on the user's terminal (scattering
+        # them first would keep this process waiting for the transfer, 1 s under load)
+        with dask.config.set({"distributed.admin.large-graph-warning-threshold": "4GB"}):
+            futures = client.map(_plots_of_one_output, jobs, pure=False)
         return lambda: client.gather(futures)
     return lambda: _render_here(jobs)
 
