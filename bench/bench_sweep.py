@@ -11,7 +11,9 @@
 - end to end, as a user runs it: `flexlink sweep SPEC --out DIR --workers 2` (start-up, FMU
   build, runs, outputs and report), split into the runs (the closing screen's time) and the
   rest, with the peak memory of all its processes together (the sum of their proportional
-  set sizes, and of their resident sets, sampled every 50 ms: PeakMemory).
+  set sizes, and of their resident sets, sampled every 50 ms: PeakMemory), against the floor
+  measured again just before and just after it (the machine is shared: the load of the
+  first measurement may have changed).
 
 Cases: the AMM pulse (5 s at 1 ms, default inertia model), 2000 Monte-Carlo runs of
 payload_mass (goal: within 1.5x of the floor over 2 cores); the SLFM pulse (3 s at 1 ms),
@@ -161,12 +163,19 @@ def end_to_end(spec: Path, out: Path) -> tuple[float, float, int, int]:
     return wall, runs, peak, peak_rss
 
 
-def end_to_end_line(model: str, runs: int, floor: float, folder: Path, goal: float | None) -> str:
+def end_to_end_line(model: str, runs: int, fmu: Path, folder: Path, goal: float | None) -> str:
+    """The CLI end to end against the floor measured just before and just after it (their
+    mean: the machine is shared, and its load may change between the block of bench_model
+    and this sweep)."""
+    before = floor_run_seconds(model, fmu, folder)
     wall, running, peak, peak_rss = end_to_end(spec_file(folder, model, runs), folder / f"{model}_{runs}_out")
+    after = floor_run_seconds(model, fmu, folder)
+    floor = (before + after) / 2
     floor_wall = (runs + 1) * floor / CORES
     verdict = f"goal {goal}x: {'met' if wall <= goal * floor_wall else 'NOT met'}; " if goal else ""
     return (f"  end to end, flexlink sweep --workers {CORES}, {runs} runs: {wall:.1f} s = {wall / floor_wall:.2f}x "
-            f"the floor over {CORES} cores ({floor_wall:.1f} s; {verdict}runs {running:.1f} s, the rest "
+            f"the floor over {CORES} cores ({floor_wall:.1f} s at {1e3 * floor:.3f} ms per run, the floor's mean just "
+            f"before and after: {1e3 * before:.3f} and {1e3 * after:.3f} ms; {verdict}runs {running:.1f} s, the rest "
             f"{wall - running:.1f} s: start-up, build, outputs and report); peak memory {peak / GIB:.2f} GiB "
             f"(PSS, all processes; goal <= 2 GiB: {'met' if peak <= 2 * GIB else 'NOT met'}; their RSS summed "
             f"{peak_rss / GIB:.2f} GiB)")
@@ -176,8 +185,8 @@ def samples_of(spec):
     return [(NOMINAL, nominal_values(spec))] + [(run, tuple(row)) for run, row in enumerate(spec.samples.tolist())]
 
 
-def bench_model(model: str, folder: Path, one: Cluster, two: Cluster) -> tuple[list[str], float]:
-    """The lines of everything but the end-to-end runs, and the floor's cost of a run."""
+def bench_model(model: str, folder: Path, one: Cluster, two: Cluster) -> tuple[list[str], Path]:
+    """The lines of everything but the end-to-end runs, and the FMU they ran."""
     scenario, parameter, *_ = CASES[model]
     fmu = build_native_fmu(model, folder / "native", targets=["x86_64-linux"])  # as the sweep builds it
     floor = floor_run_seconds(model, fmu, folder)
@@ -207,15 +216,15 @@ def bench_model(model: str, folder: Path, one: Cluster, two: Cluster) -> tuple[l
     wall, _ = rate(lambda: run_in_process(plan_of(general, "general"), general_samples, 20))
     lines.append(f"  {'general path, bare':<28} {len(general_samples) / wall:9.0f} runs/s  "
                  f"({len(general_samples)} runs; {wall / len(general_samples) / floor:.1f}x the floor)")
-    return lines, floor
+    return lines, fmu
 
 
-def end_to_end_lines(model: str, floor: float, folder: Path) -> list[str]:
+def end_to_end_lines(model: str, fmu: Path, folder: Path) -> list[str]:
     """The sweeps as a user runs them (with no other cluster of the benchmark alive)."""
     _, _, _, runs, goal = CASES[model]
-    lines = [end_to_end_line(model, runs // SCALE, floor, folder, goal)]
+    lines = [end_to_end_line(model, runs // SCALE, fmu, folder, goal)]
     if model == "flexlink_slfm" and os.environ.get("FLEXLINK_BENCH_MILLION") == "1":
-        lines.append(end_to_end_line(model, MILLION // SCALE, floor, folder, None))
+        lines.append(end_to_end_line(model, MILLION // SCALE, fmu, folder, None))
     return lines
 
 
@@ -269,13 +278,13 @@ def main() -> None:
              f"{os.getloadavg()[0]:.1f} at the start"]
     with tempfile.TemporaryDirectory(prefix="flexlink_bench_sweep_") as tmp:
         folder = Path(tmp)
-        blocks, floors = {}, {}
+        blocks, fmus = {}, {}
         with Cluster(None, 1) as one, Cluster(None, 2) as two:
             for model in CASES:
-                blocks[model], floors[model] = bench_model(model, folder, one, two)
+                blocks[model], fmus[model] = bench_model(model, folder, one, two)
                 print("\n".join(blocks[model]), flush=True)
         for model, block in blocks.items():
-            ends = end_to_end_lines(model, floors[model], folder)
+            ends = end_to_end_lines(model, fmus[model], folder)
             print(f"{model}:\n" + "\n".join(ends), flush=True)
             lines += block + ends
     lines.append(f"load average at the end {os.getloadavg()[0]:.1f}")
