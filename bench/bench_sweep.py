@@ -181,6 +181,16 @@ def end_to_end_line(model: str, runs: int, fmu: Path, folder: Path, goal: float 
             f"{peak_rss / GIB:.2f} GiB)")
 
 
+def _process_seconds() -> float:
+    return time.process_time()
+
+
+def cpu_seconds(client) -> float:
+    """CPU time (user and system) of this process and, with a client, of its workers."""
+    workers = sum(client.run(_process_seconds).values()) if client is not None else 0.0
+    return time.process_time() + workers
+
+
 def samples_of(spec):
     return [(NOMINAL, nominal_values(spec))] + [(run, tuple(row)) for run, row in enumerate(spec.samples.tolist())]
 
@@ -197,19 +207,28 @@ def bench_model(model: str, folder: Path, one: Cluster, two: Cluster) -> tuple[l
     modes = {"fast path, bare (no Dask)": (lambda: run_in_process(plan, samples), 1),
              "fast path, Dask 1 worker": (lambda: run_on_dask(one.client, plan, samples, workers=1), 1),
              "fast path, Dask 2 workers": (lambda: run_on_dask(two.client, plan, samples, workers=2), 2)}
+    clients = {"fast path, bare (no Dask)": None, "fast path, Dask 1 worker": one.client,
+               "fast path, Dask 2 workers": two.client}
     rounds = {label: [] for label in modes}
+    cpu = {label: [] for label in modes}
     for _ in range(ROUNDS):  # the modes in turn, so that a change of the machine's load hits each
         for label, (function, _) in modes.items():
+            before = cpu_seconds(clients[label])
             rounds[label].append(rate(function)[0])
+            cpu[label].append(cpu_seconds(clients[label]) - before)
     walls = {label: statistics.median(times) for label, times in rounds.items()}
+    cpus = {label: statistics.median(times) for label, times in cpu.items()}
     for label, (_, cores) in modes.items():
         per_run = walls[label] / len(samples)
         lines.append(f"  {label:<28} {len(samples) / walls[label]:9.0f} runs/s  ({len(samples)} runs, "
                      f"{len(batches(samples, None, cores, plan))} batches, median of {ROUNDS}; "
                      f"{per_run * cores / floor:.2f}x the floor per core)")
     share = walls["fast path, Dask 1 worker"] / walls["fast path, bare (no Dask)"] - 1
+    cpu_share = cpus["fast path, Dask 1 worker"] / cpus["fast path, bare (no Dask)"] - 1
     lines.append(f"  Dask's share: 1 worker against bare {100 * share:+.1f} % (goal <= 10 %: "
-                 f"{'met' if share <= 0.10 else 'NOT met'})")
+                 f"{'met' if share <= 0.10 else 'NOT met'}); in CPU time (the worker's and this process's, "
+                 f"which holds the scheduler and the nannies, against this process's bare; less hit by the "
+                 f"machine's other load) {100 * cpu_share:+.1f} %")
     lines += engines(model, fmu, floor, folder)
     general = load_spec(spec_file(folder, model, GENERAL_RUNS[model] // SCALE, fmu))
     general_samples = samples_of(general)
