@@ -1,7 +1,9 @@
 """Running cases: each in its own worker process, a few at a time, with a timeout.
 
 A worker simulates its case with fmpy (debug logging on, every message to the case's log
-file, together with anything the FMU prints on stdout/stderr), computes the metrics and
+file, together with anything the FMU prints on stdout/stderr; an open-loop FMI 2.0
+co-simulation case on cs_master.py, fmpy's calls without its per-step overhead, a closed loop
+on loop_master.py), computes the metrics and
 writes the case's CSV and plot. An FMU that aborts or hangs takes down only its worker; the
 parent turns that into a failed case with the log's tail.
 """
@@ -90,18 +92,25 @@ def _simulate_loop(case: Case, plant: Path, controller: Path, log) -> np.ndarray
 
 
 def _simulate(case: Case, unzipped: Path, log) -> np.ndarray:
-    from fmpy import simulate_fmu
+    from fmpy import read_model_description, simulate_fmu
     from ..inputs.signals import input_table
+    from .cs_master import applies, run_cs
     grid = case.scenario.grid
     logger = _fmu_logger(log)
-
+    table = input_table(case.scenario.inputs_of(case.model), grid)
+    outputs = list(case.scenario.tolerances)
+    description = read_model_description(str(unzipped), validate=True)  # as simulate_fmu reads it
+    # co-simulation: the harness's master makes fmpy's calls without its per-step overhead
+    # (cs_master.py), where it gives what simulate_fmu would
+    if case.fmu.interface == "CoSimulation" and applies(description, table, grid, outputs):
+        return run_cs(unzipped, description, grid, table, dict(case.scenario.start_values), outputs, logger)
     # Model Exchange: fmpy's CVode, tight enough for the co-simulation bounds; one sample per
     # communication point, as in co-simulation
     solver = ({"solver": "CVode", "relative_tolerance": MODEL_EXCHANGE_TOLERANCE, "record_events": False}
               if case.fmu.interface == "ModelExchange" else {})
     return simulate_fmu(str(unzipped), fmi_type=case.fmu.interface, start_time=grid.start, stop_time=grid.stop,
-                        output_interval=grid.step, input=input_table(case.scenario.inputs_of(case.model), grid),
-                        start_values=dict(case.scenario.start_values), output=list(case.scenario.tolerances),
+                        output_interval=grid.step, input=table, model_description=description,
+                        start_values=dict(case.scenario.start_values), output=outputs,
                         debug_logging=True, logger=logger, **solver)
 
 
@@ -141,7 +150,11 @@ def execute(case: Case, folder: Path, log) -> CaseResult:
     return outcome
 
 
-def _worker(case: Case, folder: Path, connection) -> None:
+def _worker(case: Case, folder: Path, connection, environment: dict[str, str]) -> None:
+    # the caller's environment as it is now: the server the worker forked from holds the one
+    # of its own start (a limit or the figure store set since would not reach the case)
+    os.environ.clear()
+    os.environ.update(environment)
     folder.mkdir(parents=True, exist_ok=True)
     log = open(folder / "fmu.log", "w", buffering=1)
     # the FMU's own prints and a C library's abort message land in the case log
@@ -222,7 +235,8 @@ def run_cases(cases: list[Case], report: Path, jobs: int = 2, timeout: float | N
 
 def _start(context, case, report, timeout) -> _Running:
     receive, send = context.Pipe(duplex=False)
-    process = context.Process(target=_worker, args=(case, report / case.slug, send), daemon=True)
+    process = context.Process(target=_worker, args=(case, report / case.slug, send, dict(os.environ)),
+                              daemon=True)
     sys.stdout.flush()
     sys.stderr.flush()
     process.start()
