@@ -10,8 +10,10 @@
 - Dask's share: the fast path on Dask with 1 worker against the same batches bare;
 - end to end, as a user runs it: `flexlink sweep SPEC --out DIR --workers 2` (start-up, FMU
   build, runs, outputs and report), split into the runs (the closing screen's time) and the
-  rest, with the peak memory of all its processes together (the sum of their resident sets,
-  sampled every 50 ms).
+  rest, with the peak memory of all its processes together (the sum of their proportional
+  set sizes, and of their resident sets, sampled every 50 ms: PeakMemory), against the floor
+  measured again just before and just after it (the machine is shared: the load of the
+  first measurement may have changed).
 
 Cases: the AMM pulse (5 s at 1 ms, default inertia model), 2000 Monte-Carlo runs of
 payload_mass (goal: within 1.5x of the floor over 2 cores); the SLFM pulse (3 s at 1 ms),
@@ -58,7 +60,7 @@ CASES = {  # model -> scenario, parameter, distribution, runs end to end, goal (
                       100_000, 3.0),
 }
 BARE_RUNS = {"flexlink_tlfm_amm": 150, "flexlink_slfm": 7000}  # fast path, bare and on Dask, a round
-ROUNDS = 3  # of each mode, the modes in turn: the median
+ROUNDS = 5  # of each mode, the modes in turn: the median
 GENERAL_RUNS = {"flexlink_tlfm_amm": 100, "flexlink_slfm": 300}      # the Python FMI loop
 FLOOR_RUNS = {"flexlink_tlfm_amm": 100, "flexlink_slfm": 2000}       # per pass of floor.c
 MILLION = 1_000_000
@@ -109,12 +111,15 @@ def rate(function) -> tuple[float, object]:
 
 
 class PeakMemory:
-    """The largest sum of resident set sizes of a process and its children, sampled every
-    50 ms; the list of children is taken once a second (walking every process of the
-    machine at each sample took a tenth of a core from the sweep it measures)."""
+    """The largest sums over a process and its children of their proportional set sizes (PSS:
+    a page that n processes share counts 1/n in each, so the sum is the memory they use
+    together) and of their resident set sizes (RSS: a shared page counts in every process;
+    workers forked from one server share its imported libraries), sampled every 50 ms; the
+    list of children is taken once a second (walking every process of the machine at each
+    sample took a tenth of a core from the sweep it measures)."""
 
     def __init__(self, pid: int):
-        self.root, self.peak, self._stop = psutil.Process(pid), 0, threading.Event()
+        self.root, self.peak, self.peak_rss, self._stop = psutil.Process(pid), 0, 0, threading.Event()
         self._thread = threading.Thread(target=self._sample, daemon=True)
         self._thread.start()
 
@@ -124,23 +129,26 @@ class PeakMemory:
             try:
                 if sample % 20 == 0:
                     processes = [self.root, *self.root.children(recursive=True)]
-                self.peak = max(self.peak, sum(p.memory_info().rss for p in processes if p.is_running()))
+                memory = [p.memory_full_info() for p in processes if p.is_running()]
+                self.peak = max(self.peak, sum(m.pss for m in memory))
+                self.peak_rss = max(self.peak_rss, sum(m.rss for m in memory))
             except psutil.Error:
                 processes = [self.root]
                 sample = -1  # a process ended: take the list again at the next sample
             sample += 1
             self._stop.wait(0.05)
 
-    def stop(self) -> int:
+    def stop(self) -> tuple[int, int]:
+        """The peaks of the PSS and of the RSS sums (bytes)."""
         self._stop.set()
         self._thread.join()
-        return self.peak
+        return self.peak, self.peak_rss
 
 
-def end_to_end(spec: Path, out: Path) -> tuple[float, float, int]:
+def end_to_end(spec: Path, out: Path) -> tuple[float, float, int, int]:
     """Wall time, the runs' part of it (the closing screen's time: from the end of the build
-    to the last row, start-up of the cluster included) and peak memory (bytes, every process)
-    of the CLI, as a user runs it."""
+    to the last row, start-up of the cluster included) and peak memory (bytes, every process:
+    PSS and RSS sums, PeakMemory) of the CLI, as a user runs it."""
     flexlink = Path(sys.executable).with_name("flexlink")
     start = time.perf_counter()
     process = subprocess.Popen([str(flexlink), "sweep", str(spec), "--out", str(out), "--workers", str(CORES)],
@@ -148,29 +156,47 @@ def end_to_end(spec: Path, out: Path) -> tuple[float, float, int]:
     memory = PeakMemory(process.pid)
     stdout, stderr = process.communicate()
     wall = time.perf_counter() - start
-    peak = memory.stop()
+    peak, peak_rss = memory.stop()
     if process.returncode != 0:
         raise RuntimeError(f"flexlink sweep failed ({process.returncode}): {stderr[-2000:]}")
     runs = float(re.search(r" in ([0-9.]+) s on ", stdout).group(1))
-    return wall, runs, peak
+    return wall, runs, peak, peak_rss
 
 
-def end_to_end_line(model: str, runs: int, floor: float, folder: Path, goal: float | None) -> str:
-    wall, running, peak = end_to_end(spec_file(folder, model, runs), folder / f"{model}_{runs}_out")
+def end_to_end_line(model: str, runs: int, fmu: Path, folder: Path, goal: float | None) -> str:
+    """The CLI end to end against the floor measured just before and just after it (their
+    mean: the machine is shared, and its load may change between the block of bench_model
+    and this sweep)."""
+    before = floor_run_seconds(model, fmu, folder)
+    wall, running, peak, peak_rss = end_to_end(spec_file(folder, model, runs), folder / f"{model}_{runs}_out")
+    after = floor_run_seconds(model, fmu, folder)
+    floor = (before + after) / 2
     floor_wall = (runs + 1) * floor / CORES
     verdict = f"goal {goal}x: {'met' if wall <= goal * floor_wall else 'NOT met'}; " if goal else ""
     return (f"  end to end, flexlink sweep --workers {CORES}, {runs} runs: {wall:.1f} s = {wall / floor_wall:.2f}x "
-            f"the floor over {CORES} cores ({floor_wall:.1f} s; {verdict}runs {running:.1f} s, the rest "
+            f"the floor over {CORES} cores ({floor_wall:.1f} s at {1e3 * floor:.3f} ms per run, the floor's mean just "
+            f"before and after: {1e3 * before:.3f} and {1e3 * after:.3f} ms; {verdict}runs {running:.1f} s, the rest "
             f"{wall - running:.1f} s: start-up, build, outputs and report); peak memory {peak / GIB:.2f} GiB "
-            f"(goal <= 2 GiB: {'met' if peak <= 2 * GIB else 'NOT met'})")
+            f"(PSS, all processes; goal <= 2 GiB: {'met' if peak <= 2 * GIB else 'NOT met'}; their RSS summed "
+            f"{peak_rss / GIB:.2f} GiB)")
+
+
+def _process_seconds() -> float:
+    return time.process_time()
+
+
+def cpu_seconds(client) -> float:
+    """CPU time (user and system) of this process and, with a client, of its workers."""
+    workers = sum(client.run(_process_seconds).values()) if client is not None else 0.0
+    return time.process_time() + workers
 
 
 def samples_of(spec):
     return [(NOMINAL, nominal_values(spec))] + [(run, tuple(row)) for run, row in enumerate(spec.samples.tolist())]
 
 
-def bench_model(model: str, folder: Path, one: Cluster, two: Cluster) -> tuple[list[str], float]:
-    """The lines of everything but the end-to-end runs, and the floor's cost of a run."""
+def bench_model(model: str, folder: Path, one: Cluster, two: Cluster) -> tuple[list[str], Path]:
+    """The lines of everything but the end-to-end runs, and the FMU they ran."""
     scenario, parameter, *_ = CASES[model]
     fmu = build_native_fmu(model, folder / "native", targets=["x86_64-linux"])  # as the sweep builds it
     floor = floor_run_seconds(model, fmu, folder)
@@ -181,34 +207,43 @@ def bench_model(model: str, folder: Path, one: Cluster, two: Cluster) -> tuple[l
     modes = {"fast path, bare (no Dask)": (lambda: run_in_process(plan, samples), 1),
              "fast path, Dask 1 worker": (lambda: run_on_dask(one.client, plan, samples, workers=1), 1),
              "fast path, Dask 2 workers": (lambda: run_on_dask(two.client, plan, samples, workers=2), 2)}
+    clients = {"fast path, bare (no Dask)": None, "fast path, Dask 1 worker": one.client,
+               "fast path, Dask 2 workers": two.client}
     rounds = {label: [] for label in modes}
+    cpu = {label: [] for label in modes}
     for _ in range(ROUNDS):  # the modes in turn, so that a change of the machine's load hits each
         for label, (function, _) in modes.items():
+            before = cpu_seconds(clients[label])
             rounds[label].append(rate(function)[0])
+            cpu[label].append(cpu_seconds(clients[label]) - before)
     walls = {label: statistics.median(times) for label, times in rounds.items()}
+    cpus = {label: statistics.median(times) for label, times in cpu.items()}
     for label, (_, cores) in modes.items():
         per_run = walls[label] / len(samples)
         lines.append(f"  {label:<28} {len(samples) / walls[label]:9.0f} runs/s  ({len(samples)} runs, "
                      f"{len(batches(samples, None, cores, plan))} batches, median of {ROUNDS}; "
                      f"{per_run * cores / floor:.2f}x the floor per core)")
     share = walls["fast path, Dask 1 worker"] / walls["fast path, bare (no Dask)"] - 1
+    cpu_share = cpus["fast path, Dask 1 worker"] / cpus["fast path, bare (no Dask)"] - 1
     lines.append(f"  Dask's share: 1 worker against bare {100 * share:+.1f} % (goal <= 10 %: "
-                 f"{'met' if share <= 0.10 else 'NOT met'})")
+                 f"{'met' if share <= 0.10 else 'NOT met'}); in CPU time (the worker's and this process's, "
+                 f"which holds the scheduler and the nannies, against this process's bare; less hit by the "
+                 f"machine's other load) {100 * cpu_share:+.1f} %")
     lines += engines(model, fmu, floor, folder)
     general = load_spec(spec_file(folder, model, GENERAL_RUNS[model] // SCALE, fmu))
     general_samples = samples_of(general)
     wall, _ = rate(lambda: run_in_process(plan_of(general, "general"), general_samples, 20))
     lines.append(f"  {'general path, bare':<28} {len(general_samples) / wall:9.0f} runs/s  "
                  f"({len(general_samples)} runs; {wall / len(general_samples) / floor:.1f}x the floor)")
-    return lines, floor
+    return lines, fmu
 
 
-def end_to_end_lines(model: str, floor: float, folder: Path) -> list[str]:
+def end_to_end_lines(model: str, fmu: Path, folder: Path) -> list[str]:
     """The sweeps as a user runs them (with no other cluster of the benchmark alive)."""
     _, _, _, runs, goal = CASES[model]
-    lines = [end_to_end_line(model, runs // SCALE, floor, folder, goal)]
+    lines = [end_to_end_line(model, runs // SCALE, fmu, folder, goal)]
     if model == "flexlink_slfm" and os.environ.get("FLEXLINK_BENCH_MILLION") == "1":
-        lines.append(end_to_end_line(model, MILLION // SCALE, floor, folder, None))
+        lines.append(end_to_end_line(model, MILLION // SCALE, fmu, folder, None))
     return lines
 
 
@@ -262,13 +297,13 @@ def main() -> None:
              f"{os.getloadavg()[0]:.1f} at the start"]
     with tempfile.TemporaryDirectory(prefix="flexlink_bench_sweep_") as tmp:
         folder = Path(tmp)
-        blocks, floors = {}, {}
+        blocks, fmus = {}, {}
         with Cluster(None, 1) as one, Cluster(None, 2) as two:
             for model in CASES:
-                blocks[model], floors[model] = bench_model(model, folder, one, two)
+                blocks[model], fmus[model] = bench_model(model, folder, one, two)
                 print("\n".join(blocks[model]), flush=True)
         for model, block in blocks.items():
-            ends = end_to_end_lines(model, floors[model], folder)
+            ends = end_to_end_lines(model, fmus[model], folder)
             print(f"{model}:\n" + "\n".join(ends), flush=True)
             lines += block + ends
     lines.append(f"load average at the end {os.getloadavg()[0]:.1f}")
