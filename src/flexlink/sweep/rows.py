@@ -49,6 +49,22 @@ class Rows:
     def __len__(self) -> int:
         return len(self.run)
 
+    # A batch's rows travel from a worker as one pickle: its kept trajectories stacked in one
+    # array (one buffer to copy and send) instead of a dict of small arrays (one pickled
+    # object and one frame of Dask's message each, about 200 in an SLFM batch). The values,
+    # their run numbers and their order are the same on arrival.
+    def __getstate__(self):
+        state = dict(self.__dict__)
+        runs = list(self.trajectories)
+        state["trajectories"] = (np.array(runs, dtype=np.int64),
+                                 np.stack([self.trajectories[r] for r in runs]) if runs else None)
+        return state
+
+    def __setstate__(self, state):
+        runs, stacked = state.pop("trajectories")
+        self.__dict__.update(state)
+        self.trajectories = dict(zip(runs.tolist(), stacked)) if len(runs) else {}
+
 
 METRIC_CHUNK = 32  # runs whose metrics are computed together: their outputs stay in the CPU's cache
 
