@@ -7,7 +7,8 @@
 - the fast path bare (the sweep's batches in this process, no Dask), on Dask with 1 and with
   2 workers (each the median of ROUNDS rounds, the three modes in turn), and the general
   path bare (the Python FMI loop, a shorter sweep);
-- Dask's share: the fast path on Dask with 1 worker against the same batches bare;
+- Dask's share: the fast path on Dask with 1 worker against the same batches bare (a slice
+  of the end-to-end sweep: its first runs, keeping the trajectories that sweep keeps);
 - end to end, as a user runs it: `flexlink sweep SPEC --out DIR --workers 2` (start-up, FMU
   build, runs, outputs and report), split into the runs (the closing screen's time) and the
   rest, with the peak memory of all its processes together (the sum of their proportional
@@ -32,6 +33,7 @@ import sys
 import tempfile
 import threading
 import time
+from dataclasses import replace
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -49,6 +51,7 @@ from flexlink.harness.scenario import load_scenario  # noqa: E402
 from flexlink.paths import HARNESS  # noqa: E402
 from flexlink.sweep import NOMINAL, nominal_values, plan_of  # noqa: E402
 from flexlink.sweep.cluster import Cluster, batches, run_in_process, run_on_dask  # noqa: E402
+from flexlink.sweep.rows import kept_runs  # noqa: E402
 from flexlink.sweep.spec import load_spec  # noqa: E402
 
 SCALE = int(os.environ.get("FLEXLINK_BENCH_SCALE", "1"))
@@ -203,7 +206,10 @@ def bench_model(model: str, folder: Path, one: Cluster, two: Cluster) -> tuple[l
     lines = [f"{model}: {scenario}, runs of {parameter}; floor (bench/floor.c, C, FMI 2.0): "
              f"{1e3 * floor:.3f} ms per run, {1 / floor:.0f} runs/s per core"]
     bare = load_spec(spec_file(folder, model, BARE_RUNS[model] // SCALE, fmu))
-    plan, samples = plan_of(bare), samples_of(bare)
+    # a slice of the end-to-end sweep: its first runs, with the trajectories it keeps for the
+    # envelopes (rows.kept_runs of its run count: 2000 of 100 000 SLFM runs, 2 %), not those of
+    # a sweep of the slice's length (2000 of 7000, 29 %, each sent from the worker to the client)
+    plan, samples = replace(plan_of(bare), kept_runs=kept_runs(CASES[model][3] // SCALE) | {NOMINAL}), samples_of(bare)
     modes = {"fast path, bare (no Dask)": (lambda: run_in_process(plan, samples), 1),
              "fast path, Dask 1 worker": (lambda: run_on_dask(one.client, plan, samples, workers=1), 1),
              "fast path, Dask 2 workers": (lambda: run_on_dask(two.client, plan, samples, workers=2), 2)}

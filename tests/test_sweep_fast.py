@@ -106,6 +106,46 @@ def test_a_few_runs_of_each_path_are_the_same_bits(tmp_path, native_fmus):
     assert "B(q) at the last accepted state is near-singular" in fast.table["error"][1]
 
 
+def test_a_batch_of_several_chunks_gives_the_same_bits_and_survives_pickling(tmp_path, native_fmus, monkeypatch):
+    """A batch larger than a chunk (batch.chunk_runs, here made two runs of the AMM's
+    outputs) is run a chunk at a time: its rows are those of the general path one run per
+    batch, in the order given, the failing run included; and a batch's Rows, as pickled
+    between a worker and the client (its kept trajectories stacked in one array), arrive
+    with the same values, run numbers, shapes and order."""
+    import pickle
+    from flexlink.sweep import NOMINAL, nominal_values
+    from flexlink.sweep import batch as sweep_batch
+    spec = spec_of(tmp_path, native_fmus["flexlink_tlfm_amm"], "flexlink_tlfm_amm", 0,
+                   values=[0.1, 50.0, 0.09, 0.12, 0.11])
+    plan = plan_of(spec, "fast")
+    run_bytes = 8 * len(plan.output_refs) * (plan.steps + 1)
+    monkeypatch.setattr(sweep_batch, "MAX_CHUNK_BYTES", 2 * run_bytes + 7)
+    assert sweep_batch.chunk_runs(plan) == 2
+    samples = [(NOMINAL, nominal_values(spec))] + [(run, tuple(row)) for run, row in enumerate(spec.samples.tolist())]
+    chunked = sweep_batch.run_batch(plan, samples)
+    assert chunked.run.tolist() == [NOMINAL, 0, 1, 2, 3, 4]
+    assert chunked.status == ["ok", "ok", "failed", "ok", "ok", "ok"]
+    general = plan_of(spec, "general")
+    alone = [sweep_batch.run_batch(general, [sample]) for sample in samples]
+    assert chunked.error == [a.error[0] for a in alone]
+    np.testing.assert_array_equal(chunked.stopped_at, [a.stopped_at[0] for a in alone])
+    np.testing.assert_array_equal(chunked.metrics, np.concatenate([a.metrics for a in alone]))
+    assert list(chunked.trajectories) == [run for run, _ in samples]
+    for a in alone:
+        np.testing.assert_array_equal(chunked.trajectories[a.run[0]], a.trajectories[a.run[0]])
+    sent = pickle.loads(pickle.dumps(chunked, protocol=5))
+    assert sent.run.tolist() == chunked.run.tolist() and sent.status == chunked.status
+    assert sent.error == chunked.error
+    np.testing.assert_array_equal(sent.metrics, chunked.metrics)
+    assert list(sent.trajectories) == list(chunked.trajectories)
+    for run, trajectory in chunked.trajectories.items():
+        assert sent.trajectories[run].shape == trajectory.shape
+        np.testing.assert_array_equal(sent.trajectories[run], trajectory)
+    empty = pickle.loads(pickle.dumps(sweep_rows.Rows(chunked.run[:0], [], [], chunked.stopped_at[:0],
+                                                        chunked.metrics[:0])))
+    assert empty.trajectories == {} and len(empty) == 0
+
+
 def test_sweeps_of_one_fmu_in_one_process_each_use_their_own_plan(tmp_path, native_fmus):
     """The loaded FMU is kept per process; a later sweep of it with other parameters (two,
     then one) still runs its own plan, as the general path does."""

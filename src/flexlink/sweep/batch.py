@@ -23,7 +23,7 @@ import numpy as np
 
 from ..fmilog import point_proxy_at
 from ..inputs.fmu_archive import extract_fmu
-from .rows import Rows, batch_rows
+from .rows import Rows, batch_rows, concatenated
 
 STATUS_NAMES = {1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
 LOG_KEEP = 20  # FMU messages kept per failed run
@@ -181,8 +181,20 @@ class Instance:
         return f": {_messages[-1].strip()}" if _messages else ""
 
 
+MAX_CHUNK_BYTES = 64 * 2**20  # a chunk's outputs (runs x outputs x points), held at once
+
+
+def chunk_runs(plan: RunPlan) -> int:
+    """The runs of a chunk: as many as have outputs of at most MAX_CHUNK_BYTES."""
+    return max(1, MAX_CHUNK_BYTES // (8 * len(plan.output_refs) * (plan.steps + 1)))
+
+
 def run_batch(plan: RunPlan, samples: list[tuple[int, tuple[float, ...]]]) -> Rows:
-    """One row per sample, in the order given. Never raises for a run's own failure."""
+    """One row per sample, in the order given, computed a chunk (chunk_runs) at a time, so
+    that a batch of any size holds one chunk's outputs. Never raises for a run's own failure."""
+    chunk = chunk_runs(plan)
+    if len(samples) > chunk:
+        return concatenated([run_batch(plan, samples[i:i + chunk]) for i in range(0, len(samples), chunk)])
     if plan.runner is not None:
         from .fast import runner_for
         runner = runner_for(plan, unpacked(plan))

@@ -17,7 +17,7 @@ import uuid
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager, nullcontext, suppress
 
-from .batch import RunPlan, run_batch
+from .batch import RunPlan, chunk_runs, run_batch
 from .loop_batch import LoopPlan, run_loop_batch
 from .rows import Rows, failed_rows
 
@@ -26,7 +26,10 @@ MAX_FAST_BATCH_SECONDS = 2.0   # the fast path's batches: at most about this lon
 MIN_FAST_BATCH_SECONDS = 0.05  # and at least this long: a task costs Dask some milliseconds
 STEP_SECONDS = 1e-6  # an upper bound of a native doStep with set and get (bench_sweep.py)
 BATCHES_PER_WORKER = 4   # of what is left: enough tasks for an even spread, few enough to keep overhead low
-MAX_BATCH_BYTES = 64 * 2**20   # a batch's outputs (runs x outputs x points) held at once
+# one worker's fast-path tasks: this many of the largest batches each (run_batch computes them a
+# chunk at a time, so memory stays that of one): a task costs Dask some ms of CPU in the worker
+# and the client, 6 % of an SLFM batch of 666 runs (0.2-0.3 s) on this machine, 1 % of four
+ONE_WORKER_BATCHES = 4
 
 
 def run_any_batch(plan, samples: list) -> Rows:
@@ -41,10 +44,11 @@ def batches(samples: list, size: int | None = None, workers: int = 1, plan=None)
     workers each batch about a quarter of each worker's share of the runs still to go, within
     the bounds of batch_bounds, so that the batches shrink towards the end and the workers
     finish together; for one worker (or none) the largest, as it has no one to wait for (the
-    fewer tasks, the less of Dask's cost per task)."""
+    fewer tasks, the less of Dask's cost per task), and on the fast path ONE_WORKER_BATCHES
+    of them in one task."""
     smallest, largest = batch_bounds(plan)
     if workers <= 1 and not size:
-        size = largest
+        size = largest * (ONE_WORKER_BATCHES if getattr(plan, "runner", None) is not None else 1)
     if size:
         return [samples[i:i + size] for i in range(0, len(samples), size)]
     result, first = [], 0
@@ -59,13 +63,12 @@ def batches(samples: list, size: int | None = None, workers: int = 1, plan=None)
 def batch_bounds(plan=None) -> tuple[int, int]:
     """The smallest and largest default batch (runs): at most MAX_BATCH on the general path;
     on the fast path as many runs as take MIN_ to MAX_FAST_BATCH_SECONDS at STEP_SECONDS a
-    step (a per-task cost of some milliseconds is then negligible), with outputs that fit in
-    MAX_BATCH_BYTES."""
+    step (a per-task cost of some milliseconds is then negligible), and at most one chunk
+    (batch.chunk_runs: outputs of at most 64 MB)."""
     if plan is None or getattr(plan, "runner", None) is None:
         return 1, MAX_BATCH
-    run_bytes = 8 * len(plan.output_refs) * (plan.steps + 1)
     run_seconds = STEP_SECONDS * max(1, plan.steps)
-    largest = max(1, min(MAX_BATCH_BYTES // run_bytes, int(MAX_FAST_BATCH_SECONDS / run_seconds)))
+    largest = max(1, min(chunk_runs(plan), int(MAX_FAST_BATCH_SECONDS / run_seconds)))
     return min(largest, max(1, int(MIN_FAST_BATCH_SECONDS / run_seconds))), largest
 
 

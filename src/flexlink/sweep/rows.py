@@ -115,6 +115,16 @@ def failed_rows(plan, run: int, message: str, time: float) -> Rows:
                 {run: np.full(shape, math.nan)} if run in plan.kept_runs else {})
 
 
+def concatenated(parts: list[Rows]) -> Rows:
+    """One Rows of many, in their order."""
+    trajectories = {}
+    for part in parts:
+        trajectories.update(part.trajectories)
+    return Rows(np.concatenate([p.run for p in parts]), [s for p in parts for s in p.status],
+                [e for p in parts for e in p.error], np.concatenate([p.stopped_at for p in parts]),
+                np.concatenate([p.metrics for p in parts]), trajectories)
+
+
 def joined(parts: list[Rows]) -> Rows:
     """One Rows of many, ordered by run number."""
     if not parts:
