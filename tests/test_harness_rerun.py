@@ -4,9 +4,11 @@ beside a case that produced none; a run into another report folder copies the fi
 figure store."""
 from __future__ import annotations
 
+import os
+
 import pytest
 
-from flexlink.harness.figure_cache import STORE_VARIABLE, key_file
+from flexlink.harness.figure_cache import KEPT_VERSIONS, STORE_VARIABLE, key_file
 from harness_support import HARNESS, copy_case, run_cli
 
 PULSE = HARNESS / "slfm_pulse"
@@ -70,10 +72,13 @@ def test_a_case_without_a_result_keeps_no_earlier_plot_or_result(validate):
 @pytest.mark.slow  # validation runs
 def test_another_report_folder_copies_the_stores_files(native_fmus, tmp_path, capsys, monkeypatch):
     """The stored plot is replaced by a marker: a run into a new folder shows the marker
-    (copied, not drawn), a changed scenario draws its own; a new store drops the folders of
-    other code versions."""
+    (copied, not drawn), a changed scenario draws its own; a new code version drops the
+    files of the versions begun longest ago."""
     store = tmp_path / "store"
-    (store / "0123456789abcdef" / "some-key").mkdir(parents=True)  # another version's files
+    older = [f"{n:016x}" for n in range(KEPT_VERSIONS)]  # other versions' folders, oldest first
+    for age, version in enumerate(reversed(older)):
+        (store / version / "some-key").mkdir(parents=True)
+        os.utime(store / version, (1e9 - age, 1e9 - age))
     monkeypatch.setenv(STORE_VARIABLE, str(store))
 
     def validate(report, scenario=PULSE):
@@ -85,7 +90,7 @@ def test_another_report_folder_copies_the_stores_files(native_fmus, tmp_path, ca
 
     first = validate("first")
     (stored,) = store.glob("*/*/plot.png")
-    assert [p.name for p in store.iterdir()] == [stored.parents[1].name]  # the other version is gone
+    assert sorted(p.name for p in store.iterdir()) == sorted(older[1:] + [stored.parents[1].name])
     assert stored.read_bytes() == (first / "plot.png").read_bytes()
     stored.write_bytes(b"marker")
     assert (validate("second") / "plot.png").read_bytes() == b"marker"

@@ -36,6 +36,7 @@ def holds_plots(report) -> bool:
 
 
 STORE_VARIABLE = "FLEXLINK_FIGURE_STORE"
+KEPT_VERSIONS = 4
 
 
 def key_file(path: Path) -> Path:
@@ -91,6 +92,13 @@ def _store_entry(path: Path, key: str) -> Path | None:
     return Path(store) / _code_digest().hex()[:16] / key / path.name if store else None
 
 
+def _begun(folder: Path) -> float:
+    try:
+        return folder.stat().st_mtime
+    except FileNotFoundError:  # removed by another process meanwhile
+        return 0.0
+
+
 def fetch(path: Path, key: str) -> bool:
     """Copy the file made from `key` out of the store; False when the store holds none."""
     entry = _store_entry(path, key)
@@ -103,13 +111,15 @@ def fetch(path: Path, key: str) -> bool:
 def store(path: Path, key: str) -> None:
     """Keep a copy of the file just written under its key (a whole file or none: several
     processes may store the same key at once). The first file of a new code version removes
-    the files of every other version."""
+    the files of every other version but the KEPT_VERSIONS - 1 most recently begun (other
+    clones at other commits may share the store)."""
     entry = _store_entry(path, key)
     if entry is None or entry.is_file():
         return
     version = entry.parents[1]
     if not version.is_dir():
-        for other in version.parent.glob("*"):
+        others = sorted(version.parent.glob("*"), key=_begun, reverse=True)
+        for other in others[KEPT_VERSIONS - 1:]:
             shutil.rmtree(other, ignore_errors=True)
     entry.parent.mkdir(parents=True, exist_ok=True)
     partial = entry.with_name(f".{entry.name}.{os.getpid()}")
