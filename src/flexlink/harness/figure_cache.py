@@ -102,9 +102,12 @@ def _begun(folder: Path) -> float:
 def fetch(path: Path, key: str) -> bool:
     """Copy the file made from `key` out of the store; False when the store holds none."""
     entry = _store_entry(path, key)
-    if entry is None or not entry.is_file():
+    if entry is None:
         return False
-    shutil.copyfile(entry, path)
+    try:
+        shutil.copyfile(entry, path)
+    except FileNotFoundError:  # none stored, or another version's process just removed it
+        return False
     return True
 
 
@@ -121,7 +124,10 @@ def store(path: Path, key: str) -> None:
         others = sorted(version.parent.glob("*"), key=_begun, reverse=True)
         for other in others[KEPT_VERSIONS - 1:]:
             shutil.rmtree(other, ignore_errors=True)
-    entry.parent.mkdir(parents=True, exist_ok=True)
     partial = entry.with_name(f".{entry.name}.{os.getpid()}")
-    shutil.copyfile(path, partial)
-    os.replace(partial, entry)
+    try:
+        entry.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(path, partial)
+        os.replace(partial, entry)
+    except OSError:  # a full disk, or the folder removed meanwhile: the report has its file
+        partial.unlink(missing_ok=True)
