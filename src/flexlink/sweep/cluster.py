@@ -28,7 +28,8 @@ STEP_SECONDS = 1e-6  # an upper bound of a native doStep with set and get (bench
 BATCHES_PER_WORKER = 4   # of what is left: enough tasks for an even spread, few enough to keep overhead low
 # one worker's fast-path tasks: this many of the largest batches each (run_batch computes them a
 # chunk at a time, so memory stays that of one): a task costs Dask some ms of CPU in the worker
-# and the client, 6 % of an SLFM batch of 666 runs (0.2-0.3 s) on this machine, 1 % of four
+# and the client (measured, SLFM 7001 runs: Dask's own threads 3.7 % of the batches' CPU in
+# tasks of 666 runs, 2.7 % in tasks of 2664; docs/sweeps.md)
 ONE_WORKER_BATCHES = 4
 
 
