@@ -29,10 +29,11 @@ os.environ.setdefault(STORE_VARIABLE, str(cache_home() / "figure-store"))
 # The test files that take longest under `make test` (its --durations), longest first; the
 # Makefile keeps this order (--no-loadscope-reorder) so that no long file starts last and
 # leaves the other worker idle. Any other file follows in pytest's order.
-LONGEST_FIRST = ["test_sweep_fast.py", "test_wheel.py", "test_closed_loop.py", "test_pythonfmu_exit.py",
-                 "test_harness_run.py", "test_docs.py", "test_fuzz_native.py", "test_amm_validity.py",
-                 "test_loop_sweep.py", "test_user_pages.py", "test_sweep.py", "test_amm_model.py",
-                 "test_model_exchange.py", "test_platforms.py", "test_native_build.py"]
+LONGEST_FIRST = ["test_sweep_fast.py", "test_docs.py", "test_closed_loop.py", "test_pythonfmu_exit.py",
+                 "test_wheel.py", "test_harness_run.py", "test_harness_rerun.py", "test_amm_model.py",
+                 "test_harness_profiles.py", "test_fuzz_native.py", "test_model_exchange.py", "test_native_build.py",
+                 "test_amm_validity.py", "test_loop_sweep.py", "test_sweep.py", "test_user_pages.py",
+                 "test_harness_isolation.py", "test_platforms.py"]
 
 
 def pytest_collection_modifyitems(items):
