@@ -34,7 +34,6 @@ against a sympy Lagrangian).
 from __future__ import annotations
 
 import math
-from operator import mul
 
 import numpy as np
 
@@ -100,19 +99,9 @@ class UntruncatedDynamics(Coordinates):
         self.b_rot = (p["hub1_inertia"] * np.outer(e1, e1) + p["hub2_inertia"] * np.outer(g2, g2)
                       + p["payload_inertia"] * np.outer(gp, gp))
         self.a1_list, self.b1_list = self.a1.tolist(), self.b1.tolist()
-        # B_rot in the leading block of the (n + 1)-square product of _gram
-        self.b_rot_padded = np.zeros((n + 1, n + 1))
-        self.b_rot_padded[:n, :n] = self.b_rot
-        self.stiffness_list, self.damping_list = self.stiffness.tolist(), self.damping.tolist()
-        self._nan = [math.nan] * (2 * n)
 
     def velocity_basis(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(Q, A): the velocity columns and the acceleration at q_ddot = 0 over the rows."""
-        columns = self._columns(y)
-        return columns[:, :self.n], columns[:, self.n]
-
-    def _columns(self, y: np.ndarray) -> np.ndarray:
-        """(Q, A) side by side, one row of n + 1 entries per row of Q.
+        """(Q, A): the velocity columns and the acceleration at q_ddot = 0 over the rows.
 
         Written in plain Python floats, row by row: at this size that is several times
         faster than numpy slicing."""
@@ -136,7 +125,7 @@ class UntruncatedDynamics(Coordinates):
         zeros = [0.0] * n
         th1_2, sum_2 = th1_dot * th1_dot, th_sum * th_sum
         # link 1: basis x, then its modes
-        rows = [zeros.copy(), [1.0] + zeros[1:]]
+        rows = [zeros, [1.0] + zeros[1:]]
         acc = [-th1_2, 0.0]
         for i in range(n1):
             x_row, y_row = zeros.copy(), zeros.copy()
@@ -157,20 +146,12 @@ class UntruncatedDynamics(Coordinates):
                 rows.append(row)
                 acc.append(-d2[i] * (sum_2 * m2[k] + 2.0 * e_dot * th_sum * r2[k])
                            - 2.0 * d2_dot[i] * (th_sum * m1[k] + e_dot * r1[k]))
-        flat = []  # one flat list: numpy reads it several times faster than nested rows
-        for row, value in zip(rows, acc):
-            flat += row
-            flat.append(value)
-        return np.array(flat).reshape(len(rows), n + 1)
+        return np.array(rows), np.array(acc)
 
     def _inertia_and_h(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        gram = self._gram(y)
-        return gram[:self.n, :self.n], gram[:self.n, self.n]
-
-    def _gram(self, y: np.ndarray) -> np.ndarray:
-        """[B h; h^T .]: (Q, A)^T (G x I2) (Q, A) + B_rot, B and h from one pair of products."""
-        columns = self._columns(y)
-        return columns.T @ (self.weights @ columns) + self.b_rot_padded
+        big_q, acc = self.velocity_basis(y)
+        weighted = self.weights @ big_q
+        return big_q.T @ weighted + self.b_rot, weighted.T @ acc
 
     def inertia(self, q: np.ndarray) -> np.ndarray:
         """B(q) of the untruncated kinetic energy."""
@@ -184,21 +165,23 @@ class UntruncatedDynamics(Coordinates):
         """y' for y = (q, q_dot); generalized_force = (tau1, tau2, 0, ...)."""
         return np.asarray(self.derivative(np.asarray(y, dtype=float), generalized_force))
 
-    def derivative(self, y: np.ndarray, generalized_force) -> list[float]:
+    def derivative(self, y: np.ndarray, generalized_force) -> np.ndarray:
         n = self.n
-        yl = y.tolist()
-        if not math.isfinite(sum(yl)):  # a diverged trial: let the integrator reject it
-            return self._nan
-        gram = self._gram(y).tolist()
-        # tau - h - (K delta + D delta_dot), in plain Python floats
-        elastic = [0.0, 0.0] + [k * d + c * v for k, c, d, v in
-                                zip(self.stiffness_list, self.damping_list, yl[2:n], yl[n + 2:])]
-        force = [f - row[n] - el for f, row, el in zip(generalized_force, gram, elastic)]
-        if not math.isfinite(sum(force) + sum(sum(row[:n]) for row in gram[:n])):
-            return self._nan  # overflowing forces or B: a non-finite trial
-        # positive definite in exact arithmetic; only rounding at a huge deflection or an
-        # overflowing state fails the factorisation
-        return yl[n:] + cholesky_solve_rows(gram, force, n)
+        if not math.isfinite(float(y.sum())):  # a diverged trial: let the integrator reject it
+            return np.full(2 * n, math.nan)
+        b, h = self._inertia_and_h(y)
+        force = np.asarray(generalized_force, dtype=float) - h
+        force[2:] -= self.stiffness * y[2:n] + self.damping * y[n + 2:]
+        if not math.isfinite(float(force.sum() + b.sum())):  # overflowing forces: a
+            return np.full(2 * n, math.nan)                  # non-finite trial
+        try:
+            np.linalg.cholesky(b)
+        except np.linalg.LinAlgError:
+            # positive definite in exact arithmetic; only rounding at a huge deflection or
+            # an overflowing state gets here
+            raise MassMatrixError("the inertia matrix B(q) is not positive definite there "
+                                  "(rounding)") from None
+        return y[n:].tolist() + np.linalg.solve(b, force).tolist()
 
     def energy(self, y: np.ndarray) -> float:
         """T + U of the untruncated model (what the equations conserve without damping)."""
@@ -214,33 +197,3 @@ class UntruncatedDynamics(Coordinates):
             energy = 0.5 * float(q_dot @ b @ q_dot) + 0.5 * float(self.stiffness @ delta**2)
         return (float(self.a1 @ y[self.flex1]), float(self.b1 @ y[self.flex1]),
                 float(self.link2.tip_value @ y[self.flex2]), energy)
-
-
-_NOT_POSITIVE = "the inertia matrix B(q) is not positive definite there (rounding)"
-
-
-def cholesky_solve_rows(a: list[list[float]], r: list[float], n: int) -> list[float]:
-    """Solve A x = r for the symmetric positive definite n x n leading block of the rows `a`
-    (lower triangle read) by Cholesky factorisation A = L L^T and two substitutions, in plain
-    Python floats (the inner products by map over the rows): at n = 4-8 faster than
-    numpy.linalg's cholesky and solve, whose per-call overhead dominates. Raises
-    MassMatrixError when a pivot is not positive."""
-    lower: list[list[float]] = []
-    inverse: list[float] = []   # 1 / L_ii
-    y: list[float] = []
-    for i in range(n):
-        row_a = a[i]
-        row: list[float] = []
-        for j in range(i):  # zip-like: map stops at the shorter row (j entries)
-            row.append((row_a[j] - sum(map(mul, row, lower[j]))) * inverse[j])
-        pivot = row_a[i] - sum(map(mul, row, row))
-        if not pivot > 0.0:
-            raise MassMatrixError(_NOT_POSITIVE)
-        inverse.append(1.0 / math.sqrt(pivot))
-        lower.append(row)
-        y.append((r[i] - sum(map(mul, row, y))) * inverse[i])
-    x: list[float] = []  # x[i:], built from the last unknown up
-    for i in range(n - 1, -1, -1):
-        column = [lower[k][i] for k in range(i + 1, n)]
-        x.insert(0, (y[i] - sum(map(mul, column, x))) * inverse[i])
-    return x
