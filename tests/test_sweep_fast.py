@@ -256,16 +256,25 @@ def test_a_stopped_sweep_keeps_its_rows_and_resume_runs_only_the_rest(tmp_path, 
 
 
 @pytest.mark.slow
-def test_cli_killed_mid_sweep_then_resumed_gives_every_row_once(tmp_path, native_fmus):
+def test_cli_killed_mid_sweep_then_resumed_gives_every_row_once(tmp_path, native_fmus, capsys, monkeypatch):
+    """The CLI and its Dask workers killed once 10 parts (200 of the 1000 runs) are on disk:
+    the 40 parts still to come are a second of the worker's time, which the poll (every
+    0.05 s) cannot miss. A resume of another spec into that folder is refused (the CLI's
+    exit status and message, here in process: what a second interpreter would add is its
+    start-up); the resume of the same spec gives every row once, equal to an uninterrupted
+    run's."""
     import subprocess
     import sys
     import time
     import pandas
     from flexlink.sweep.stream import PARTS
-    spec = spec_of(tmp_path, native_fmus["flexlink_slfm"], "flexlink_slfm", 3000)
+    from harness_support import run_cli
+    from flexlink.sweep_server import THREAD_VARIABLES
+    runs = 1000
+    spec = spec_of(tmp_path, native_fmus["flexlink_slfm"], "flexlink_slfm", runs)
     out = tmp_path / "out"
     flexlink = [str(Path(sys.executable).with_name("flexlink")), "sweep"]
-    options = ["--out", str(out), "--workers", "1", "--batch-size", "50"]
+    options = ["--out", str(out), "--workers", "1", "--batch-size", "20"]
     process = subprocess.Popen(flexlink + [str(spec.path)] + options, start_new_session=True,
                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 300
@@ -274,14 +283,16 @@ def test_cli_killed_mid_sweep_then_resumed_gives_every_row_once(tmp_path, native
     os.killpg(process.pid, signal.SIGKILL)  # the CLI and its Dask workers
     process.wait()
     kept = pandas.read_parquet(out / PARTS)
-    assert 0 < len(kept) < 3001 and kept["run"].is_unique and not (out / "samples.parquet").exists()
+    assert 0 < len(kept) < runs + 1 and kept["run"].is_unique and not (out / "samples.parquet").exists()
     other = spec.path.with_name("other.toml")
     other.write_text(spec.path.read_text().replace("seed = 5", "seed = 6"))
-    refused = subprocess.run(flexlink + [str(other)] + options + ["--resume"], capture_output=True, text=True)
-    assert refused.returncode == 2 and "holds the rows of another sweep" in refused.stderr
+    for name in THREAD_VARIABLES:  # the CLI's sweep sets them for its workers: this process keeps its own
+        monkeypatch.setenv(name, os.environ.get(name, "1"))
+    code, _, err = run_cli(capsys, "sweep", other, *options, "--resume")
+    assert code == 2 and "holds the rows of another sweep" in err
     subprocess.run(flexlink + [str(spec.path)] + options + ["--resume"], check=True, capture_output=True)
     table = pandas.read_parquet(out / "samples.parquet")
-    assert table["run"].tolist() == list(range(3000)) and not (out / PARTS).exists()
+    assert table["run"].tolist() == list(range(runs)) and not (out / PARTS).exists()
     here = execute(spec, in_process=True).table
     for column in here.columns:
         np.testing.assert_array_equal(table[column].to_numpy(), here[column].to_numpy(), err_msg=column)
