@@ -50,8 +50,9 @@ EULER_STEP = 1e-4  # s; fmpy's Euler takes one step per output interval
 RECURSION_BOUND = 1e-9
 # The recursion is checked step by step, so a run needs every kind of step, not the whole
 # scenario: the first 1.6 s hold each input edge of both shapes (the doublet's rise, reversal
-# and fall, the square's first three reversals) and the free motion after them.
-EULER_STOP = 1.6  # s
+# and fall, the square's first three reversals) and the free motion after them. The same
+# holds for the C host's RK4 (below), stepped under valgrind at 2-3 ms a step.
+RECURSION_STOP = 1.6  # s
 
 
 def held_inputs(scenario, model, times) -> np.ndarray:
@@ -105,7 +106,7 @@ def test_euler_is_the_euler_recursion_of_the_python_model(model, name, native_fm
     outputs = [v.name for v in MODELS[model].interface.outputs]
     result = simulate_fmu(str(native_fmus[model]), fmi_type="ModelExchange", solver="Euler",
                           step_size=EULER_STEP, output_interval=EULER_STEP, record_events=False,
-                          input=input_table(scenario, model), output=outputs, stop_time=EULER_STOP)
+                          input=input_table(scenario, model), output=outputs, stop_time=RECURSION_STOP)
     assert_same_recursion({n: result[n] for n in outputs}, python_solution(model, scenario, result["time"], euler))
 
 
@@ -132,7 +133,10 @@ def test_host_rk4_is_the_rk4_recursion_of_the_python_model(model, host, unpacked
     """RK4 at a fixed step is not exact (the decoupled elbow has a 521 1/s eigenvalue), so
     the host's result is held against the same RK4 recursion in Python."""
     scenario = me_scenario(model, unpacked)
+    scenario.steps = round(RECURSION_STOP / scenario.step)  # the pulse's edges and free motion after them
+    scenario.events = [event for event in scenario.events if event[0] < scenario.steps]
     times, outputs = host_table(run_host(host, scenario, "me", tmp_path), model)
+    assert times[-1] == pytest.approx(RECURSION_STOP, abs=1e-12)
     pulse, _ = case(f"{CATALOG[model].case_prefix}_pulse", model)
     assert_same_recursion(outputs, python_solution(model, pulse, times, rk4))
 
