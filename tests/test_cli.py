@@ -30,17 +30,6 @@ def test_unknown_model_lists_the_valid_names(tmp_path, capsys):
 
 
 @pytest.mark.slow  # compiles for every target
-def test_a_native_identifier_builds_just_that_fmu(tmp_path, capsys, native_fmus):
-    """A real build: also the test cache's check (tests/fmu_cache.py) that a fresh native
-    build is the cached FMU byte for byte (the builds are reproducible)."""
-    code, out, _ = run_cli(capsys, "build", "--model", "flexlink_slfm_native", "--out", tmp_path)
-    assert code == 0
-    assert sorted(p.relative_to(tmp_path).as_posix() for p in tmp_path.rglob("*.fmu")) \
-        == ["native/flexlink_slfm_native.fmu"]
-    assert (tmp_path / "native" / "flexlink_slfm_native.fmu").read_bytes() == native_fmus["flexlink_slfm"].read_bytes()
-
-
-@pytest.mark.slow  # compiles for every target
 def test_a_failing_compiler_shows_its_messages(tmp_path, capsys, monkeypatch):
     models = tmp_path / "models"
     shutil.copytree(flexlink.build.native.MODELS_DIR, models)

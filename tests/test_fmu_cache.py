@@ -1,6 +1,6 @@
 """The test cache (tests/fmu_cache.py) holds what a build of the current sources gives: one
 FMU of each kind and the C host, built for real, equal the cached ones (the native FMI 2.0
-FMU: test_cli.py's `flexlink build --model flexlink_slfm_native`). This also proves the
+FMU: test_wheel.py's `flexlink build --model flexlink_slfm_native ...` of the installed package). This also proves the
 builds reproducible (same sources, same bytes), and that the cache's digest covers what the
 builders read. Also: the test modules share fixtures and helpers only through conftest.py and
 support modules."""

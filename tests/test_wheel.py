@@ -105,7 +105,10 @@ def test_installed_wheel_finds_every_kind_of_data_outside_the_checkout(tmp_path,
     run([flexlink, "build", "--out", "X", *(f"--model={m}" for m in ONE_OF_EACH_KIND)], work, env)
     built = sorted(p.relative_to(work / "X").as_posix() for p in (work / "X").rglob("*.fmu"))
     assert built == [f"fmi3/{MODEL}_native.fmu", f"native/{MODEL}_native.fmu", f"python/{MODEL}.fmu"]
-    # the same sources as the checkout's: the same FMUs (pythonfmu stamps its entries with the time)
+    # the same sources as the checkout's: the same FMUs (pythonfmu stamps its entries with the time);
+    # the native one byte for byte, which is also the test cache's check that a fresh native build
+    # is the cached FMU (tests/fmu_cache.py: the builds are reproducible), and --model built just
+    # the FMUs it names
     assert (work / "X" / "native" / f"{MODEL}_native.fmu").read_bytes() == native_fmus[MODEL].read_bytes()
     assert members(work / "X" / "python" / f"{MODEL}.fmu") == members(python_fmus[MODEL])
 
