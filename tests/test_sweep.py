@@ -118,6 +118,58 @@ def test_dotted_names_are_not_taken_for_metrics():
     assert [_metric_unit(c, units) for c in metric_columns(table)] == ["rad", "s", "rad·samples"]
 
 
+def test_a_kept_figure_draws_the_bytes_of_a_new_one():
+    """The report draws each output's figures on the figure this thread drew the previous
+    output's on: every PNG is byte for byte the one a new figure gives, across outputs of
+    other scales (an axis offset), failed runs, no finished run at all, and another set of
+    parameters (another shape)."""
+    import io
+    from matplotlib import pyplot
+    from flexlink.sweep import report
+    rng = np.random.default_rng(3)
+    times = np.linspace(0.0, 2.0, 201)
+    base = np.sin(3 * times)
+    outputs = {"theta1": (1.0, 0.0), "tip_x": (1e-3, 0.85), "alpha2": (1e-8, 0.0), "theta2": (2.0, 0.5)}
+
+    def figures(name, scale, offset, parameters):
+        runs = offset + scale * (base[None, :] * rng.uniform(0.8, 1.2, (40, 1)))
+        runs[::7, 150:] = np.nan  # failed runs end early
+        if name == "theta2":
+            runs[:] = np.nan      # no run finished
+        table = pandas.DataFrame({p: rng.uniform(0.5, 1.5, 40) for p in parameters})
+        for metric in ("max", "min", "final", "settling_time"):
+            table[f"{name}.{metric}"] = rng.normal(offset, scale, 40)
+        table["status"] = "ok"
+        correlations = report_correlations(table, parameters)
+        images = []
+        for draw in (lambda f: report.plot_envelope(times, report.envelope_percentiles(runs), offset + scale * base,
+                                                    name, "rad", f, ""),
+                     lambda f: report.plot_tornado(correlations, name, f),
+                     lambda f: report.plot_scatter(table, name, "m", parameters, f)):
+            image = io.BytesIO()
+            draw(image)
+            images.append(image.getvalue())
+        return images
+
+    def forget_kept_figures():
+        pyplot.close("all")
+        report._kept.figures = {}
+
+    cases = [(name, ["link_stiffness"]) for name in outputs] + [("tip_x", ["payload_mass", "hub_inertia"])]
+    for name, parameters in cases:
+        state = rng.bit_generator.state
+        kept = figures(name, *outputs[name], parameters)  # on the previous case's figures
+        rng.bit_generator.state = state
+        forget_kept_figures()
+        assert figures(name, *outputs[name], parameters) == kept, (name, parameters)  # the next case's figures
+    forget_kept_figures()
+
+
+def report_correlations(table, parameters):
+    from flexlink.sweep.output import spearman
+    return spearman(table, parameters)
+
+
 def test_latin_hypercube_strata_and_truncated_normal(tmp_path, native_fmus):
     spec = load_spec(amm_spec(tmp_path, native_fmus["flexlink_tlfm_amm"], PAYLOAD_LHS))
     values = sample_table(spec.parameters, "lhs", 24, 7)

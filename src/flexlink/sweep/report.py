@@ -5,6 +5,7 @@ from __future__ import annotations
 import html
 import io
 import os
+import threading
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import BinaryIO
@@ -14,18 +15,66 @@ import numpy as np
 from ..pages import html_page, html_table, load_pyplot, plot_unit
 
 ENVELOPE_BANDS = ((5, 95), (25, 75))
+_kept = threading.local()  # per thread (matplotlib's figures are not thread-safe): kind -> (shape, figure, axes)
 
 
-def plot_envelope(times, trajectories, nominal, name: str, unit: str, file: BinaryIO, title: str = "") -> None:
-    """Percentile envelopes (5-95 %, 25-75 %, median) of one output over the finished runs,
-    with the nominal run on top."""
+def _blank_figure(kind: str, rows: int, columns: int, **options):
+    """A figure of `kind` with rows x columns axes and nothing drawn on them: the one this
+    thread drew the last `kind` on, its data artists and legends taken off, when it has the
+    same shape and options (a sweep's outputs all do), else a new one. Making the axes and
+    their ticks is 40 % of a figure's cost; what a kept figure draws is a new figure's
+    bytes (tests/test_sweep.py)."""
     pyplot = load_pyplot()
-    shown, factor = plot_unit(unit)
+    shape = (rows, columns, tuple(sorted(options.items())))
+    kept = getattr(_kept, "figures", None)
+    if kept is None:
+        kept = _kept.figures = {}
+    if kind in kept and kept[kind][0] == shape:
+        _, figure, axes = kept[kind]
+        for axis in axes.flat:
+            for artist in [*axis.lines, *axis.patches, *axis.collections, *axis.texts]:
+                artist.remove()
+            axis.containers.clear()
+            if axis.get_legend() is not None:
+                axis.get_legend().remove()
+        return figure, axes
+    if kind in kept:
+        pyplot.close(kept[kind][1])
+    figure, axes = pyplot.subplots(rows, columns, squeeze=False, **options)
+    kept[kind] = (shape, figure, axes)
+    return figure, axes
+
+
+def _save(figure, axes, file: BinaryIO, dpi: int) -> None:
+    """The data limits of what is drawn now (a kept figure's still span what it drew
+    before), then the PNG."""
+    for axis in axes.flat:
+        axis.relim()
+        axis.autoscale_view()
+    figure.savefig(file, dpi=dpi, format="png")
+ENVELOPE_QUANTILES = (5, 25, 50, 75, 95)
+
+
+def envelope_percentiles(trajectories) -> tuple[int, np.ndarray | None]:
+    """How many runs finished (no NaN in the output's trajectory) and their percentiles
+    ENVELOPE_QUANTILES at every time (rows in that order; None when none finished): what an
+    envelope plot draws, a few kB where the trajectories are megabytes."""
     finished = trajectories[np.all(np.isfinite(trajectories), axis=1)]
-    figure, axis = pyplot.subplots(figsize=(7, 3.6))
-    if len(finished):
-        quantiles = (5, 25, 50, 75, 95)  # in one call: one partition for all five, the same numbers
-        p = dict(zip(quantiles, factor * np.percentile(finished, quantiles, axis=0)))
+    if not len(finished):
+        return 0, None
+    return len(finished), np.percentile(finished, ENVELOPE_QUANTILES, axis=0)  # one partition for all
+
+
+def plot_envelope(times, envelope: tuple[int, np.ndarray | None], nominal, name: str, unit: str, file: BinaryIO,
+                  title: str = "") -> None:
+    """Percentile envelopes (5-95 %, 25-75 %, median; envelope_percentiles's) of one output
+    over the finished runs, with the nominal run on top."""
+    shown, factor = plot_unit(unit)
+    finished, percentiles = envelope
+    figure, axes = _blank_figure("envelope", 1, 1, figsize=(7, 3.6))
+    axis = axes[0, 0]
+    if percentiles is not None:
+        p = dict(zip(ENVELOPE_QUANTILES, factor * percentiles))
         for (low, high), alpha in zip(ENVELOPE_BANDS, (0.25, 0.45)):
             axis.fill_between(times, p[low], p[high], color="C0", alpha=alpha, linewidth=0,
                               label=f"{low}-{high} % of runs")
@@ -35,11 +84,10 @@ def plot_envelope(times, trajectories, nominal, name: str, unit: str, file: Bina
     axis.set_xlabel("time [s]")
     axis.set_ylabel(f"{name} [{shown}]")
     axis.grid(True, alpha=0.3)
-    axis.set_title(title or f"{name}: {len(finished)} runs", fontsize="medium")
+    axis.set_title(title or f"{name}: {finished} runs", fontsize="medium")
     axis.legend(fontsize="small", loc="best", frameon=False)
     _margins(figure, left=0.85, bottom=0.5, top=0.35)
-    figure.savefig(file, dpi=90, format="png")
-    pyplot.close(figure)
+    _save(figure, axes, file, dpi=90)
 
 
 def plot_tornado(correlations, output: str, file: BinaryIO, metrics=("max", "min", "final", "settling_time")) -> None:
@@ -53,7 +101,8 @@ def plot_tornado(correlations, output: str, file: BinaryIO, metrics=("max", "min
     # measurement of the text, not bbox_inches="tight"'s second drawing of the figure)
     plot_height = 0.45 * len(order) * max(1, len(rows)) ** 0.5
     top, bottom, right = 0.3, 0.8, 0.3
-    figure, axis = pyplot.subplots(figsize=(7, plot_height + top + bottom))
+    figure, axes = _blank_figure("tornado", 1, 1)
+    axis = axes[0, 0]
     left = _text_width(figure, order, pyplot.rcParams["ytick.labelsize"]) + 0.25
     figure.set_size_inches(left + 7 - 1.2, plot_height + top + bottom)  # the axes as wide whatever the names
     height = 0.8 / max(1, len(rows))
@@ -70,8 +119,7 @@ def plot_tornado(correlations, output: str, file: BinaryIO, metrics=("max", "min
                 bbox_transform=figure.transFigure, ncol=len(rows))
     axis.grid(True, axis="x", alpha=0.3)
     _margins(figure, left=left, bottom=bottom, top=top, right=right)
-    figure.savefig(file, dpi=90, format="png")
-    pyplot.close(figure)
+    _save(figure, axes, file, dpi=90)
 
 
 def _text_width(figure, texts, size) -> float:
@@ -91,12 +139,11 @@ def plot_scatter(ok, output: str, unit: str, parameters: list[str], file: Binary
                  metrics=SCATTER_METRICS) -> None:
     """Each metric of one output against each parameter; `ok`: the finished runs' columns
     by name (each parameter and `<output>.<metric>`), a DataFrame or a dict of arrays."""
-    pyplot = load_pyplot()
     shown, factor = plot_unit(unit)
     # a column's plots share their parameter axis and a row's its metric axis: their tick
     # labels once, under the column and left of the row
-    figure, axes = pyplot.subplots(len(metrics), len(parameters), squeeze=False, sharex="col", sharey="row",
-                                   figsize=(2.6 * len(parameters) + 0.8, 2.0 * len(metrics) + 0.4))
+    figure, axes = _blank_figure("scatter", len(metrics), len(parameters), sharex="col", sharey="row",
+                                 figsize=(2.6 * len(parameters) + 0.8, 2.0 * len(metrics) + 0.4))
     for i, metric in enumerate(metrics):
         scale, label = (1.0, "s") if metric.endswith("time") else (factor, shown)
         for j, parameter in enumerate(parameters):
@@ -110,8 +157,7 @@ def plot_scatter(ok, output: str, unit: str, parameters: list[str], file: Binary
             axis.tick_params(labelsize="x-small")
     figure.suptitle(f"{output}: metrics against parameters", fontsize="medium")
     _margins(figure, left=0.75, bottom=0.45, top=0.4, wspace=0.45, hspace=0.3)
-    figure.savefig(file, dpi=80, format="png")
-    pyplot.close(figure)
+    _save(figure, axes, file, dpi=80)
 
 
 def _margins(figure, left: float, bottom: float, top: float, right: float = 0.15, **space) -> None:
@@ -128,9 +174,9 @@ PLOTS = ("envelope", "tornado", "scatter")  # each output's figures, in the page
 def _plots_of_one_output(job) -> dict[str, bytes]:
     """One output's figures as PNG bytes, wherever this runs (a Dask worker may be on
     another machine than the results folder)."""
-    times, trajectories, nominal, name, unit, title, correlations, ok, parameters = job
+    times, envelope, nominal, name, unit, title, correlations, ok, parameters = job
     images = {kind: io.BytesIO() for kind in PLOTS}
-    plot_envelope(times, trajectories, nominal, name, unit, images["envelope"], title)
+    plot_envelope(times, envelope, nominal, name, unit, images["envelope"], title)
     plot_tornado(correlations, name, images["tornado"])
     plot_scatter(ok, name, unit, parameters, images["scatter"])
     return {kind: image.getvalue() for kind, image in images.items()}
@@ -144,24 +190,31 @@ def start_figures(result, correlations, client=None):
     table, parameters = result.table, [p.name for p in result.spec.parameters]
     finished = (table["status"] == "ok").to_numpy()
     kept = len(result.trajectory_runs)
-    jobs = []
+    jobs, futures = [], []
     for j, output in enumerate(result.spec.outputs):
         title = f"{output.name}: {kept} of {len(table)} runs, evenly spaced" if kept < len(table) else ""
-        # only the columns the scatter plot draws travel (a 10^6-run table would be copied
-        # whole for every output)
+        # only what the figures draw travels: the envelope's percentiles, not the kept
+        # trajectories (84 MB for 2000 AMM runs), and the scatter plot's columns, not the
+        # table (a 10^6-run table would be copied whole for every output)
         columns = dict.fromkeys([*parameters, *(f"{output.name}.{m}" for m in SCATTER_METRICS)])
         ok = {c: table[c].to_numpy(dtype=float)[finished] for c in columns}
-        jobs.append((result.times, result.trajectories[:, :, j], result.nominal.trajectory[:, j], output.name,
-                     output.unit, title, correlations, ok, parameters))
+        job = (result.times, envelope_percentiles(result.trajectories[:, :, j]), result.nominal.trajectory[:, j],
+               output.name, output.unit, title, correlations, ok, parameters)
+        if client is not None:  # each output's figures start while the next one's percentiles are computed
+            futures.append(_submit_large(client, job))
+        jobs.append(job)
     if client is not None:
-        import dask
-        # the jobs carry the kept trajectories (84 MB for 2000 AMM runs), meant to travel
-        # once: not worth Dask's warning of a large graph on the user's terminal (scattering
-        # them first would keep this process waiting for the transfer, 1 s under load)
-        with dask.config.set({"distributed.admin.large-graph-warning-threshold": "4GB"}):
-            futures = client.map(_plots_of_one_output, jobs, pure=False)
         return lambda: client.gather(futures)
     return lambda: _render_here(jobs)
+
+
+def _submit_large(client, job):
+    import dask
+    # a 10^6-run sweep's scatter columns are some 30 MB a job, meant to travel once: not
+    # worth Dask's warning of a large graph on the user's terminal (scattering them first
+    # would keep this process waiting for the transfer)
+    with dask.config.set({"distributed.admin.large-graph-warning-threshold": "4GB"}):
+        return client.submit(_plots_of_one_output, job, pure=False)
 
 
 def _render_here(jobs) -> list[dict[str, bytes]]:
