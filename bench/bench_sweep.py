@@ -8,7 +8,9 @@
   2 workers (each the median of ROUNDS rounds, the three modes in turn), and the general
   path bare (the Python FMI loop, a shorter sweep);
 - Dask's share: the fast path on Dask with 1 worker against the same batches bare (a slice
-  of the end-to-end sweep: its first runs, keeping the trajectories that sweep keeps);
+  of the end-to-end sweep: its first runs, keeping the trajectories that sweep keeps), the
+  median over the rounds of the two measured back to back (on this shared machine a round's
+  time swings by 20 % either way, the same for both modes; the pair's ratio cancels it);
 - end to end, as a user runs it: `flexlink sweep SPEC --out DIR --workers 2` (start-up, FMU
   build, runs, outputs and report), split into the runs (the closing screen's time) and the
   rest, with the peak memory of all its processes together (the sum of their proportional
@@ -63,7 +65,7 @@ CASES = {  # model -> scenario, parameter, distribution, runs end to end, goal (
                       100_000, 3.0),
 }
 BARE_RUNS = {"flexlink_tlfm_amm": 150, "flexlink_slfm": 7000}  # fast path, bare and on Dask, a round
-ROUNDS = 5  # of each mode, the modes in turn: the median
+ROUNDS = 9  # of each mode, the modes in turn: the median
 GENERAL_RUNS = {"flexlink_tlfm_amm": 100, "flexlink_slfm": 300}      # the Python FMI loop
 FLOOR_RUNS = {"flexlink_tlfm_amm": 100, "flexlink_slfm": 2000}       # per pass of floor.c
 MILLION = 1_000_000
@@ -223,18 +225,13 @@ def bench_model(model: str, folder: Path, one: Cluster, two: Cluster) -> tuple[l
             rounds[label].append(rate(function)[0])
             cpu[label].append(cpu_seconds(clients[label]) - before)
     walls = {label: statistics.median(times) for label, times in rounds.items()}
-    cpus = {label: statistics.median(times) for label, times in cpu.items()}
     for label, (_, cores) in modes.items():
         per_run = walls[label] / len(samples)
         lines.append(f"  {label:<28} {len(samples) / walls[label]:9.0f} runs/s  ({len(samples)} runs, "
                      f"{len(batches(samples, None, cores, plan))} batches, median of {ROUNDS}; "
                      f"{per_run * cores / floor:.2f}x the floor per core)")
-    share = walls["fast path, Dask 1 worker"] / walls["fast path, bare (no Dask)"] - 1
-    cpu_share = cpus["fast path, Dask 1 worker"] / cpus["fast path, bare (no Dask)"] - 1
-    lines.append(f"  Dask's share: 1 worker against bare {100 * share:+.1f} % (goal <= 10 %: "
-                 f"{'met' if share <= 0.10 else 'NOT met'}); in CPU time (the worker's and this process's, "
-                 f"which holds the scheduler and the nannies, against this process's bare; less hit by the "
-                 f"machine's other load) {100 * cpu_share:+.1f} %")
+    lines.append(share_line(rounds["fast path, Dask 1 worker"], rounds["fast path, bare (no Dask)"],
+                            cpu["fast path, Dask 1 worker"], cpu["fast path, bare (no Dask)"]))
     lines += engines(model, fmu, floor, folder)
     general = load_spec(spec_file(folder, model, GENERAL_RUNS[model] // SCALE, fmu))
     general_samples = samples_of(general)
@@ -242,6 +239,21 @@ def bench_model(model: str, folder: Path, one: Cluster, two: Cluster) -> tuple[l
     lines.append(f"  {'general path, bare':<28} {len(general_samples) / wall:9.0f} runs/s  "
                  f"({len(general_samples)} runs; {wall / len(general_samples) / floor:.1f}x the floor)")
     return lines, fmu
+
+
+def share_line(dask: list[float], bare: list[float], dask_cpu: list[float], bare_cpu: list[float]) -> str:
+    """Dask's share: the median over the rounds of Dask 1 worker against bare, each pair
+    measured back to back, with the quartiles of those ratios and the ratio of the medians."""
+    ratios = [d / b - 1 for d, b in zip(dask, bare)]
+    cpu_ratios = [d / b - 1 for d, b in zip(dask_cpu, bare_cpu)]
+    share = statistics.median(ratios)
+    low, _, high = statistics.quantiles(ratios, n=4)
+    of_medians = statistics.median(dask) / statistics.median(bare) - 1
+    return (f"  Dask's share: 1 worker against bare, the median of {len(ratios)} back-to-back pairs "
+            f"{100 * share:+.1f} % (goal <= 10 %: {'met' if share <= 0.10 else 'NOT met'}; quartiles "
+            f"{100 * low:+.1f} % and {100 * high:+.1f} %; the ratio of the medians {100 * of_medians:+.1f} %); in CPU "
+            f"time (the worker's and this process's, which holds the scheduler and the nannies, against this "
+            f"process's bare) {100 * statistics.median(cpu_ratios):+.1f} %")
 
 
 def end_to_end_lines(model: str, fmu: Path, folder: Path) -> list[str]:
