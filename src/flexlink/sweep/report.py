@@ -15,6 +15,7 @@ import numpy as np
 from ..pages import html_page, html_table, load_pyplot, plot_unit
 
 ENVELOPE_BANDS = ((5, 95), (25, 75))
+ENVELOPE_QUANTILES = (5, 25, 50, 75, 95)
 _kept = threading.local()  # per thread (matplotlib's figures are not thread-safe): kind -> (shape, figure, axes)
 
 
@@ -52,7 +53,6 @@ def _save(figure, axes, file: BinaryIO, dpi: int) -> None:
         axis.relim()
         axis.autoscale_view()
     figure.savefig(file, dpi=dpi, format="png")
-ENVELOPE_QUANTILES = (5, 25, 50, 75, 95)
 
 
 def envelope_percentiles(trajectories) -> tuple[int, np.ndarray | None]:
