@@ -4,7 +4,6 @@ the Wine prefix that runs the Windows host; the native binaries unpacked."""
 from __future__ import annotations
 
 import os
-import subprocess
 from functools import partial
 from pathlib import Path
 
@@ -17,7 +16,6 @@ from flexlink.catalog import CONTROLLERS, MODELS
 from flexlink.build.native import build_native_fmu
 from c_host import compile_host, unpack
 from flexlink.harness.figure_cache import STORE_VARIABLE
-from flexlink.paths import CHECKOUT
 
 # Every validation of the session (in process, in the harness's workers, in a CLI run as a
 # subprocess) keeps its result files and plots in one store by their content key, so a case
@@ -89,15 +87,16 @@ def aarch64_host(fmu_cache) -> Path:
 
 @pytest.fixture(scope="session")
 def wine():
-    """The environment of one Wine prefix, kept in build/ across sessions: creating it takes
-    10-25 s, using it a second. The wineserver is stopped at the end. Only
-    test_platforms.py uses it, so under `make test` one pytest worker holds it."""
-    env = {**os.environ, "WINEPREFIX": str(CHECKOUT / "build" / "wine-prefix"), "WINEDEBUG": "-all",
+    """The environment of one Wine prefix, kept in the user's cache across sessions and
+    clones (as the test cache is): creating it takes 10-25 s, using it a second. Sessions
+    that run at once share its wineserver, which exits by itself a few seconds after the
+    last Wine process (stopping it would stop the others' programs)."""
+    prefix = cache_home() / "wine-prefix"
+    env = {**os.environ, "WINEPREFIX": str(prefix), "WINEDEBUG": "-all",
            "WINEDLLOVERRIDES": "mscoree,mshtml="}  # no Mono or Gecko installer on first start
-    (CHECKOUT / "build").mkdir(exist_ok=True)  # a fresh clone has none; wine makes only the last level
+    prefix.parent.mkdir(parents=True, exist_ok=True)  # wine makes only the last level
     run(["wineboot", "--init"], env=env)
-    yield env
-    subprocess.run(["wineserver", "-k"], env=env, capture_output=True)
+    return env
 
 
 @pytest.fixture(scope="session")
