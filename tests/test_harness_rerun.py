@@ -35,20 +35,21 @@ def stamp(path):
 
 
 @pytest.mark.slow  # validation runs
-def test_an_unchanged_case_keeps_its_plot(validate):
+def test_a_rerun_keeps_an_unchanged_plot_draws_a_changed_one_and_drops_a_lost_result(validate, tmp_path):
+    """Five runs of one case into one report folder, each starting from what the one before
+    left: the same case again keeps its plot (not rewritten); other bound lines (the
+    engineering profile) draw it anew, and so does a changed scenario (a new title); a run
+    killed before it can simulate leaves no plot or result of the runs before it."""
     code, folder = validate()
     first = stamp(folder / "plot.png")
+    assert (folder / "result.csv").is_file()
     code_again, folder = validate()
     assert code == code_again == 0
     assert stamp(folder / "plot.png") == first  # not rewritten
     index = (folder.parent / "index.html").read_text()
     assert f'<img src="{folder.name}/plot.png"' in index
 
-
-@pytest.mark.slow  # validation runs
-def test_other_bounds_or_a_changed_scenario_draw_the_plot_anew(validate, tmp_path):
-    _, folder = validate()
-    strict = (folder / "plot.png").read_bytes()
+    strict = first[2]
     _, folder = validate("--profile", "engineering")  # other bound lines in the error panels
     engineering = (folder / "plot.png").read_bytes()
     assert engineering != strict
@@ -57,12 +58,8 @@ def test_other_bounds_or_a_changed_scenario_draw_the_plot_anew(validate, tmp_pat
     scenario.write_text(scenario.read_text().replace("SLFM pulse:", "SLFM pulse, retitled:"))
     _, folder = validate("--profile", "engineering", scenario=case)
     assert (folder / "plot.png").read_bytes() not in (strict, engineering)
-
-
-@pytest.mark.slow  # validation runs
-def test_a_case_without_a_result_keeps_no_earlier_plot_or_result(validate):
-    _, folder = validate()
     assert (folder / "plot.png").is_file() and (folder / "result.csv").is_file()
+
     code, folder = validate("--timeout", "0.001")  # killed before it can simulate
     assert code == 1
     assert not any(path.exists() for name in ("plot.png", "result.csv") for path in (folder / name, key_file(folder / name)))
