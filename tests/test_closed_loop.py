@@ -136,30 +136,34 @@ def test_the_measured_errors_on_the_page_are_inside_the_bounds():
             assert float(cell.split()[0]) < min(scenario.tolerances[n].max_abs for n in names), row
 
 
-@pytest.mark.parametrize("case, parameter, worst", [("slfm_lqr_step", "torque_constant", "theta_dot"),
-                                                    ("slfm_smc_step", "torque_constant", "V_m"),
-                                                    ("tlfm_lqr_move", "shoulder_hub_acc_per_volt", "alpha1"),
-                                                    ("tlfm_smc_move", "shoulder_hub_acc_per_volt", "surface1")])
+OFF_BY_ONE_PERCENT = [("slfm_lqr_step", "torque_constant", "theta_dot"), ("slfm_smc_step", "torque_constant", "V_m"),
+                      ("tlfm_lqr_move", "shoulder_hub_acc_per_volt", "alpha1"),
+                      ("tlfm_smc_move", "shoulder_hub_acc_per_volt", "surface1")]
+
+
 @pytest.mark.slow  # a closed-loop validation run
-def test_a_plant_one_percent_off_fails_the_engineering_bounds(case, parameter, worst, loop_dist, tmp_path, capsys):
+def test_a_plant_one_percent_off_fails_the_engineering_bounds(loop_dist, tmp_path, capsys):
     """What the scenarios' engineering reasoning claims: the plant with one input
     coefficient 1 % off, under the same controller, against the committed reference, fails
     the engineering profile (measured, LQR: 5 times the bound on theta_dot for the SLFM's
     motor torque constant, 90 times on alpha1 for the shoulder's input gain; SMC: 10 times on
-    V_m, and samples of surface1 outside the tube)."""
+    V_m, and samples of surface1 outside the tube). The four changed cases in one harness
+    folder, run by one validation; each case's verdicts are checked on their own."""
     from flexlink.catalog import MODELS
-    harness = tmp_path / "harness"
-    folder = harness / case
     import shutil
-    shutil.copytree(HARNESS / case, folder)
-    scenario = load_scenario(folder / "scenario.toml")
-    nominal = MODELS[scenario.loop.plant].interface[parameter].start
-    with open(folder / "scenario.toml", "a") as handle:
-        handle.write(f"\n[plant.parameters]\n{parameter} = {1.01 * nominal!r}\n")
+    harness = tmp_path / "harness"
+    for case, parameter, _ in OFF_BY_ONE_PERCENT:
+        folder = harness / case
+        shutil.copytree(HARNESS / case, folder)
+        scenario = load_scenario(folder / "scenario.toml")
+        nominal = MODELS[scenario.loop.plant].interface[parameter].start
+        with open(folder / "scenario.toml", "a") as handle:
+            handle.write(f"\n[plant.parameters]\n{parameter} = {1.01 * nominal!r}\n")
     code, out, _ = run_cli(capsys, "validate", "--dist", loop_dist, "--harness", harness, "--profile", "engineering",
                            "--report", tmp_path / "report")
     assert code == 1
-    verdicts = [line for line in out.splitlines() if line.startswith(f"{case}[") and "engineering" in line]
-    assert len(verdicts) == 2  # the pythonfmu and the native plant
-    for line in verdicts:
-        assert re.search(rf"FAIL\s+engineering\s+{worst}: (\d|inf)", line), line
+    for case, _, worst in OFF_BY_ONE_PERCENT:
+        verdicts = [line for line in out.splitlines() if line.startswith(f"{case}[") and "engineering" in line]
+        assert len(verdicts) == 2, (case, out)  # the pythonfmu and the native plant
+        for line in verdicts:
+            assert re.search(rf"FAIL\s+engineering\s+{worst}: (\d|inf)", line), line
