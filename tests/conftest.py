@@ -4,8 +4,20 @@ the Wine prefix that runs the Windows host; the native binaries unpacked."""
 from __future__ import annotations
 
 import os
+import sys
 from functools import partial
 from pathlib import Path
+
+# Byte-code caches, whatever the environment says: with PYTHONDONTWRITEBYTECODE set (as it is on
+# the machine these tests were timed on) no process writes them, so every process of the
+# session compiles the project's modules again, and each pytest worker rewrites every test
+# module's asserts again (2-3 s of a core a worker). Python still reads caches it finds, so
+# once one session has written them (into __pycache__/, ignored by git; the FMU builders, the
+# wheel's checks and the test cache's digest all leave __pycache__ out) every later process
+# of every later session reads them. Set here, before the imports below, the subprocesses
+# of the session (the pytest workers among them) inherit it.
+sys.dont_write_bytecode = False
+os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
 
 import pytest
 from fmu_cache import FmuCache, cache_home, fmi3_targets
