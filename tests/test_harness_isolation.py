@@ -28,11 +28,16 @@ def misbehaving(tmp_path_factory):
     }
 
 
+# The hanging case is killed after this; the good case takes about 0.8 s of it on a quiet
+# machine (its worker's start, 3000 pythonfmu steps, its plot), so six times that is left for load.
+TIMEOUT = 5  # s
+
+
 @pytest.mark.slow  # waits for a case's timeout
 def test_aborting_and_hanging_fmus_fail_only_their_own_cases(python_fmus, misbehaving, tmp_path, capsys):
     junit = tmp_path / "junit.xml"
     code, out, _ = run_cli(capsys, "validate", "--fmu", misbehaving["abort"], "--fmu", python_fmus["flexlink_slfm"],
-                           "--fmu", misbehaving["hang"], "--scenario", PULSE, "--timeout", 10,
+                           "--fmu", misbehaving["hang"], "--scenario", PULSE, "--timeout", TIMEOUT,
                            "--report", tmp_path / "report", "--junit", junit)
     assert code == 1
     lines = {line.split()[0]: line for line in out.splitlines() if line.startswith("slfm_pulse[")}
@@ -40,7 +45,7 @@ def test_aborting_and_hanging_fmus_fail_only_their_own_cases(python_fmus, misbeh
     assert "ERROR" in lines["slfm_pulse[aborting_fmu]"]
     assert "ERROR" in lines["slfm_pulse[hanging_fmu]"]
     assert "killed by SIGABRT" in out and "about to abort" in out
-    assert "timed out after" in out
+    assert "timed out after" in out and f"(limit {TIMEOUT} s); worker killed" in out
     errors = ET.parse(junit).getroot().findall(".//error")
     assert len(errors) == 8  # four outputs each for the two broken FMUs
     assert "about to abort" in (tmp_path / "report" / "slfm_pulse__aborting_fmu" / "fmu.log").read_text()
