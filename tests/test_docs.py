@@ -211,9 +211,10 @@ def command(line: str) -> str:
     return line.split("  #", 1)[0].strip()
 
 
-def make_checkout_like(folder: Path, fmus: dict[str, dict[str, Path]]) -> Path:
+def make_checkout_like(folder: Path, fmus: dict[str, dict[str, Path]], packages: list[Path] | None = None) -> Path:
     """A folder like a checkout after `make validate`: .venv, examples/, and dist/ of the
-    session's FMUs with the SSP packages made from them."""
+    session's FMUs with the SSP packages made from them (built here, or linked from
+    `packages` built so for another folder of the same FMUs)."""
     folder.mkdir(parents=True)
     (folder / ".venv").symlink_to(Path(sys.prefix))
     (folder / "examples").symlink_to(CHECKOUT / "examples")
@@ -221,8 +222,13 @@ def make_checkout_like(folder: Path, fmus: dict[str, dict[str, Path]]) -> Path:
         (folder / "dist" / variant).mkdir(parents=True)
         for fmu in built.values():
             (folder / "dist" / variant / fmu.name).symlink_to(fmu)
-    for case in ssp_cases():
-        build_case_ssp(case, folder / "dist")
+    if packages is None:
+        for case in ssp_cases():
+            build_case_ssp(case, folder / "dist")
+    else:
+        (folder / "dist" / "ssp").mkdir()
+        for package in packages:
+            (folder / "dist" / "ssp" / package.name).symlink_to(package)
     return folder
 
 
@@ -243,10 +249,13 @@ def snippets_run(tmp_path_factory, python_fmus, native_fmus, fmi3_fmus, controll
     page's commands wrote)."""
     fmus = {"python": python_fmus, "native": native_fmus | controller_fmus, "fmi3": fmi3_fmus}
     folders = {}
+    packages = []  # the SSP packages, built into the first page's folder and linked into the others'
 
     def run(page: str) -> Path:
         if page not in folders:
-            folder = make_checkout_like(tmp_path_factory.mktemp("page") / "checkout", fmus)
+            folder = make_checkout_like(tmp_path_factory.mktemp("page") / "checkout", fmus, packages or None)
+            packages[:] = packages or sorted((folder / "dist" / "ssp").glob("*.ssp"))
+            assert len(packages) == len(list(ssp_cases()))
             blocks = [(language, text) for language, text in code_blocks(page) if language in ("sh", "python")]
             assert blocks
             for language, text in blocks:
