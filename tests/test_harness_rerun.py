@@ -69,7 +69,8 @@ def test_a_rerun_keeps_an_unchanged_plot_draws_a_changed_one_and_drops_a_lost_re
 @pytest.mark.slow  # validation runs
 def test_another_report_folder_copies_the_stores_files(native_fmus, tmp_path, capsys, monkeypatch):
     """The stored plot is replaced by a marker: a run into a new folder shows the marker
-    (copied, not drawn), a changed scenario draws its own; a new code version drops the
+    (copied, not drawn), and so does one of a copy of the case in another folder; a changed
+    scenario draws its own; a new code version drops the
     files of the versions begun longest ago."""
     store = tmp_path / "store"
     older = [f"{n:016x}" for n in range(KEPT_VERSIONS)]  # other versions' folders, oldest first
@@ -92,6 +93,9 @@ def test_another_report_folder_copies_the_stores_files(native_fmus, tmp_path, ca
     stored.write_bytes(b"marker")
     assert (validate("second") / "plot.png").read_bytes() == b"marker"
     assert (validate("second") / "result.csv").read_bytes() == (first / "result.csv").read_bytes()
+    # an unchanged copy of the case in another folder: where a case lies is not in its plot
+    assert (validate("copied", scenario=copy_case("slfm_pulse", tmp_path / "elsewhere")) / "plot.png").read_bytes() \
+        == b"marker"
     case = copy_case("slfm_pulse", tmp_path / "cases")
     scenario = case / "scenario.toml"
     scenario.write_text(scenario.read_text().replace("SLFM pulse:", "SLFM pulse, retitled:"))

@@ -58,11 +58,15 @@ def files_key(case, result) -> str:
     """The key of the files drawn and written from `result`. The FMUs (plant, controller)
     stand in by what the figure shows of them, their label and interface: their variable
     sets are frozensets, whose pickles follow the string hash seed, and their file may be a
-    new copy of the same FMU (a fresh folder each time)."""
+    new copy of the same FMU (a fresh folder each time). The scenario file and the reference
+    file stand in by their names: where a case's folder lies shows in neither file, so a
+    copy of a case in another folder (a test's, a user's) finds what the original drew."""
     from .cases import FmuInfo
     fmus = {f.name: (v.label, v.interface, v.fmi_version) for f in fields(case)
             if isinstance(v := getattr(case, f.name), FmuInfo)}
-    drawn_from = (replace(case, **fmus), result)
+    scenario = replace(case.scenario, path=Path(case.scenario.path.name))
+    reference = case.reference and replace(case.reference, path=Path(case.reference.path.name))
+    drawn_from = (replace(case, scenario=scenario, reference=reference, **fmus), result)
     return hashlib.sha256(_code_digest() + pickle.dumps(drawn_from, protocol=5)).hexdigest()
 
 
