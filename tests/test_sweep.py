@@ -155,13 +155,16 @@ def test_a_kept_figure_draws_the_bytes_of_a_new_one():
         pyplot.close("all")
         report._kept.figures = {}
 
-    cases = [(name, ["link_stiffness"]) for name in outputs] + [("tip_x", ["payload_mass", "hub_inertia"])]
-    for name, parameters in cases:
+    one, two = ["link_stiffness"], ["payload_mass", "hub_inertia"]
+    # (output, parameters, compared): each compared case draws on the figures of the case before
+    for name, parameters, compared in (("theta1", one, False), ("tip_x", one, True), ("theta2", one, True),
+                                       ("theta1", two, False), ("alpha2", two, True)):
         state = rng.bit_generator.state
-        kept = figures(name, *outputs[name], parameters)  # on the previous case's figures
-        rng.bit_generator.state = state
-        forget_kept_figures()
-        assert figures(name, *outputs[name], parameters) == kept, (name, parameters)  # the next case's figures
+        drawn = figures(name, *outputs[name], parameters)
+        if compared:
+            rng.bit_generator.state = state
+            forget_kept_figures()
+            assert figures(name, *outputs[name], parameters) == drawn, name  # and the next case's figures
     forget_kept_figures()
 
 
