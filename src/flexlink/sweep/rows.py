@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .metrics import L1, NAMES, trajectory_metrics
+from .metrics import CHUNK_ROWS, L1, NAMES, trajectory_metrics
 
 ENVELOPE_RUNS = 2000  # trajectories kept for the envelopes (every run of a smaller sweep)
 
@@ -66,9 +66,6 @@ class Rows:
         self.trajectories = dict(zip(runs.tolist(), stacked)) if len(runs) else {}
 
 
-METRIC_CHUNK = 32  # runs whose metrics are computed together: their outputs stay in the CPU's cache
-
-
 def batch_rows(plan, runs: list[int], y: np.ndarray, failures: dict[int, tuple[str, float]]) -> Rows:
     """Rows of a batch from its outputs y (runs x outputs x points) and the runs that failed
     (index in the batch -> error text, time reached). A run with a non-finite output fails
@@ -83,8 +80,8 @@ def batch_rows(plan, runs: list[int], y: np.ndarray, failures: dict[int, tuple[s
                                 float(times[k]))
     ok = np.array([i not in failures for i in range(len(runs))], dtype=bool)
     metrics = np.full((len(runs), len(metric_columns(plan))), math.nan)
-    for first in range(0, len(runs), METRIC_CHUNK):
-        chunk = np.flatnonzero(ok[first:first + METRIC_CHUNK]) + first
+    for first in range(0, len(runs), CHUNK_ROWS):
+        chunk = np.flatnonzero(ok[first:first + CHUNK_ROWS]) + first
         if len(chunk):
             metrics[chunk] = _metrics(plan, times, y[chunk])
     points = len(range(0, plan.steps + 1, plan.trajectory_every))
@@ -129,12 +126,7 @@ def joined(parts: list[Rows]) -> Rows:
     """One Rows of many, ordered by run number."""
     if not parts:
         raise ValueError("no rows")
-    run = np.concatenate([p.run for p in parts])
-    order = np.argsort(run, kind="stable")
-    status = np.concatenate([np.asarray(p.status, dtype=object) for p in parts])[order]
-    error = np.concatenate([np.asarray(p.error, dtype=object) for p in parts])[order]
-    trajectories = {}
-    for part in parts:
-        trajectories.update(part.trajectories)
-    return Rows(run[order], status.tolist(), error.tolist(), np.concatenate([p.stopped_at for p in parts])[order],
-                np.concatenate([p.metrics for p in parts])[order], trajectories)
+    rows = concatenated(parts)
+    order = np.argsort(rows.run, kind="stable")
+    return Rows(rows.run[order], [rows.status[i] for i in order], [rows.error[i] for i in order],
+                rows.stopped_at[order], rows.metrics[order], rows.trajectories)
