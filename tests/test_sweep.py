@@ -168,6 +168,24 @@ def test_a_kept_figure_draws_the_bytes_of_a_new_one():
     forget_kept_figures()
 
 
+def test_an_envelope_is_the_quantiles_of_the_finished_runs():
+    """An envelope's five percentiles at each time are those of the runs that finished (no
+    NaN anywhere in the output), as Python's statistics module computes them (its inclusive
+    method is numpy's linear one: R's type 7)."""
+    import statistics
+    from flexlink.sweep.report import ENVELOPE_QUANTILES, envelope_percentiles
+    runs = np.random.default_rng(5).normal(size=(23, 9))
+    runs[[2, 11], 6:] = np.nan  # two runs failed
+    finished, percentiles = envelope_percentiles(runs)
+    assert finished == 21 and percentiles.shape == (len(ENVELOPE_QUANTILES), 9)
+    kept = np.delete(runs, [2, 11], axis=0)
+    for k in range(9):
+        every_5 = statistics.quantiles(kept[:, k].tolist(), n=20, method="inclusive")  # 5, 10, ..., 95 %
+        expected = [every_5[q // 5 - 1] for q in ENVELOPE_QUANTILES]
+        np.testing.assert_allclose(percentiles[:, k], expected, rtol=0, atol=1e-12)
+    assert envelope_percentiles(np.full((3, 4), np.nan)) == (0, None)
+
+
 def report_correlations(table, parameters):
     from flexlink.sweep.output import spearman
     return spearman(table, parameters)

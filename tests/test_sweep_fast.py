@@ -296,3 +296,28 @@ def test_cli_killed_mid_sweep_then_resumed_gives_every_row_once(tmp_path, native
     here = execute(spec, in_process=True).table
     for column in here.columns:
         np.testing.assert_array_equal(table[column].to_numpy(), here[column].to_numpy(), err_msg=column)
+
+
+def test_the_workers_server_leaves_without_finalising_and_only_it_imports_the_exit(monkeypatch):
+    """Both local servers (the sweep's and the harness's: one forkserver per process) load
+    flexlink.forkserver_exit last, so its exit handler runs first; it flushes what was
+    printed and ends the process, and a handler registered before it never runs."""
+    import multiprocessing
+    import subprocess
+    import sys
+    from flexlink import sweep_server
+    from flexlink.harness import worker_server
+    code = ("import atexit; atexit.register(print, 'finalised'); import flexlink.forkserver_exit; "
+            "print('leaving', end='')")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert (done.returncode, done.stdout, done.stderr) == (0, "leaving", "")
+    preloads = []
+    context_type = type(multiprocessing.get_context("forkserver"))
+    monkeypatch.setattr(context_type, "set_forkserver_preload", lambda self, names: preloads.append(names))
+    for name in (*sweep_server.THREAD_VARIABLES, "MPLBACKEND"):  # what the servers' callers set
+        monkeypatch.setenv(name, os.environ.get(name, "1" if name != "MPLBACKEND" else "Agg"))
+    for plots in (True, False):
+        sweep_server.prepare(plots)
+        worker_server.worker_context(draw=plots)
+    assert len(preloads) == 4 and all(names[-1] == "flexlink.forkserver_exit" for names in preloads)
+    assert "flexlink.forkserver_exit" not in sys.modules  # this process keeps its own exit

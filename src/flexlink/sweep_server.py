@@ -16,6 +16,7 @@ import os
 PRELOAD = ("distributed", "numpy", "fmpy.fmi2", "flexlink.sweep.batch", "flexlink.sweep.fast",
            "flexlink.sweep.cluster")
 PLOT_PRELOAD = ("matplotlib.pyplot",)  # importing pyplot loads no backend: the workers choose Agg
+EXIT = ("flexlink.forkserver_exit",)  # last: the server leaves at once when its parent has
 # what Dask's nanny sets before it starts a worker (distributed.nanny.pre-spawn-environ); a
 # forked worker has the server's environment, so the server must start with them
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
@@ -30,7 +31,7 @@ def prepare(plots: bool) -> None:
     started yet."""
     for name in THREAD_VARIABLES:
         os.environ[name] = "1"
-    multiprocessing.get_context("forkserver").set_forkserver_preload(list(PRELOAD + (PLOT_PRELOAD if plots else ())))
+    multiprocessing.get_context("forkserver").set_forkserver_preload(list(PRELOAD + (PLOT_PRELOAD if plots else ()) + EXIT))
 
 
 def start(plots: bool) -> None:

@@ -7,6 +7,8 @@ import multiprocessing
 import os
 from pathlib import Path
 
+from ..sweep_server import EXIT as SERVER_EXIT  # the same server: the same last preload
+
 # scipy.ndimage and scipy.interpolate: fmpy's validate_signal; the harness modules a worker
 # unpickles its case with and runs it by (0.7 s of imports a case otherwise). The pythonfmu
 # FMUs carry their runtime under their own package names, so nothing here shadows an FMU's code.
@@ -25,7 +27,7 @@ def worker_context(draw: bool = True):
     with `draw` (a server already running keeps what it imported)."""
     os.environ.setdefault("MPLBACKEND", "Agg")  # the server imports pyplot: no display
     context = multiprocessing.get_context("forkserver")
-    context.set_forkserver_preload(list(PRELOAD + (DRAWING if draw else ())))
+    context.set_forkserver_preload(list(PRELOAD + (DRAWING if draw else ()) + SERVER_EXIT))
     return context
 
 
