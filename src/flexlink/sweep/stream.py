@@ -61,8 +61,10 @@ class PartsWriter:
         # a leading dot: Parquet readers skip the file, so a sweep killed mid-write leaves a
         # folder that pandas.read_parquet still reads whole
         temporary = path.with_name(f".{path.name}.tmp")
-        # parts are read back once (or by --resume): no dictionary pages or statistics to make
-        pq.write_table(table, temporary, use_dictionary=False, write_statistics=False)
+        # parts are read back once (or by --resume): no dictionary pages or statistics to
+        # make, and no compression (Snappy shrinks the trajectories' floats by nothing, for
+        # 0.4 s of this process's CPU in a 2000-run AMM sweep, taken from the workers)
+        pq.write_table(table, temporary, use_dictionary=False, write_statistics=False, compression="none")
         os.replace(temporary, path)
 
 
