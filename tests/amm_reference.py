@@ -4,9 +4,9 @@
 thesis section 2.5.2: positions of every point of both links, both hubs and the payload, their
 velocities by differentiation, the kinetic energy with the modal integrals substituted
 (computed here by adaptive quadrature, scipy.integrate.quad, on the mode shapes), B as the
-Hessian of T in q_dot, the De Luca-Siciliano truncation to first order in delta by a series
-in a bookkeeping parameter, and h from B by complex-step differentiation (Christoffel symbols),
-for the truncated and the untruncated B.
+Hessian of T in q_dot, the De Luca-Siciliano truncation to first order in delta (the terms of
+degree 0 and 1 in the deflections), and h from B by complex-step differentiation (Christoffel
+symbols), for the truncated and the untruncated B.
 """
 from __future__ import annotations
 
@@ -96,14 +96,22 @@ def lagrangian_model(p: dict, link1, link2) -> LagrangianModel:
                 + p["payload_mass"] * speed2(r3)
                 + p["payload_inertia"] * angular_rate(payload_angle) ** 2)
     kinetic2 = sp.expand(kinetic2)
-    full = sp.Matrix(n, n, lambda i, j: sp.diff(kinetic2, qd[i], qd[j]) / 2)
-    # De Luca-Siciliano: keep B to first order in the deflections
-    eps = sp.Symbol("eps")
-    scaled = {dk: eps * dk for dk in q[2:]}
+    # B is the Hessian of T in q_dot: each first derivative once, each entry once (B is symmetric)
+    slopes = [sp.diff(kinetic2, qdi) for qdi in qd]
+    upper = {(i, j): sp.diff(slopes[i], qd[j]) / 2 for i in range(n) for j in range(i, n)}
+    full = sp.Matrix(n, n, lambda i, j: upper[min(i, j), max(i, j)])
+    # De Luca-Siciliano: keep B to first order in the deflections (each entry is a sum of
+    # monomials: keep those of total degree 0 or 1 in them)
+    deflections = set(q[2:])
+
+    def degree(term) -> int:
+        powers = term.as_powers_dict()
+        if any(base.has(*deflections) and base not in deflections for base in powers):
+            raise ValueError(f"a deflection inside {term}: B is not polynomial in them")
+        return sum(power for base, power in powers.items() if base in deflections)
 
     def first_order(entry):
-        e = sp.expand(entry.subs(scaled, simultaneous=True))
-        return e.coeff(eps, 0) + e.coeff(eps, 1)
+        return sp.Add(*(term for term in sp.Add.make_args(sp.expand(entry)) if degree(term) <= 1))
 
     truncated = full.applyfunc(first_order)
     return LagrangianModel(
