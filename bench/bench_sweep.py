@@ -14,7 +14,7 @@
 - end to end, as a user runs it: `flexlink sweep SPEC --out DIR --workers 2` (start-up, FMU
   build, runs, outputs and report), split into the runs (the closing screen's time) and the
   rest, with the peak memory of all its processes together (the sum of their proportional
-  set sizes, and of their resident sets, sampled every 50 ms: PeakMemory), against the floor
+  set sizes and of their resident sets, sampled as PeakMemory says), against the floor
   measured again just before and just after it (the machine is shared: the load of the
   first measurement may have changed).
 
@@ -26,6 +26,7 @@ FLEXLINK_BENCH_MILLION=1 also a 10^6-run SLFM sweep end to end. FLEXLINK_BENCH_S
 """
 from __future__ import annotations
 
+import math
 import os
 import platform
 import re
@@ -116,12 +117,17 @@ def rate(function) -> tuple[float, object]:
 
 
 class PeakMemory:
-    """The largest sums over a process and its children of their proportional set sizes (PSS:
-    a page that n processes share counts 1/n in each, so the sum is the memory they use
-    together) and of their resident set sizes (RSS: a shared page counts in every process;
-    workers forked from one server share its imported libraries), sampled every 50 ms; the
-    list of children is taken once a second (walking every process of the machine at each
-    sample took a tenth of a core from the sweep it measures)."""
+    """The largest sums over a process and its children of their resident set sizes (RSS: a
+    page that several processes share counts in each, so the sum bounds the memory they use
+    together from above; /proc/PID/statm, every 50 ms) and of their proportional set sizes
+    (PSS: a page that n processes share counts 1/n in each, so the sum is the memory they use
+    together; every PSS_INTERVAL, and when the RSS sum reaches a new peak, at most every
+    PSS_GAP). PSS is dear: the kernel walks each process's page tables for it, about 2 ms a
+    process; taken every 50 ms it cost a sixth of a core, which a sweep on two busy cores
+    lost. The list of children is taken once a second (walking every process of the machine
+    at each sample took a tenth of a core)."""
+
+    PSS_INTERVAL, PSS_GAP = 1.0, 0.5
 
     def __init__(self, pid: int):
         self.root, self.peak, self.peak_rss, self._stop = psutil.Process(pid), 0, 0, threading.Event()
@@ -129,18 +135,20 @@ class PeakMemory:
         self._thread.start()
 
     def _sample(self):
-        processes, sample = [self.root], 0
+        processes, listed, measured = [self.root], -math.inf, -math.inf
         while not self._stop.is_set():
+            now = time.monotonic()
             try:
-                if sample % 20 == 0:
-                    processes = [self.root, *self.root.children(recursive=True)]
-                memory = [p.memory_full_info() for p in processes if p.is_running()]
-                self.peak = max(self.peak, sum(m.pss for m in memory))
-                self.peak_rss = max(self.peak_rss, sum(m.rss for m in memory))
+                if now - listed >= 1.0:
+                    processes, listed = [self.root, *self.root.children(recursive=True)], now
+                rss = sum(p.memory_info().rss for p in processes)
+                if (now - measured >= self.PSS_INTERVAL
+                        or (rss > self.peak_rss and now - measured >= self.PSS_GAP)):
+                    self.peak = max(self.peak, sum(p.memory_full_info().pss for p in processes))
+                    measured = now
+                self.peak_rss = max(self.peak_rss, rss)
             except psutil.Error:
-                processes = [self.root]
-                sample = -1  # a process ended: take the list again at the next sample
-            sample += 1
+                listed = -math.inf  # a process ended: take the list again at once
             self._stop.wait(0.05)
 
     def stop(self) -> tuple[int, int]:
