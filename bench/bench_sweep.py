@@ -16,7 +16,7 @@
   rest, with the peak memory of all its processes together (the sum of their proportional
   set sizes and of their resident sets, sampled as PeakMemory says), against the floor
   measured again just before and just after it (the machine is shared: the load of the
-  first measurement may have changed).
+  first measurement may have changed); END_TO_END_ROUNDS of them, the median ratio.
 
 Cases: the AMM pulse (5 s at 1 ms, default inertia model), 2000 Monte-Carlo runs of
 payload_mass (goal: within 1.5x of the floor over 2 cores); the SLFM pulse (3 s at 1 ms),
@@ -36,7 +36,7 @@ import sys
 import tempfile
 import threading
 import time
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -67,6 +67,7 @@ CASES = {  # model -> scenario, parameter, distribution, runs end to end, goal (
 }
 BARE_RUNS = {"flexlink_tlfm_amm": 150, "flexlink_slfm": 7000}  # fast path, bare and on Dask, a round
 ROUNDS = 9  # of each mode, the modes in turn: the median
+END_TO_END_ROUNDS = 3  # CLI sweeps of each case, each against its own floor: the median
 GENERAL_RUNS = {"flexlink_tlfm_amm": 100, "flexlink_slfm": 300}      # the Python FMI loop
 FLOOR_RUNS = {"flexlink_tlfm_amm": 100, "flexlink_slfm": 2000}       # per pass of floor.c
 MILLION = 1_000_000
@@ -176,22 +177,49 @@ def end_to_end(spec: Path, out: Path) -> tuple[float, float, int, int]:
     return wall, runs, peak, peak_rss
 
 
-def end_to_end_line(model: str, runs: int, fmu: Path, folder: Path, goal: float | None) -> str:
-    """The CLI end to end against the floor measured just before and just after it (their
-    mean: the machine is shared, and its load may change between the block of bench_model
-    and this sweep)."""
+@dataclass(frozen=True)
+class EndToEnd:
+    """One CLI sweep against the floor measured just before and just after it (their mean:
+    the machine is shared, and its speed may change between the block of bench_model and
+    this sweep)."""
+    wall: float
+    running: float   # the runs (the closing screen's time)
+    floor: float     # the floor's cost of one run
+    before: float
+    after: float
+    peak: int        # PSS sum, bytes
+    peak_rss: int    # RSS sum, bytes
+    floor_wall: float
+
+    @property
+    def ratio(self) -> float:
+        return self.wall / self.floor_wall
+
+
+def end_to_end_round(model: str, runs: int, fmu: Path, folder: Path) -> EndToEnd:
     before = floor_run_seconds(model, fmu, folder)
     wall, running, peak, peak_rss = end_to_end(spec_file(folder, model, runs), folder / f"{model}_{runs}_out")
     after = floor_run_seconds(model, fmu, folder)
     floor = (before + after) / 2
-    floor_wall = (runs + 1) * floor / CORES
-    verdict = f"goal {goal}x: {'met' if wall <= goal * floor_wall else 'NOT met'}; " if goal else ""
-    return (f"  end to end, flexlink sweep --workers {CORES}, {runs} runs: {wall:.1f} s = {wall / floor_wall:.2f}x "
-            f"the floor over {CORES} cores ({floor_wall:.1f} s at {1e3 * floor:.3f} ms per run, the floor's mean just "
-            f"before and after: {1e3 * before:.3f} and {1e3 * after:.3f} ms; {verdict}runs {running:.1f} s, the rest "
-            f"{wall - running:.1f} s: start-up, build, outputs and report); peak memory {peak / GIB:.2f} GiB "
-            f"(PSS, all processes; goal <= 2 GiB: {'met' if peak <= 2 * GIB else 'NOT met'}; their RSS summed "
-            f"{peak_rss / GIB:.2f} GiB)")
+    return EndToEnd(wall, running, floor, before, after, peak, peak_rss, (runs + 1) * floor / CORES)
+
+
+def end_to_end_line(model: str, runs: int, fmu: Path, folder: Path, goal: float | None, rounds: int) -> str:
+    """`rounds` CLI sweeps in turn, each against its own floor; the verdict on the median of
+    their ratios (a single sweep's ratio moved by 0.1x-0.2x between runs minutes apart),
+    the memory the largest of the rounds."""
+    done = [end_to_end_round(model, runs, fmu, folder) for _ in range(rounds)]
+    middle = sorted(done, key=lambda e: e.ratio)[len(done) // 2]
+    peak, peak_rss = max(e.peak for e in done), max(e.peak_rss for e in done)
+    verdict = f"goal {goal}x: {'met' if middle.ratio <= goal else 'NOT met'}; " if goal else ""
+    each = "; ".join(f"{e.wall:.1f} s = {e.ratio:.2f}x (floor {1e3 * e.before:.3f} / {1e3 * e.after:.3f} ms, "
+                     f"runs {e.running:.1f} s, the rest {e.wall - e.running:.1f} s)" for e in done)
+    return (f"  end to end, flexlink sweep --workers {CORES}, {runs} runs, median of {rounds}: {middle.wall:.1f} s = "
+            f"{middle.ratio:.2f}x the floor over {CORES} cores ({middle.floor_wall:.1f} s at {1e3 * middle.floor:.3f} ms "
+            f"per run; {verdict}runs {middle.running:.1f} s, the rest {middle.wall - middle.running:.1f} s: start-up, "
+            f"build, outputs and report); peak memory {peak / GIB:.2f} GiB (PSS, all processes; goal <= 2 GiB: "
+            f"{'met' if peak <= 2 * GIB else 'NOT met'}; their RSS summed {peak_rss / GIB:.2f} GiB)\n"
+            f"    each (the floor just before / after): {each}")
 
 
 def _process_seconds() -> float:
@@ -267,9 +295,9 @@ def share_line(dask: list[float], bare: list[float], dask_cpu: list[float], bare
 def end_to_end_lines(model: str, fmu: Path, folder: Path) -> list[str]:
     """The sweeps as a user runs them (with no other cluster of the benchmark alive)."""
     _, _, _, runs, goal = CASES[model]
-    lines = [end_to_end_line(model, runs // SCALE, fmu, folder, goal)]
+    lines = [end_to_end_line(model, runs // SCALE, fmu, folder, goal, END_TO_END_ROUNDS)]
     if model == "flexlink_slfm" and os.environ.get("FLEXLINK_BENCH_MILLION") == "1":
-        lines.append(end_to_end_line(model, MILLION // SCALE, fmu, folder, None))
+        lines.append(end_to_end_line(model, MILLION // SCALE, fmu, folder, None, 1))
     return lines
 
 
