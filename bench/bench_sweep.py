@@ -182,14 +182,22 @@ class EndToEnd:
     """One CLI sweep against the floor measured just before and just after it (their mean:
     the machine is shared, and its speed may change between the block of bench_model and
     this sweep)."""
+    runs: int        # the samples, besides the nominal run
     wall: float
     running: float   # the runs (the closing screen's time)
-    floor: float     # the floor's cost of one run
-    before: float
+    before: float    # the floor's cost of one run, just before and just after
     after: float
     peak: int        # PSS sum, bytes
     peak_rss: int    # RSS sum, bytes
-    floor_wall: float
+
+    @property
+    def floor(self) -> float:
+        return (self.before + self.after) / 2
+
+    @property
+    def floor_wall(self) -> float:
+        """The floor's time for every run, the nominal one included, over CORES cores."""
+        return (self.runs + 1) * self.floor / CORES
 
     @property
     def ratio(self) -> float:
@@ -200,8 +208,7 @@ def end_to_end_round(model: str, runs: int, fmu: Path, folder: Path) -> EndToEnd
     before = floor_run_seconds(model, fmu, folder)
     wall, running, peak, peak_rss = end_to_end(spec_file(folder, model, runs), folder / f"{model}_{runs}_out")
     after = floor_run_seconds(model, fmu, folder)
-    floor = (before + after) / 2
-    return EndToEnd(wall, running, floor, before, after, peak, peak_rss, (runs + 1) * floor / CORES)
+    return EndToEnd(runs, wall, running, before, after, peak, peak_rss)
 
 
 def end_to_end_line(model: str, runs: int, fmu: Path, folder: Path, goal: float | None, rounds: int) -> str:
