@@ -314,8 +314,8 @@ def test_the_workers_server_leaves_without_finalising_and_only_it_imports_the_ex
     preloads = []
     context_type = type(multiprocessing.get_context("forkserver"))
     monkeypatch.setattr(context_type, "set_forkserver_preload", lambda self, names: preloads.append(names))
-    for name in (*sweep_server.THREAD_VARIABLES, "MPLBACKEND"):  # what the servers' callers set
-        monkeypatch.setenv(name, os.environ.get(name, "1" if name != "MPLBACKEND" else "Agg"))
+    for name in (*sweep_server.THREAD_VARIABLES, "MPLBACKEND"):  # the servers set them: restored after
+        monkeypatch.delenv(name, raising=False)
     for plots in (True, False):
         sweep_server.prepare(plots)
         worker_server.worker_context(draw=plots)

@@ -206,7 +206,8 @@ def start_figures(result, correlations, client=None):
                output.name, output.unit, title, correlations, ok, parameters)
         if client is not None:  # each output's figures start while the next one's percentiles are computed
             futures.append(_submit_large(client, job))
-        jobs.append(job)
+        else:
+            jobs.append(job)
     if client is not None:
         return lambda: client.gather(futures)
     return lambda: _render_here(jobs)
