@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import re
 import subprocess
+import tempfile
 
 import numpy as np
 from fmpy import read_model_description
@@ -26,9 +27,17 @@ MACHO_LINKER_SYMBOLS = {"__mh_dylib_header", "___dso_handle"}
 
 
 def run(command, timeout=300, **kwargs) -> str:
-    result = subprocess.run(command, capture_output=True, text=True, timeout=timeout, **kwargs)
-    assert result.returncode == 0, result.stderr[-3000:]
-    return result.stdout
+    """The command's stdout; its stderr in the message if it fails.
+
+    Both go to files, not pipes: a Wine program's wineserver and services inherit its
+    streams and keep them open until the server exits, seconds after the last Wine process,
+    and a reader of a pipe would wait for that (2 s of every Wine run)."""
+    with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
+        result = subprocess.run(command, stdout=out, stderr=err, text=True, timeout=timeout, **kwargs)
+        out.seek(0)
+        err.seek(0)
+        assert result.returncode == 0, err.read()[-3000:]
+        return out.read()
 
 
 def run_host(host, scenario: HostScenario, mode: str, folder) -> str:
