@@ -75,10 +75,19 @@ def tracked_files(folder: str) -> set[str]:
     return {name.removeprefix(f"{folder}/") for name in listing}
 
 
+def test_the_test_venv_holds_the_build_requirements():
+    """The wheel below is built without build isolation, with the test venv's setuptools
+    (pip would otherwise install a fresh one into a throw-away venv for every build, 3 s):
+    the test extra must ask for what the build system requires."""
+    project = tomllib.loads((CHECKOUT / "pyproject.toml").read_text())
+    assert set(project["build-system"]["requires"]) <= set(project["project"]["optional-dependencies"]["test"])
+
+
 def installed_wheel(tmp_path: Path, env) -> Path:
     """The flexlink package folder of a wheel of the checkout, installed into a fresh venv."""
     wheels = tmp_path / "wheels"
-    run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "-w", wheels, CHECKOUT], tmp_path, env)
+    run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "--no-build-isolation", "-w", wheels,
+         CHECKOUT], tmp_path, env)
     wheel = next(wheels.glob("flexlink_fmu-*.whl"))
     venv = fresh_venv(tmp_path, env)
     run([sys.executable, "-m", "pip", "--python", venv / "bin" / "python", "install", "--quiet", "--no-deps", wheel],
