@@ -116,6 +116,28 @@ def start_run(slave, reset: bool, tolerance: float | None, start: float, setting
     slave.exitInitializationMode()
 
 
+FMI2_WARNING = 1
+
+
+def _bound(library) -> tuple:
+    """fmi2DoStep and fmi2GetReal of the FMU's library, called directly: the two calls of
+    every step, where fmpy's wrapper (its call logger, its status check) was a third of a
+    native FMU's run. The caller checks the status as fmpy does: above fmi2Warning fails.
+    Indexing the library makes new function objects (attribute access would share fmpy's)."""
+    do_step, get_real = library["fmi2DoStep"], library["fmi2GetReal"]
+    do_step.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int]
+    get_real.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint), ctypes.c_size_t,
+                         ctypes.POINTER(ctypes.c_double)]
+    do_step.restype = get_real.restype = ctypes.c_int
+    return do_step, get_real
+
+
+def _failed(function: str, status: int):
+    """The exception fmpy's wrapper raises for the same status."""
+    from fmpy.fmi1 import FMICallException
+    return FMICallException(function=function, status=status)
+
+
 class Instance:
     """One FMU instance; `simulate` resets it for each run after the first."""
 
@@ -134,6 +156,7 @@ class Instance:
         self._out_refs = (ctypes.c_uint * n_out)(*plan.output_refs)
         self._out_values = (ctypes.c_double * n_out)()
         self._out_view = np.ctypeslib.as_array(self._out_values)
+        self._do_step, self._get_real = _bound(self.slave.dll)
 
     def close(self) -> None:
         # the library stays loaded for the next instance: unloading a pythonfmu binary from
@@ -162,19 +185,23 @@ class Instance:
         self.fresh = False
         y = np.empty((plan.steps + 1, len(plan.output_refs)))
         changes = dict(plan.input_changes)
-        component, h = slave.component, plan.step
+        component, h, do_step = slave.component, plan.step, self._do_step
         self._read(y, 0)
         for k in range(plan.steps):
             self.k = k
             if k in changes:
                 self._in_values[:] = changes[k]
                 slave.fmi2SetReal(component, self._in_refs, len(self._in_refs), self._in_values)
-            slave.fmi2DoStep(component, plan.start + k * h, h, 1)
+            status = do_step(component, plan.start + k * h, h, 1)
+            if status > FMI2_WARNING:
+                raise _failed("fmi2DoStep", status)
             self._read(y, k + 1)
         return y
 
     def _read(self, y, k) -> None:
-        self.slave.fmi2GetReal(self.slave.component, self._out_refs, len(self._out_refs), self._out_values)
+        status = self._get_real(self.slave.component, self._out_refs, len(self._out_refs), self._out_values)
+        if status > FMI2_WARNING:
+            raise _failed("fmi2GetReal", status)
         y[k] = self._out_view
 
     def _last_message(self) -> str:
