@@ -74,20 +74,21 @@ def tight_solution():
 @pytest.mark.slow  # a sweep of AMM runs
 def test_payload_sweep_runs_to_the_end_where_the_first_order_model_holds(fmus, variant,
                                                                          tight_solution):
-    """0.10, 0.11 and 0.12 kg run the 5 s pulse. At 0.12 kg a trial stage leaves the region
-    where the first-order B(q) is positive definite; that trial is now rejected and retried,
-    and the run agrees with the tight solution within the harness bound (1e-6 rad)."""
+    """0.11 and 0.12 kg run the 5 s pulse (0.10 kg, the nominal, is the harness's pulse case,
+    which the full validation runs on both variants against the committed reference). At
+    0.12 kg a trial stage leaves the region where the first-order B(q) is positive definite;
+    that trial is now rejected and retried, and the run agrees with the tight solution
+    within the harness bound (1e-6 rad)."""
     scenario, committed = pulse_case(MODEL)
-    maxima = []
-    for payload in (0.10, 0.11, 0.12):
+    maxima = [committed["theta2"].max()]  # the nominal 0.10 kg, by the reference solver
+    for payload in (0.11, 0.12):
         reached, result, messages, status = simulate(fmus[variant], scenario,
                                                      {"payload_mass": payload})
         assert status == "ok" and reached == pytest.approx(5.0), (payload, messages)
         assert len(result["theta2"]) == 5001
-        expected = committed if payload == 0.10 else tight_solution if payload == 0.12 else None
-        if expected is not None:
+        if payload == 0.12:
             for name in ANGLES:
-                assert np.abs(result[name] - expected[name]).max() < 1e-6, (payload, name)
+                assert np.abs(result[name] - tight_solution[name]).max() < 1e-6, (payload, name)
         maxima.append(result["theta2"].max())
     # a heavier payload swings the elbow less (50.46, 49.91, 49.38 deg measured)
     assert maxima[0] > maxima[1] > maxima[2]
