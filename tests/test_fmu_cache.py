@@ -1,6 +1,6 @@
 """The test cache (tests/fmu_cache.py) holds what a build of the current sources gives: one
-FMU of each kind and the C host, built for real, equal the cached ones (the native FMI 2.0
-FMU: test_wheel.py's `flexlink build --model flexlink_slfm_native ...` of the installed package). This also proves the
+FMU of each kind and the C host, built for real, equal the cached ones (the native FMUs, FMI
+2.0 and 3.0: test_wheel.py's builds by the installed package). This also proves the
 builds reproducible (same sources, same bytes), and that the cache's digest covers what the
 builders read. Also: the test modules share fixtures and helpers only through conftest.py and
 support modules."""
@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from fmu_cache import builder_files, fmi3_targets
+from fmu_cache import builder_files
 
 from flexlink.build.python_fmu import build_python_fmu
 from flexlink.catalog import MODELS
@@ -29,12 +29,6 @@ MODEL = "flexlink_slfm"
 def members(fmu: Path) -> dict[str, bytes]:
     with zipfile.ZipFile(fmu) as archive:
         return {name: archive.read(name) for name in archive.namelist()}
-
-
-@pytest.mark.slow  # compiles for every target
-def test_a_fresh_fmi3_build_is_the_cached_fmu_byte_for_byte(fmi3_fmus, tmp_path):
-    fresh = build_native_fmu(MODEL, tmp_path, "3.0", fmi3_targets(MODEL))
-    assert fresh.read_bytes() == fmi3_fmus[MODEL].read_bytes()
 
 
 def test_a_fresh_pythonfmu_build_has_the_cached_contents(python_fmus, tmp_path):

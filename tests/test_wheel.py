@@ -1,7 +1,7 @@
 """The package as a user gets it: a wheel, installed (not editable) into a fresh venv and run
 from a folder outside the checkout, finds every kind of data it ships. It builds one FMU of
 each kind (pythonfmu: the slave template and the runtime; native FMI 2.0 and 3.0: the C
-sources), validates them on one bundled case (its scenario and reference data), regenerates
+sources) and compares them with the test cache's, validates them on one bundled case (its scenario and reference data), regenerates
 one reference into the current folder, and writes nothing into site-packages. The installed data files are exactly the tracked files of the data folders.
 
 The fresh venv borrows the test venv's third-party packages through a .pth line (so nothing
@@ -21,6 +21,7 @@ from pathlib import Path
 
 import pytest
 
+from fmu_cache import fmi3_targets
 from harness_support import assert_same_reference_csv
 
 from flexlink import __version__
@@ -54,7 +55,10 @@ def fresh_venv(root: Path, env) -> Path:
 
 
 MODEL = "flexlink_slfm"
-ONE_OF_EACH_KIND = [MODEL, f"{MODEL}_native", f"fmi3/{MODEL}_native"]
+BUILT_BY_THE_CLI = [MODEL, f"{MODEL}_native"]  # pythonfmu; native FMI 2.0 for every platform
+# The FMI 3.0 FMU by the installed package's builder, for the targets the test cache builds it
+# for (this machine only: the cross-compilers read no package data the host build does not)
+FMI3_BUILD = "from flexlink.build.native import build_native_fmu; build_native_fmu({!r}, 'X/fmi3', '3.0', {!r})"
 
 
 def members(fmu: Path) -> dict[str, bytes]:
@@ -98,7 +102,8 @@ def installed_wheel(tmp_path: Path, env) -> Path:
     return package
 
 
-def test_installed_wheel_finds_every_kind_of_data_outside_the_checkout(tmp_path, python_fmus, native_fmus):
+def test_installed_wheel_finds_every_kind_of_data_outside_the_checkout(tmp_path, python_fmus, native_fmus,
+                                                                      fmi3_fmus):
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
     package = installed_wheel(tmp_path, env)
     for name, folder in data_folders().items():
@@ -111,14 +116,16 @@ def test_installed_wheel_finds_every_kind_of_data_outside_the_checkout(tmp_path,
     work.mkdir()
 
     assert run([flexlink, "--version"], work, env).stdout == f"flexlink-fmu {__version__}\n"
-    run([flexlink, "build", "--out", "X", *(f"--model={m}" for m in ONE_OF_EACH_KIND)], work, env)
+    run([flexlink, "build", "--out", "X", *(f"--model={m}" for m in BUILT_BY_THE_CLI)], work, env)
+    run([flexlink.with_name("python"), "-c", FMI3_BUILD.format(MODEL, fmi3_targets(MODEL))], work, env)
     built = sorted(p.relative_to(work / "X").as_posix() for p in (work / "X").rglob("*.fmu"))
     assert built == [f"fmi3/{MODEL}_native.fmu", f"native/{MODEL}_native.fmu", f"python/{MODEL}.fmu"]
     # the same sources as the checkout's: the same FMUs (pythonfmu stamps its entries with the time);
-    # the native one byte for byte, which is also the test cache's check that a fresh native build
+    # the native ones byte for byte, which is also the test cache's check that a fresh native build
     # is the cached FMU (tests/fmu_cache.py: the builds are reproducible), and --model built just
     # the FMUs it names
     assert (work / "X" / "native" / f"{MODEL}_native.fmu").read_bytes() == native_fmus[MODEL].read_bytes()
+    assert (work / "X" / "fmi3" / f"{MODEL}_native.fmu").read_bytes() == fmi3_fmus[MODEL].read_bytes()
     assert members(work / "X" / "python" / f"{MODEL}.fmu") == members(python_fmus[MODEL])
 
     # one bundled case by its name (its scenario and reference data from the installed
