@@ -3,6 +3,7 @@ folder says how it was made, and `make clean` leaves the folders the docs write 
 alone."""
 from __future__ import annotations
 
+import hashlib
 import json
 import re
 import shutil
@@ -22,9 +23,14 @@ def python_example() -> str:
 
 
 @pytest.mark.slow  # a Dask cluster
-def test_the_sweep_example_runs_as_a_script(tmp_path):
-    """As a user runs it: a file, `python file.py`, from a folder holding examples/."""
+def test_the_sweep_example_runs_as_a_script(tmp_path, native_fmus):
+    """As a user runs it: a file, `python file.py`, from a folder holding examples/ and the
+    dist/ of `make validate`, whose AMM FMU the sweep runs (test_build_package.py checks
+    that a sweep without it builds one for this machine)."""
     (tmp_path / "examples").symlink_to(REPO / "examples")
+    (tmp_path / "dist" / "native").mkdir(parents=True)
+    amm = native_fmus["flexlink_tlfm_amm"]
+    (tmp_path / "dist" / "native" / amm.name).symlink_to(amm)
     script = tmp_path / "my_sweep.py"
     script.write_text(python_example())
     run = subprocess.run([sys.executable, script.name], cwd=tmp_path, capture_output=True, text=True,
@@ -41,7 +47,8 @@ def test_the_sweep_example_runs_as_a_script(tmp_path):
     assert made["start_values"] == {"inertia_model": 1.0}
     assert made["fmu"]["model_identifier"] == "flexlink_tlfm_amm_native"
     assert made["fmu"]["built_from"] == {"model": "flexlink_tlfm_amm", "variant": "native"}
-    assert re.fullmatch(r"\{[0-9a-f-]{36}\}", made["fmu"]["guid"]) and len(made["fmu"]["sha256"]) == 64
+    assert re.fullmatch(r"\{[0-9a-f-]{36}\}", made["fmu"]["guid"])
+    assert made["fmu"]["sha256"] == hashlib.sha256(amm.read_bytes()).hexdigest()  # dist/'s, not a new build
     page = (out / "index.html").read_text()
     assert made["fmu"]["guid"] in page and "lhs, 200 draws, seed 2026" in page
     assert "inertia_model = 1" in page
