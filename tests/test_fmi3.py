@@ -1,5 +1,6 @@
 """FMI 3.0 variants of the native FMUs (dist/fmi3): the same models, names and value
-references as FMI 2.0, as co-simulation and as Model Exchange."""
+references as FMI 2.0, as co-simulation and as Model Exchange. (That every case meets its
+bounds in both interfaces is test_harness_run.py's full validation, which runs them all.)"""
 from __future__ import annotations
 
 import re
@@ -9,14 +10,14 @@ from ctypes import POINTER, c_double
 import numpy as np
 import pytest
 
-from fmpy import extract, read_model_description, simulate_fmu
+from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi3 import FMU3Model, FMU3Slave
 from fmpy.validation import validate_fmu
 from pulse_cases import assert_matches_reference, pulse_scenario
 from host_support import (AARCH64_SYSROOT, MACHO_LINKER_SYMBOLS, exports, llvm, mach_header, run,
                           run_host, table)
-from shared_cases import CASES, case, cvode_errors, input_table
+from shared_cases import CASES, cvode_errors
 
 from flexlink.catalog import MODELS
 from flexlink.harness.cases import dist_fmus
@@ -49,19 +50,6 @@ def test_same_variables_as_fmi2_and_the_declared_capabilities(model, fmi3_fmus, 
     assert float(fmi3.defaultExperiment.stepSize) == interface.default_step_size
     angles = [v for v in fmi3.modelVariables if v.unit == "rad" and v.displayUnit == "deg"]
     assert angles and all(v.declaredType is None for v in angles)
-
-
-@pytest.mark.parametrize("model, name", CASES)
-def test_cosimulation_meets_the_harness_bounds(model, name, fmi3_fmus):
-    """The bounds of the scenario, which the FMI 2.0 co-simulation FMUs meet and which a 1 %
-    parameter change fails (tests/test_harness_defects.py)."""
-    scenario, reference = case(name, model)
-    outputs = list(scenario.tolerances)
-    result = simulate_fmu(str(fmi3_fmus[model]), fmi_type="CoSimulation", input=input_table(scenario, model),
-                          output=outputs, output_interval=scenario.grid.step, stop_time=scenario.grid.stop)
-    assert np.allclose(result["time"], reference["time"], rtol=0, atol=1e-9)
-    for n in outputs:
-        assert np.max(np.abs(result[n] - reference[n])) <= scenario.tolerances[n].max_abs, n
 
 
 @pytest.mark.parametrize("model, name", CASES)
