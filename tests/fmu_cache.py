@@ -7,8 +7,9 @@ The digest covers everything a build reads: the flexlink modules that `flexlink.
 imports and the data files beside them, the package data folders of pyproject.toml (C
 sources, slave template, scenarios) and dev/ (the C test host), and the versions of the tools that compile and package
 (gcc, zig, pythonfmu, fmpy's FMI headers, Python). Same digest, same FMU: a fresh build
-would give the same bytes. tests/test_fmu_cache.py builds one FMU of each kind for real and
-compares it with the cached one, so a digest that misses an input fails a test there.
+would give the same bytes. tests/test_fmu_cache.py and tests/test_wheel.py build one FMU of
+each kind (and the C host) for real and compare it with the cached one, so a digest that
+misses an input fails a test there.
 
 The KEPT_DIGESTS most recently opened digests are kept (clones at other commits), the older
 ones removed when a session opens the cache. The cached FMUs are read-only, so a test cannot

@@ -1,8 +1,10 @@
 """The package as a user gets it: a wheel, installed (not editable) into a fresh venv and run
 from a folder outside the checkout, finds every kind of data it ships. It builds one FMU of
 each kind (pythonfmu: the slave template and the runtime; native FMI 2.0 and 3.0: the C
-sources) and compares them with the test cache's, validates them on one bundled case (its scenario and reference data), regenerates
-one reference into the current folder, and writes nothing into site-packages. The installed data files are exactly the tracked files of the data folders.
+sources) and compares them with the test cache's, validates them on one bundled case (its
+scenario and reference data), regenerates one reference into the current folder, and writes
+nothing into site-packages. The installed data files are exactly the tracked files of the
+data folders.
 
 The fresh venv borrows the test venv's third-party packages through a .pth line (so nothing
 is downloaded); a .pth line adds a folder, not the .pth files in it, so the editable install
