@@ -54,6 +54,7 @@ _, status = os.waitpid(child, 0)
 print(child, status)
 """
 
+
 def test_python_and_c_hosts_exit_clean_and_the_check_sees_the_defect(python_fmus, host, tmp_path):
     """Three hosts under valgrind, in two processes side by side: the Python script
     (unguarded in a fork, then guarded), and the C host with libpython preloaded, where

@@ -26,6 +26,7 @@ from ..inputs.fmu_archive import extract_fmu
 from .rows import Rows, batch_rows, concatenated
 
 STATUS_NAMES = {1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
+FMI2_WARNING = 1  # a status above it fails the call (fmpy's rule)
 LOG_KEEP = 20  # FMU messages kept per failed run
 
 
@@ -114,9 +115,6 @@ def start_run(slave, reset: bool, tolerance: float | None, start: float, setting
         slave.setInteger(*zip(*integers))
     slave.enterInitializationMode()
     slave.exitInitializationMode()
-
-
-FMI2_WARNING = 1
 
 
 def _bound(library) -> tuple:
