@@ -51,6 +51,36 @@ def pytest_collection_modifyitems(items):
     items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
 
 
+@pytest.fixture(scope="session", autouse=True)
+def workers_server():
+    """The one forkserver of this process, started with what both its kinds of worker need.
+
+    multiprocessing keeps one server per process, and it keeps the preload of whoever starts
+    it. A pytest worker runs sweeps and harness cases alike: started by a sweep, the server
+    hands every case worker a process without scipy's interpolation and the harness modules
+    (each then imports them, about 0.7 s a case, 25 s of a session); started by the harness,
+    every Dask worker imports distributed. The environment the sweep gives its server is the
+    server's only, as in the CLI's run."""
+    from flexlink import sweep_server
+    from flexlink.harness import worker_server
+    if not sweep_server.available():
+        yield
+        return
+    kept = {name: os.environ.get(name) for name in (*sweep_server.THREAD_VARIABLES, "MPLBACKEND")}
+    sweep_server.prepare(plots=True)
+    context = worker_server.worker_context(draw=True)
+    both = (*worker_server.PRELOAD, *worker_server.DRAWING, *sweep_server.PRELOAD, *sweep_server.PLOT_PRELOAD)
+    context.set_forkserver_preload([*dict.fromkeys(both), *sweep_server.EXIT])
+    from multiprocessing import forkserver
+    forkserver.ensure_running()
+    for name, value in kept.items():
+        if value is None:
+            os.environ.pop(name, None)
+        else:
+            os.environ[name] = value
+    yield
+
+
 @pytest.fixture(scope="session")
 def fmu_cache() -> FmuCache:
     return FmuCache()

@@ -16,8 +16,9 @@ memory safety); `run` drives it with hypothesis (the CI test and `make fuzz` bot
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from ctypes import c_double
+from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -53,18 +54,25 @@ def status(call, *args):
         return error.status, None
 
 
+@lru_cache(maxsize=None)
+def unpacked(fmu: Path):
+    """(model description, folder) of an FMU, read and extracted once a process: every
+    sequence loads the binary from there anew, so each still starts from a fresh library."""
+    return read_model_description(str(fmu)), extract(str(fmu))
+
+
 class Pair:
     """An FMI 2.0 and an FMI 3.0 instance of one model and interface."""
 
     def __init__(self, fmu2: Path, fmu3: Path, interface: str):
         self.interface = interface
-        self.d2, self.d3 = read_model_description(str(fmu2)), read_model_description(str(fmu3))
+        (self.d2, unzipped2), (self.d3, unzipped3) = unpacked(fmu2), unpacked(fmu3)
         kind2 = self.d2.modelExchange if interface == "ME" else self.d2.coSimulation
         kind3 = self.d3.modelExchange if interface == "ME" else self.d3.coSimulation
         classes = (FMU2Model, FMU3Model) if interface == "ME" else (FMU2Slave, FMU3Slave)
-        self.fmu2 = classes[0](guid=self.d2.guid, unzipDirectory=extract(str(fmu2)),
+        self.fmu2 = classes[0](guid=self.d2.guid, unzipDirectory=unzipped2,
                                modelIdentifier=kind2.modelIdentifier, instanceName="fmi2")
-        self.fmu3 = classes[1](guid=self.d3.instantiationToken, unzipDirectory=extract(str(fmu3)),
+        self.fmu3 = classes[1](guid=self.d3.instantiationToken, unzipDirectory=unzipped3,
                                modelIdentifier=kind3.modelIdentifier, instanceName="fmi3")
         self.messages: list[tuple[str, str]] = []  # (standard, message)
         self.callbacks, self.logger = callbacks_for(
@@ -84,8 +92,7 @@ class Pair:
 
     def free(self):
         for fmu in (self.fmu2, self.fmu3):
-            fmu.freeInstance()
-            fmu.freeLibrary()
+            fmu.freeInstance()  # fmpy unloads the library with it: a second unload would be one too many
 
 
 @dataclass
