@@ -87,6 +87,7 @@ def test_linear_reference_is_the_exactly_sampled_loop(case):
     law = LAW_IN_MATRIX_FORM[scenario.loop.controller.rsplit("_", 1)[1]]
     joints = [""] if scenario.loop.plant == "flexlink_slfm" else ["1", "2"]
     phi, gamma = sampled_plant(scenario.loop.plant, scenario.grid.step)
+    stages = [stage_matrices(scenario.loop.plant, i) for i in range(len(joints))]
     x, u = np.zeros(4 * len(joints)), np.zeros(len(joints))
     states = [x]
     for t in scenario.grid.times()[:-1]:
@@ -94,7 +95,7 @@ def test_linear_reference_is_the_exactly_sampled_loop(case):
         for i, joint in enumerate(joints):
             p = joint_values(values, joint)
             r = quintic(t, p["setpoint_initial"], p["setpoint_final"], p["setpoint_time"], p["move_duration"])
-            a, b = stage_matrices(scenario.loop.plant, i)
+            a, b = stages[i]
             command.append(np.clip(law(p, values, x[4 * i:4 * i + 4], a, b, *r),
                                    -values["voltage_limit"], values["voltage_limit"]))
         x, u = phi @ x + gamma @ u, np.array(command)

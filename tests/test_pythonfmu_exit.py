@@ -20,8 +20,9 @@ from c_host import unpack
 pytestmark = pytest.mark.slow  # valgrind
 
 # The defect is a use of freed memory, which memcheck's addressability checks find; its
-# tracking of undefined values finds nothing here and takes a third of the time.
-VALGRIND = ["valgrind", "--error-limit=no", "--undef-value-errors=no"]
+# tracking of undefined values finds nothing here and takes a third of the time, and its
+# leak search at exit (a scan of the interpreter's whole heap) looks for something else.
+VALGRIND = ["valgrind", "--error-limit=no", "--undef-value-errors=no", "--leak-check=no"]
 C_HOST_STEPS = 600  # of the 3000 of the pulse case, at 1 ms
 DEFECT = "finalizePythonInterpreter"  # the frame valgrind reports the use of freed memory in
 

@@ -18,6 +18,7 @@ harness applies.
 """
 from __future__ import annotations
 
+import io
 import shutil
 import tempfile
 import zipfile
@@ -67,11 +68,13 @@ def write_tree(out: Path, fmus: dict[tuple[str, str], Path] | None = None) -> li
     if fmus is None:
         with tempfile.TemporaryDirectory(prefix="flexlink_crosscheck_") as tmp:
             return write_tree(out, build_fmus(Path(tmp)))
-    written = []
+    written, references = [], {}
     for (version, model), fmu in sorted(fmus.items()):
+        if model not in references:  # rounded once, for every folder of the model
+            references[model] = rounded_reference(case_of(model) / f"{model}_ref.csv")
         for kind, platform in folders_of(fmu):
             folder = Path(out) / "fmus" / version / kind / platform / TOOL / __version__ / fmu.stem
-            write_model_folder(folder, fmu, model, version, kind, platform)
+            write_model_folder(folder, fmu, model, version, kind, platform, references[model])
             written.append(folder)
     return written
 
@@ -87,14 +90,16 @@ def folders_of(fmu: Path) -> list[tuple[str, str]]:
     return [(kind, platform) for kind in kinds for platform in platforms]
 
 
-def write_model_folder(folder: Path, fmu: Path, model: str, version: str, kind: str, platform: str) -> None:
+def write_model_folder(folder: Path, fmu: Path, model: str, version: str, kind: str, platform: str,
+                       reference: str) -> None:
+    """`reference`: the model's reference CSV as rounded_reference gives it."""
     case = case_of(model)
     folder.mkdir(parents=True)
     name = fmu.stem
     shutil.copyfile(fmu, folder / f"{name}.fmu")
     shutil.copyfile(case / f"{model}_in.csv", folder / f"{name}_in.csv")
     shutil.copyfile(case / f"{model}_ref.opt", folder / f"{name}_ref.opt")
-    write_reference(case / f"{model}_ref.csv", folder / f"{name}_ref.csv")
+    (folder / f"{name}_ref.csv").write_text(reference, newline="")
     (folder / "ReadMe.md").write_text(readme(fmu, model, version, kind, platform, case))
     (folder / "LICENSE.txt").write_text(licence_text())
     for csv in folder.glob("*.csv"):
@@ -102,11 +107,13 @@ def write_model_folder(folder: Path, fmu: Path, model: str, version: str, kind: 
             raise ValueError(f"{csv}: {csv.stat().st_size} bytes, over the cross-check limit of {CSV_LIMIT}")
 
 
-def write_reference(source: Path, target: Path) -> None:
+def rounded_reference(source: Path) -> str:
     """The reference CSV with REFERENCE_DIGITS significant digits; the header as it is."""
     header = source.read_text().split("\n", 1)[0]
     table = np.loadtxt(source, delimiter=",", skiprows=1, ndmin=2)
-    np.savetxt(target, table, delimiter=",", fmt=f"%.{REFERENCE_DIGITS}g", header=header, comments="")
+    text = io.StringIO()
+    np.savetxt(text, table, delimiter=",", fmt=f"%.{REFERENCE_DIGITS}g", header=header, comments="")
+    return text.getvalue()
 
 
 def readme(fmu: Path, model: str, version: str, kind: str, platform: str, case: Path) -> str:
