@@ -183,24 +183,24 @@ class Instance:
         self.fresh = False
         y = np.empty((plan.steps + 1, len(plan.output_refs)))
         changes = dict(plan.input_changes)
-        component, h, do_step = slave.component, plan.step, self._do_step
-        self._read(y, 0)
-        for k in range(plan.steps):
-            self.k = k
-            if k in changes:
-                self._in_values[:] = changes[k]
-                slave.fmi2SetReal(component, self._in_refs, len(self._in_refs), self._in_values)
-            status = do_step(component, plan.start + k * h, h, 1)
+        component, h, do_step, get_real = slave.component, plan.step, self._do_step, self._get_real
+        # every general-path run spends its time in this loop: its names are bound here and
+        # the reads are inline (15 % of a run); k = -1 reads the initial outputs
+        out_refs, out_count, out_values, out_view = self._out_refs, len(self._out_refs), self._out_values, self._out_view
+        for k in range(-1, plan.steps):
+            if k >= 0:
+                self.k = k
+                if k in changes:
+                    self._in_values[:] = changes[k]
+                    slave.fmi2SetReal(component, self._in_refs, len(self._in_refs), self._in_values)
+                status = do_step(component, plan.start + k * h, h, 1)
+                if status > FMI2_WARNING:
+                    raise _failed("fmi2DoStep", status)
+            status = get_real(component, out_refs, out_count, out_values)
             if status > FMI2_WARNING:
-                raise _failed("fmi2DoStep", status)
-            self._read(y, k + 1)
+                raise _failed("fmi2GetReal", status)
+            y[k + 1] = out_view
         return y
-
-    def _read(self, y, k) -> None:
-        status = self._get_real(self.slave.component, self._out_refs, len(self._out_refs), self._out_values)
-        if status > FMI2_WARNING:
-            raise _failed("fmi2GetReal", status)
-        y[k] = self._out_view
 
     def _last_message(self) -> str:
         return f": {_messages[-1].strip()}" if _messages else ""
