@@ -28,10 +28,6 @@ const size_t model_state_capacity = HELD * JOINTS;
 
 static const int HELD_ROLE[HELD] = {ROLE_control, ROLE_reference, ROLE_surface};
 
-double joint_value(const double *values, int joint, int role) { return values[joint_variable[joint][role]]; }
-
-double clamp(double x, double low, double high) { return x < low ? low : x > high ? high : x; }
-
 Reference setpoint_at(const double *values, int joint, double t) {
     double initial = joint_value(values, joint, ROLE_setpoint_initial);
     double final = joint_value(values, joint, ROLE_setpoint_final);

@@ -16,8 +16,11 @@
 /* Index in model_variables of each joint's variable of each role, -1 where it has none. */
 extern const int joint_variable[JOINTS][ROLES];
 
-/* The value of joint `joint`'s variable of `role` (the role must exist). */
-double joint_value(const double *values, int joint, int role);
+/* The value of joint `joint`'s variable of `role` (the role must exist). Inline, as is
+ * clamp, so that a law file calls nothing of controller.c, which calls the law. */
+static inline double joint_value(const double *values, int joint, int role) {
+    return values[joint_variable[joint][role]];
+}
 
 /* The set-point and its first two derivatives at time t. */
 typedef struct {
@@ -29,7 +32,7 @@ typedef struct {
  * master's time), else the quintic move from setpoint_initial to setpoint_final. */
 Reference setpoint_at(const double *values, int joint, double t);
 
-double clamp(double x, double low, double high);
+static inline double clamp(double x, double low, double high) { return x < low ? low : x > high ? high : x; }
 
 /* --- implemented by the law file ------------------------------------------------------ */
 
