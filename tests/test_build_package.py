@@ -1,5 +1,5 @@
 """The build package's structure and the sweep's FMU: the import graph of src/flexlink has no
-circle; loading a sweep spec compiles nothing; a sweep reuses an FMU of dist/ built from the
+circle and the sweep reads of the harness only its case and reference loaders; loading a sweep spec compiles nothing; a sweep reuses an FMU of dist/ built from the
 same sources and builds this machine's binary alone when the sources changed."""
 from __future__ import annotations
 
@@ -62,6 +62,17 @@ def test_the_flexlink_package_has_no_import_circle():
 
     circles = [c for c in (circle_from(name, [name]) for name in sorted(graph)) if c]
     assert not circles, " -> ".join(circles[0])
+
+
+def test_the_sweep_imports_only_the_case_and_reference_loaders_of_the_harness():
+    files = {module_name(p): p for p in PACKAGE.rglob("*.py")}
+    sweep = {name: imported_modules(path, set(files)) for name, path in files.items()
+             if name.startswith("flexlink.sweep")}
+    of_harness = {name: {m for m in imports if m.startswith("flexlink.harness")} for name, imports in sweep.items()}
+    assert len(sweep) > 10 and of_harness["flexlink.sweep.spec"] == {"flexlink.harness.scenario", "flexlink.harness.refdata"}
+    beyond = {name: sorted(m) for name, m in of_harness.items()
+              if m - {"flexlink.harness.scenario", "flexlink.harness.refdata"}}
+    assert not beyond
 
 
 @pytest.fixture

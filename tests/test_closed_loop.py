@@ -121,7 +121,7 @@ def test_the_measured_errors_on_the_page_are_inside_the_bounds():
     """The table of measured worst errors: angles, rates and the control output of every
     case, each below the smallest bound of its kind in the case."""
     from flexlink.catalog import MODELS
-    from flexlink.harness.control_laws import law_of
+    from flexlink.closed_loop import law_of
     rows = [row for row in page_rows(r"`\w+`") if len(row) == 4 and row[1].endswith("rad")]
     assert {row[0].strip("`") for row in rows} == {s.name for s in CLOSED_LOOP}
     by_name = {s.name: s for s in CLOSED_LOOP}

@@ -10,7 +10,8 @@ import pytest
 from scipy.linalg import expm
 
 from flexlink.catalog import MODELS
-from flexlink.harness.loop_metrics import case_metrics, joint_metrics
+from flexlink.closed_loop import joint_metrics
+from flexlink.harness.loop_metrics import case_metrics
 from flexlink.harness.scenario import load_scenario
 from flexlink.inputs.csvio import read_csv
 from flexlink.inputs.errors import InputError
@@ -203,7 +204,7 @@ def test_amm_reference_of_a_small_move_is_the_linearised_sampled_loop():
     exactly by scipy's expm, under the SMC in matrix form on its nominal models. Inside the
     boundary layer and below the torque limit the loop is then linear; what is left is the
     plant's nonlinearity, of second order in the move: measured 3e-7 of each signal's peak."""
-    from flexlink.harness.control_laws import law_of
+    from flexlink.closed_loop import law_of
     from flexlink.harness.loop_reference import loop_reference
     from flexlink.harness.reference import continuous_model
     from flexlink.inputs.signals import Grid

@@ -335,7 +335,7 @@ def test_the_quoted_default_responses_are_measured(identifier, controller_fmus, 
     quotes (to the digits printed)."""
     from fmi_session import extracted
     from flexlink.harness.loop_master import run_loop
-    from flexlink.harness.loop_metrics import joint_metrics
+    from flexlink.closed_loop import joint_metrics
     from flexlink.inputs.signals import Grid
     controller = CONTROLLERS[identifier]
     d = controller.interface.defaults()

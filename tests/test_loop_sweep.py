@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from flexlink.harness.loop_metrics import joint_metrics
+from flexlink.closed_loop import joint_metrics
 from flexlink.harness.loop_reference import loop_reference
 from flexlink.inputs.errors import InputError
 from flexlink.sweep.loop_report import pass_ranges

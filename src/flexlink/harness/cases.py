@@ -14,7 +14,7 @@ from ..catalog import GENERATION_TOOL_PREFIX, identifier_matches
 from ..inputs.errors import InputError, at_key
 from ..inputs.fmu_archive import check_archive
 from .refdata import ReferenceSet
-from .control_laws import law_name, law_of
+from ..closed_loop import law_name, law_of
 from .scenario import Scenario
 
 

@@ -4,102 +4,13 @@ This module is the reference solver's own reading of the controller contract (th
 profile, the LQR and the boundary-layer SMC, their timing and saturation), in plain Python
 floats. It does not import the controller package or its C code: a closed-loop case is
 only worth something if the FMU's law and this one were written apart and still agree.
-
-Each controller identifier names its law, the plant it closes the loop on, and how its
-joints' parameters and signals are spelt (the TLFM controllers carry the joint number).
+How each controller's joints and signals are named is flexlink.closed_loop's law_of.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-# a joint's state x, and the names of its measurements and LQR gains: theta, gain_theta, ...
-STATE = ("theta", "alpha", "theta_dot", "alpha_dot")
-
-
-@dataclass(frozen=True)
-class Joint:
-    """How one joint's signals and parameters are named in a controller and its plant."""
-
-    number: int | None         # None: the single-link controllers (no digit in the names)
-    control: str               # the control output = the plant input, e.g. "V_m1"
-    stage: str | None = None   # "shoulder"/"elbow": the TLFM's nominal-model prefix
-
-    @property
-    def digit(self) -> str:
-        return "" if self.number is None else str(self.number)
-
-    def measurement(self, what: str) -> str:
-        """The plant output carrying theta, alpha, theta_dot or alpha_dot of this joint."""
-        head, _, tail = what.partition("_")
-        return f"{head}{self.digit}" + (f"_{tail}" if tail else "")
-
-    def parameter(self, name: str) -> str:
-        """A contract parameter name with this joint's number after its first word
-        (setpoint_final -> setpoint1_final, gain_theta -> gain1_theta)."""
-        head, _, tail = name.partition("_")
-        return f"{head}{self.digit}_{tail}"
-
-    def nominal(self, coefficient: str) -> str:
-        stage = f"{self.stage}_" if self.stage else ""
-        return f"nominal_{stage}{coefficient}"
-
-    @property
-    def reference_output(self) -> str:
-        return f"theta{self.digit}_ref"
-
-    @property
-    def surface_output(self) -> str:
-        return f"surface{self.digit}"
-
-
-@dataclass(frozen=True)
-class Law:
-    """One controller FMU as the reference knows it."""
-
-    kind: str                  # "lqr" or "smc"
-    plant: str                 # the plant's model identifier
-    joints: tuple[Joint, ...]
-    limit: str                 # the saturation parameter: voltage_limit or torque_limit
-    input_unit: str            # "volt" or "torque": the nominal model's b coefficients' suffix
-
-    @property
-    def outputs(self) -> tuple[str, ...]:
-        """The controller's outputs in the contract's order."""
-        names = [j.control for j in self.joints] + [j.reference_output for j in self.joints]
-        if self.kind == "smc":
-            names += [j.surface_output for j in self.joints]
-        return tuple(names)
-
-    @property
-    def measurements(self) -> tuple[str, ...]:
-        return tuple(j.measurement(w) for j in self.joints for w in STATE)
-
-
-SINGLE = (Joint(None, "V_m"),)
-TWO_MOTORS = (Joint(1, "V_m1", "shoulder"), Joint(2, "V_m2", "elbow"))
-TWO_TORQUES = (Joint(1, "tau1", "shoulder"), Joint(2, "tau2", "elbow"))
-
-LAWS = {
-    "flexlink_slfm_lqr": Law("lqr", "flexlink_slfm", SINGLE, "voltage_limit", "volt"),
-    "flexlink_slfm_smc": Law("smc", "flexlink_slfm", SINGLE, "voltage_limit", "volt"),
-    "flexlink_tlfm_lqr": Law("lqr", "flexlink_tlfm_decoupled", TWO_MOTORS, "voltage_limit", "volt"),
-    "flexlink_tlfm_smc": Law("smc", "flexlink_tlfm_decoupled", TWO_MOTORS, "voltage_limit", "volt"),
-    "flexlink_tlfm_amm_lqr": Law("lqr", "flexlink_tlfm_amm", TWO_TORQUES, "torque_limit", "torque"),
-    "flexlink_tlfm_amm_smc": Law("smc", "flexlink_tlfm_amm", TWO_TORQUES, "torque_limit", "torque"),
-}
-
-
-def law_name(identifier: str) -> str:
-    """The controller a model identifier is (itself, or with a variant suffix such as
-    _native); KeyError when it is none of them."""
-    for name in LAWS:
-        if identifier == name or identifier.startswith(name + "_") and identifier[len(name) + 1:].isalnum():
-            return name
-    raise KeyError(identifier)
-
-
-def law_of(controller: str) -> Law:
-    return LAWS[law_name(controller)]
+from ..closed_loop import STATE, Joint, Law, law_of
 
 
 # ---- the set-point profile -----------------------------------------------------------------

@@ -141,7 +141,7 @@ def _plot_inputs(axis, case) -> None:
 
 def _plot_setpoints(axis, case, result: np.ndarray) -> None:
     """A closed loop's top panel: each joint's set-point with the hub angle's response."""
-    from .control_laws import law_of
+    from ..closed_loop import law_of
     _, factor = plot_unit("rad")
     ref = case.reference.data
     for j, joint in enumerate(law_of(case.scenario.loop.controller).joints):
@@ -158,7 +158,7 @@ def _plot_setpoints(axis, case, result: np.ndarray) -> None:
 
 def loop_metrics_table(results) -> str:
     """The closed-loop metrics of every closed-loop case: run and reference, per joint."""
-    from .loop_metrics import COLUMNS
+    from ..closed_loop import COLUMNS
     rows = [("case", "joint", "of") + tuple(f"{heading}" + (f" [{unit}]" if unit else "")
                                            for _, heading, unit, _ in COLUMNS)]
     for r in results:
@@ -348,7 +348,7 @@ def _loop_section(r) -> str:
     """A closed-loop case: its controller FMU and the closed-loop metrics, run and reference."""
     if not r.loop_metrics:
         return ""
-    from .loop_metrics import COLUMNS
+    from ..closed_loop import COLUMNS
     loop = r.case.scenario.loop
     head = "".join(f"<th>{html.escape(h)}" + (f" [{u}]" if u else "") + "</th>" for _, h, u, _ in COLUMNS)
     rows = []

@@ -10,8 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..catalog import CONTROLLERS, MODELS
-from .control_laws import law_of
-from .loop_metrics import DEFAULT_SETTLING_BAND
+from ..closed_loop import DEFAULT_SETTLING_BAND, law_of
 from ..inputs.errors import InputError, at_key
 from ..inputs.signals import Grid, Signal, parse_signal, read_grid
 from ..inputs.toml_file import number, positive, read_toml, table_at
@@ -287,7 +286,7 @@ def _check_pair(path, plant, controller) -> None:
     try:
         law = law_of(controller)
     except KeyError:
-        from .control_laws import LAWS
+        from ..closed_loop import LAWS
         raise InputError(at_key(path, "controller", "model"), f"unknown controller {controller!r} "
                          f"(known: {', '.join(LAWS)})") from None
     if law.plant != plant:

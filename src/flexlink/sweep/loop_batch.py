@@ -250,9 +250,9 @@ def loop_rows(plan: LoopPlan, runs, values, y: np.ndarray, failures) -> Rows:
 
 
 def run_metrics(plan: LoopPlan, system: SystemPlan, values, times, y) -> list[float]:
-    """The closed-loop metrics of every joint (flexlink.harness.loop_metrics, the harness's
-    definition), for a run's recorded signals y (signals x points)."""
-    from ..harness.loop_metrics import joint_metrics
+    """The closed-loop metrics of every joint (flexlink.closed_loop, the harness's
+    too), for a run's recorded signals y (signals x points)."""
+    from ..closed_loop import joint_metrics
     varied = dict(zip(plan.parameter_names, values))
     joints = len(system.joints)
     row = []

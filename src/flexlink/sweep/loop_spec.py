@@ -35,7 +35,7 @@ TOP_KEYS = {"description", "systems", "plant_variant", "start_values", "paramete
             "limits", "trajectory_points"}
 VARIANTS = ("native", "python")   # the plant FMU of a case; controllers are native only
 PARTS = ("plant", "controller")
-# what [limits] can bound, each a LoopMetrics field (flexlink.harness.loop_metrics) and its unit
+# what [limits] can bound, each a LoopMetrics field (flexlink.closed_loop) and its unit
 LIMITS = {"overshoot": "%", "settling_time": "s", "steady_state_error": "rad", "peak_deflection": "rad",
           "peak_effort": "V or N.m", "rms_effort": "V or N.m", "iae": "rad.s"}
 METRICS = tuple(LIMITS)
@@ -103,7 +103,7 @@ def _variant(path, data) -> str:
 
 
 def _law(system: LoopSystem):
-    from ..harness.control_laws import law_of
+    from ..closed_loop import law_of
     return law_of(system.controller)
 
 

@@ -124,8 +124,7 @@ def _checked(values: dict[str, float], interface, where: str, part: str) -> dict
 
 def _system(path, where, fmus, values, connections, experiment) -> LoopSystem:
     from ..catalog import CONTROLLERS, MODELS
-    from ..harness.control_laws import law_of
-    from ..harness.loop_metrics import DEFAULT_SETTLING_BAND
+    from ..closed_loop import DEFAULT_SETTLING_BAND, law_of
     plant, plant_model, controller, controller_id = _identify(fmus, where)
     _check_connections(connections, plant, controller, plant_model, law_of(controller_id), where)
     interface = MODELS[plant_model].interface

@@ -72,7 +72,7 @@ def _part_plan(index: int, fmu: Path, values: dict[str, float]) -> tuple[PartPla
 
 
 def _system_plan(system: LoopSystem, indices: dict[Path, int], parameters) -> tuple[SystemPlan, tuple[str, ...]]:
-    from ..harness.control_laws import law_of
+    from ..closed_loop import law_of
     law = law_of(system.controller)
     plant, plant_vars = _part_plan(indices[system.plant_fmu], system.plant_fmu, system.plant_values)
     controller, controller_vars = _part_plan(indices[system.controller_fmu], system.controller_fmu,
