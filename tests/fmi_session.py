@@ -32,7 +32,7 @@ def _route_log(component, instance, status, category, message):
         session.log.append((STATUS[status], message.decode("utf-8", "replace")))
 
 
-_CALLBACKS, _LOGGER = callbacks_for(_route_log)
+CALLBACKS, _LOGGER = callbacks_for(_route_log)
 
 
 def extracted(fmu: Path) -> str:
@@ -56,7 +56,7 @@ class FmuSession:
                                modelIdentifier=self.description.coSimulation.modelIdentifier,
                                instanceName=instance_name)
         point_proxy_at(_LOGGER)  # other code in this process (a sweep) may have pointed it elsewhere
-        self.slave.instantiate(callbacks=_CALLBACKS, loggingOn=True)
+        self.slave.instantiate(callbacks=CALLBACKS, loggingOn=True)
         self.time = 0.0
 
     def initialize(self, parameters: dict[str, float] | None = None, start_time: float = 0.0):

@@ -75,6 +75,17 @@ def test_the_sweep_imports_only_the_case_and_reference_loaders_of_the_harness():
     assert not beyond
 
 
+def test_no_module_imports_a_private_name_of_another():
+    private = []
+    for folder in ("src/flexlink", "tests", "bench", "dev"):
+        for path in sorted((CHECKOUT / folder).rglob("*.py")):
+            for node in ast.walk(ast.parse(path.read_text())):
+                if isinstance(node, ast.ImportFrom):
+                    private += [f"{path.relative_to(CHECKOUT)}:{node.lineno} {alias.name}" for alias in node.names
+                                if alias.name.startswith("_") and not alias.name.startswith("__")]
+    assert not private
+
+
 @pytest.fixture
 def no_compiler(monkeypatch):
     def refuse(*args, **kwargs):

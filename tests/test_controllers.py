@@ -283,11 +283,11 @@ def test_the_fmi3_fmu_runs_the_same_law(fmu_cache):
 def test_model_exchange_instantiation_is_refused(controller_fmus):
     """A co-simulation-only FMU has no Model Exchange functions, and its fmi2Instantiate
     refuses the Model Exchange type."""
-    from fmi_session import _CALLBACKS
+    from fmi_session import CALLBACKS
     from fmpy.fmi2 import fmi2ModelExchange
     slave = FmuSession(controller_fmus["flexlink_slfm_smc"], "controller").slave
     assert not hasattr(slave.dll, "fmi2GetDerivatives")
-    component = slave.fmi2Instantiate(b"me#0", fmi2ModelExchange, slave.guid.encode(), b"file:///", _CALLBACKS,
+    component = slave.fmi2Instantiate(b"me#0", fmi2ModelExchange, slave.guid.encode(), b"file:///", CALLBACKS,
                                       False, True)
     assert not component
 

@@ -108,14 +108,14 @@ def test_dotted_names_are_not_taken_for_metrics():
     """A foreign FMU's Modelica names hold dots: a parameter `body.mass` is no metric, and an
     output `body.phi` keeps its unit."""
     import pandas
-    from flexlink.sweep.report import _metric_unit
+    from flexlink.sweep.report import metric_unit
     from flexlink.sweep.output import metric_columns
     table = pandas.DataFrame(columns=["run", "status", "body.mass", "body.phi.max", "body.phi.peak_time",
                                       "theta.l1_error"])
     assert metric_columns(table) == ["body.phi.max", "body.phi.peak_time", "theta.l1_error"]
     units = {"body.phi": "rad", "theta": "rad"}
     # the L1 error is a sum over the samples: rad times samples
-    assert [_metric_unit(c, units) for c in metric_columns(table)] == ["rad", "s", "rad·samples"]
+    assert [metric_unit(c, units) for c in metric_columns(table)] == ["rad", "s", "rad·samples"]
 
 
 def test_a_kept_figure_draws_the_bytes_of_a_new_one():

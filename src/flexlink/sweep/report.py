@@ -248,7 +248,7 @@ def write_sweep_report(result, stats, out: Path, made: dict, figures: list[dict[
                           numeric=range(len(parameters) + 1)) if len(failed) else "<p>No run failed.</p>"
     units = {o.name: o.unit for o in spec.outputs}
     stat_columns = ["metric", "unit", "runs", "mean", "std", "min", "p5", "p50", "p95", "max"]
-    stat_rows = [[r["metric"], _metric_unit(r["metric"], units), r["runs"],
+    stat_rows = [[r["metric"], metric_unit(r["metric"], units), r["runs"],
                   *(f"{r[c]:.5g}" if c in r and r[c] == r[c] else "-" for c in stat_columns[3:])]
                  for _, r in stats.iterrows()]
     source = f"scenario {spec.scenario_name}" if spec.scenario_name else "inputs given in the spec"
@@ -289,7 +289,7 @@ def _made_table(made: dict) -> str:
     return html_table(["", "how"], rows) + '\n<p>All of it in <a href="provenance.json">provenance.json</a>.</p>'
 
 
-def _metric_unit(column: str, units: dict[str, str]) -> str:
+def metric_unit(column: str, units: dict[str, str]) -> str:
     """Times are in s; the L1 error, a sum over the samples, in the output's unit times
     samples; every other metric in its output's unit."""
     output, _, metric = column.rpartition(".")
