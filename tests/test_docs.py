@@ -1,6 +1,7 @@
 """The facts in README.md, CHANGELOG.md and docs/ that come from the code: the interface
 tables of docs/models.md (generated), the CHANGELOG's value-reference contract, FMU count
-and platforms, the list of cases, the accuracy bounds and the benchmark figures quoted twice.
+and platforms, the list of cases, the accuracy bounds and the benchmark figures quoted twice
+(the other lists and counts: test_doc_lists.py).
 Each is checked against the code (or the one table it repeats), so the text cannot drift."""
 from __future__ import annotations
 
@@ -175,15 +176,56 @@ def test_interfaces_page_claims_no_other_amm_accuracy():
     assert not re.search(r"accurate to 1e-8", text)
 
 
-def test_native_c_host_figures_are_quoted_from_the_one_native_run():
+def test_the_summary_table_quotes_the_sections_runs():
+    """Each cell of the per-step summary is the figure of the section whose run it quotes."""
     text = (DOCS / "benchmarks.md").read_text()
-    # the Native FMUs table: model (the AMM at its default tolerance), C host doStep, ..., ratio
+    # Native FMUs: model (the AMM at its default tolerance), C host doStep, ..., fmpy, pythonfmu in the C host, ratio
     native_run = {row[0].split()[0]: row for row in table_rows(text, r"flexlink_\w+(?: \(tolerance 1e-8\))?")}
-    summary = {row[0].strip("`").removesuffix("_native"): row[3] for row in table_rows(text, r"`flexlink_\w+_native`")}
-    assert set(summary) == set(native_run) == set(MODELS)
-    assert all(native_run[model][1] == figure for model, figure in summary.items()), (summary, native_run)
+    linear_run = {row[0].strip("`"): row for row in table_rows(text, r"`flexlink_(?:slfm|tlfm_decoupled)`")}
+    amm_raw = table_rows(text, r"AMM FMU, raw fmi2DoStep")[0][1]
+    summary = {row[0].strip("`").split("`")[0]: row[1:] for row in table_rows(text, r"`flexlink_\w+`(?: \(pythonfmu\))?")
+               if len(row) == 4}
+    assert set(native_run) == set(MODELS) and set(summary) == set(MODELS) | {f"{m}_native" for m in MODELS}
+    for model in MODELS:
+        raw, through_simulate, c_host = summary[f"{model}_native"]
+        assert (raw, through_simulate, c_host) == (native_run[model][3], "-", native_run[model][1])
+        raw, through_simulate, c_host = summary[model]
+        assert c_host.split(" (")[0] == native_run[model][4]
+        if model in linear_run:
+            assert (raw, through_simulate) == (linear_run[model][1], linear_run[model][4])
+        else:
+            assert (raw, through_simulate) == (amm_raw, "-")
     ratio = re.search(r"AMM <= 5 us, (\d+) times faster", text).group(1)
     assert native_run["flexlink_tlfm_amm"][-1] == f"{ratio}x"
+
+
+def test_the_amm_page_quotes_the_native_run_for_the_untruncated_model():
+    native_run = {row[0]: row for row in table_rows((DOCS / "benchmarks.md").read_text(), r"flexlink_tlfm_amm[^|]*")}
+    truncated, untruncated = native_run["flexlink_tlfm_amm (tolerance 1e-8)"], native_run["flexlink_tlfm_amm, `inertia_model = 1`"]
+    quoted = " ".join((DOCS / "amm.md").read_text().split())
+    assert (f"native FMU {truncated[1]} -> {untruncated[1]} per doStep in the C host, pythonfmu FMU "
+            f"{truncated[4]} -> {untruncated[4]} in the same host") in quoted
+
+
+def figures(text: str) -> set[str]:
+    """Every decimal figure with its sign and unit: "+8.9 %", "1.33x", "234.8 s", "0.66 GiB"."""
+    plain = " ".join(text.replace("*", "").split())
+    return set(re.findall(r"(?<![\d.])[+-]?\d+\.\d+(?!\d)(?: %|x| s| GiB)?", plain))
+
+
+def test_the_sweep_figures_of_the_benchmarks_page_are_the_sweep_pages():
+    section = next(s for s in (DOCS / "benchmarks.md").read_text().split("\n## ") if s.startswith("Parameter sweeps"))
+    quoted = figures(section)
+    assert len(quoted) > 10 and not quoted - figures((DOCS / "sweeps.md").read_text())
+
+
+def test_the_readme_rounds_the_latest_make_validate_times():
+    rows = {row[0]: row[1] for row in table_rows((DOCS / "benchmarks.md").read_text(),
+                                                 r"(?:first|second) `make validate`[^|]*")}
+    first = float(rows["first `make validate` in a fresh clone"].removesuffix(" s"))
+    second = float(rows["second `make validate`, nothing changed"].removesuffix(" s"))
+    readme = " ".join((CHECKOUT / "README.md").read_text().split())
+    assert f"({round(first)} s measured)" in readme and f"unchanged: {round(second)} s on the same machine" in readme
 
 
 # --- the snippets of README.md and docs/interfaces.md, run as written ---------------------

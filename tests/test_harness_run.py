@@ -11,7 +11,9 @@ import pytest
 from scipy.linalg import expm
 
 from flexlink.inputs.csvio import read_csv
+from flexlink.harness import cases as pairing
 from flexlink.harness.reference import continuous_model
+from flexlink.paths import CHECKOUT
 from flexlink.harness.scenario import find_scenarios, load_scenario
 from flexlink.inputs.signals import input_table, sampled_inputs
 from harness_support import HARNESS, assert_same_reference_csv, copy_case, run_cli
@@ -56,6 +58,35 @@ def expected_cases(variants):
     and Model Exchange."""
     return {(s.name, folder, fmus[m].stem, version, interface) for s in SCENARIOS for m in s.models
             for folder, (fmus, version, interfaces) in variants.items() if m in fmus for interface in interfaces}
+
+
+def test_the_pages_count_the_cases_make_validate_runs(variants, controller_fmus, tmp_path):
+    """The case counts the README and the benchmarks quote are those the harness pairs from a
+    dist/ like make validate's: the open-loop cases are every scenario on every variant and
+    interface (expected_cases), the closed-loop ones every closed-loop scenario on both
+    plant variants."""
+    dist = tmp_path / "dist"
+    for variant, fmus in {"python": variants["python"][0], "native": variants["native"][0] | controller_fmus,
+                          "fmi3": variants["fmi3"][0]}.items():
+        (dist / variant).mkdir(parents=True)
+        for path in fmus.values():
+            (dist / variant / path.name).symlink_to(path)
+    fmus = pairing.dist_fmus(dist)
+    cases = pairing.pair(fmus, EVERY_SCENARIO, explicit=False, foreign=False,
+                         controllers=pairing.controller_fmus(fmus))
+    closed = [c for c in cases if c.scenario.loop is not None]
+    open_fmi2_cs = [c for c in cases if c.scenario.loop is None and c.fmu.fmi_version == "2.0"
+                    and c.fmu.interface == "CoSimulation"]
+    assert len(cases) - len(closed) == len(expected_cases(variants))
+    assert len(closed) == 2 * len(CLOSED_LOOP)
+    readme = " ".join((CHECKOUT / "README.md").read_text().split())
+    benchmarks = " ".join((CHECKOUT / "docs" / "benchmarks.md").read_text().split())
+    counts = f"{len(cases)} cases, {len(cases) - len(closed)} open-loop and {len(closed)} closed-loop"
+    assert f"runs the {counts} (one line each)" in readme
+    assert f"runs the {len(cases)} cases ({len(cases) - len(closed)} open-loop, {len(closed)} closed-loop)" in benchmarks
+    assert f"runs and checks the {len(cases)} cases again" in benchmarks
+    assert f"co-simulation case ({len(open_fmi2_cs)} of the {len(cases)})" in benchmarks
+    assert f"(`harness/loop_master.py`, {len(closed)} cases)" in benchmarks
 
 
 @pytest.mark.slow  # a full validation run
