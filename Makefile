@@ -71,7 +71,7 @@ bench: fmus
 FUZZ_SECONDS ?= 3600
 fuzz: system-packages $(STAMP)
 	FUZZ_SECONDS=$(FUZZ_SECONDS) FUZZ_REPORT=fuzz-report.json FUZZ_FINDINGS=fuzz-findings \
-		$(BIN)/python tests/fuzz_campaign.py
+		$(BIN)/python dev/fuzz_campaign.py
 
 clean:
 	rm -rf dist report build

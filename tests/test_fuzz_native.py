@@ -1,5 +1,5 @@
 """The fuzz suite's CI run on the native FMUs, rebuilt from their sources with ASan and
-UBSan and driven in a subprocess (see tests/fuzz_machine.py for what is checked). The
+UBSan and driven in a subprocess (see dev/fuzz_machine.py for what is checked). The
 examples are a fixed function of the code (derandomized), so a failure reproduces; the
 long campaign is `make fuzz`."""
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """The fuzz suite's CI run across the standards: every native model as an FMI 2.0 and an
 FMI 3.0 instance, in co-simulation and in Model Exchange, given the same random calls (see
-tests/fuzz_phases.py for what is checked). Derandomized, so a failure reproduces; the long
+dev/fuzz_phases.py for what is checked). Derandomized, so a failure reproduces; the long
 campaign is `make fuzz`."""
 from __future__ import annotations
 

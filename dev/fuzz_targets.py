@@ -1,6 +1,6 @@
 """The FMUs under fuzz: one `Target` per model and variant, sharing one driver process per
 variant, and `run` to fuzz a target with given hypothesis settings (the CI test and the
-long campaign, tests/fuzz_campaign.py, both call it)."""
+long campaign, dev/fuzz_campaign.py, both call it)."""
 from __future__ import annotations
 
 import hashlib

@@ -1,5 +1,5 @@
 """The stateful fuzzer: hypothesis generates FMI 2.0 co-simulation call sequences and checks
-every answer against the oracle (tests/fuzz_oracle.py).
+every answer against the oracle (dev/fuzz_oracle.py).
 
 Each sequence drives three instances of one FMU in a driver process (fuzz_process.py):
 - A, the instance under attack, which receives every generated call;

@@ -2,7 +2,7 @@
 
 The native FMUs are compiled again from the sources inside their FMU (`sources/`), with
 AddressSanitizer and UndefinedBehaviorSanitizer, together with the C driver
-dev/host/fuzz_driver.c. The pythonfmu FMUs run in tests/fuzz_fmpy_driver.py through
+dev/host/fuzz_driver.c. The pythonfmu FMUs run in dev/fuzz_fmpy_driver.py through
 fmpy. Either driver is a long-lived subprocess speaking the same line protocol (see the
 C file's comment), so a crash inside an FMU ends the driver, not the test run: `Driver`
 reports it as a `DriverCrash` carrying the commands that led to it, and starts a fresh

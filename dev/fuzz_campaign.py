@@ -1,7 +1,7 @@
 """A long fuzz campaign (`make fuzz`): random examples on every FMU until FUZZ_SECONDS
 (default 3600) have passed, then a summary of sequences, calls and findings.
 
-    FUZZ_SECONDS=1200 FUZZ_VARIANTS=native,python .venv/bin/python tests/fuzz_campaign.py
+    FUZZ_SECONDS=1200 FUZZ_VARIANTS=native,python .venv/bin/python dev/fuzz_campaign.py
 
 A finding is a failed example: a crash, a sanitizer report, a hang or a broken oracle
 rule. Examples run unshrunk; the first finding of each kind is then shrunk (hypothesis
@@ -19,8 +19,7 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).parent))
-sys.path.insert(0, str(Path(__file__).parents[1] / "dev"))  # the fuzz driver's C source
+sys.path.insert(0, str(Path(__file__).parent))  # dev/: the fuzz modules and the C host
 
 from hypothesis import HealthCheck, Phase, settings  # noqa: E402
 from hypothesis.database import InMemoryExampleDatabase  # noqa: E402

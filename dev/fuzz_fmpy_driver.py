@@ -1,7 +1,7 @@
 """The fuzz driver for FMUs that must run in a Python host (the pythonfmu FMUs): the line
 protocol of dev/host/fuzz_driver.c, executed through fmpy's raw FMI 2.0 calls.
 
-It runs as its own process (tests/fuzz_process.py starts it), because a crash inside a
+It runs as its own process (dev/fuzz_process.py starts it), because a crash inside a
 pythonfmu FMU takes its host process with it. `load L PATH GUID` takes the .fmu file.
 """
 from __future__ import annotations
