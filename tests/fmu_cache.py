@@ -5,8 +5,10 @@ built before builds nothing.
 
 The digest covers everything a build reads: the flexlink modules that `flexlink.build`
 imports and the data files beside them, the package data folders of pyproject.toml (C
-sources, slave template, scenarios) and dev/ (the C test host), and the versions of the tools that compile and package
-(gcc, zig, pythonfmu, fmpy's FMI headers, Python). Same digest, same FMU: a fresh build
+sources, slave template, scenarios), dev/'s C test host and fuzz driver with their builders
+(not the fuzz suites' modules: a sanitized fuzz build keys itself by the source of its
+compile commands), and the versions of the tools that compile and package (gcc, zig,
+pythonfmu, fmpy's FMI headers, Python). Same digest, same FMU: a fresh build
 would give the same bytes. tests/test_fmu_cache.py and tests/test_wheel.py build one FMU of
 each kind (and the C host) for real and compare it with the cached one, so a digest that
 misses an input fails a test there.
@@ -42,6 +44,8 @@ def cache_home() -> Path:
 ROOT = cache_home() / "test-cache"
 KEPT_DIGESTS = 4
 DEV = CHECKOUT / "dev"  # the C test host and the fuzz driver, outside the package
+# dev/'s files that build nothing the cache keeps
+NOT_BUILD_INPUTS = ("README.md", "fuzz_*.py")
 TOOL_DISTRIBUTIONS = ("pythonfmu", "fmpy", "ziglang")
 
 # The files of every flexlink module the builders import, in a fresh interpreter (the test
@@ -55,14 +59,15 @@ print(json.dumps(sorted(m.__file__ for name, m in sys.modules.items()
 
 
 def builder_files() -> list[Path]:
-    """The builders' modules, the non-Python files in their folders (templates), and every
-    file of the package data folders and of dev/."""
+    """The builders' modules, the non-Python files in their folders (templates), every file
+    of the package data folders, and dev/'s but the fuzz suites' modules."""
     listing = subprocess.run([sys.executable, "-c", BUILDER_MODULES], capture_output=True, text=True, check=True)
     modules = [Path(name) for name in json.loads(listing.stdout)]
     beside = {p for module in modules for p in module.parent.iterdir() if p.is_file() and p.suffix not in (".py", ".pyc")}
     pyproject = tomllib.loads((CHECKOUT / "pyproject.toml").read_text())
     folders = [CHECKOUT / f for f in pyproject["tool"]["setuptools"]["package-dir"].values() if f != "src"] + [DEV]
-    data = {p for folder in folders for p in folder.rglob("*") if p.is_file() and "__pycache__" not in p.parts}
+    data = {p for folder in folders for p in folder.rglob("*") if p.is_file() and "__pycache__" not in p.parts
+            and not (p.parent == DEV and any(p.match(pattern) for pattern in NOT_BUILD_INPUTS))}
     return sorted(set(modules) | beside | data)
 
 

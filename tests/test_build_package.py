@@ -1,6 +1,8 @@
 """The build package's structure and the sweep's FMU: the import graph of src/flexlink has no
-circle and the sweep reads of the harness only its case and reference loaders; loading a sweep spec compiles nothing; a sweep reuses an FMU of dist/ built from the
-same sources and builds this machine's binary alone when the sources changed."""
+circle, the sweep reads of the harness only its case and reference loaders, no module imports
+another's private name; loading a sweep spec compiles nothing; a sweep reuses an FMU of
+dist/ built from the same sources and builds this machine's binary alone when the sources
+changed."""
 from __future__ import annotations
 
 import ast
@@ -49,6 +51,7 @@ def test_the_flexlink_package_has_no_import_circle():
     files = {module_name(p): p for p in PACKAGE.rglob("*.py")}
     graph = {name: imported_modules(path, set(files)) for name, path in files.items()}
     assert len(graph) > 30 and graph["flexlink.build.native"] >= {"flexlink.catalog", "flexlink.build.toolchain"}
+    assert graph["flexlink.closed_loop"] == set()  # read by the harness and the sweep, it reads neither
 
     def circle_from(start, path):
         for nxt in sorted(graph[path[-1]]):
@@ -76,6 +79,7 @@ def test_the_sweep_imports_only_the_case_and_reference_loaders_of_the_harness():
 
 
 def test_no_module_imports_a_private_name_of_another():
+    """`from m import _name` anywhere in the code, the tests, the benchmarks and dev/."""
     private = []
     for folder in ("src/flexlink", "tests", "bench", "dev"):
         for path in sorted((CHECKOUT / folder).rglob("*.py")):

@@ -52,7 +52,7 @@ def test_the_readme_lists_every_model_with_its_inputs_and_outputs():
     for model, (_, inputs, outputs) in table.items():
         interface = MODELS[model].interface
         assert names(inputs) == [v.name for v in interface.inputs]
-        assert set(names(outputs)) <= {v.name for v in interface.outputs}
+        assert names(outputs) and set(names(outputs)) <= {v.name for v in interface.outputs}
 
 
 def test_the_controllers_page_lists_every_controller_with_its_plant_and_signals():
@@ -110,10 +110,12 @@ def test_the_model_exchange_locals_are_listed_from_their_first_value_reference()
         derivatives = [v for v in MODELS[model].interface.model_exchange_variables()
                        if v.name.endswith("_ddot")]
         assert min(v.value_reference for v in derivatives) == first
-        quoted = re.search(rf"([^;]*?) \({label}\)", listed).group(1)
-        shown = names(quoted)
-        ends = [derivatives[0].name, derivatives[-1].name] if "..." in quoted else [v.name for v in derivatives]
-        assert [n for n in shown if n.endswith("_ddot")][0] == ends[0] and shown[-1] == ends[-1], (label, shown)
+        expected = [v.name for v in sorted(derivatives, key=lambda v: v.value_reference)]
+        head, dots, tail = re.search(rf"([^;]*?) \({label}\)", listed).group(1).partition("...")
+        if dots:  # "`theta1_ddot` ... `alpha2_ddot`": the first and the last ones
+            assert expected[:len(names(head))] == names(head) and expected[-len(names(tail)):] == names(tail), label
+        else:
+            assert names(head) == expected, label
 
 
 def test_the_native_identifiers_are_the_builders():

@@ -5,6 +5,7 @@ and platforms, the list of cases, the accuracy bounds and the benchmark figures 
 Each is checked against the code (or the one table it repeats), so the text cannot drift."""
 from __future__ import annotations
 
+import math
 import os
 import re
 import subprocess
@@ -214,6 +215,8 @@ def figures(text: str) -> set[str]:
 
 
 def test_the_sweep_figures_of_the_benchmarks_page_are_the_sweep_pages():
+    """Each figure the benchmarks page quotes of the sweeps is on the sweep page, the record it
+    quotes, with its sign and unit."""
     section = next(s for s in (DOCS / "benchmarks.md").read_text().split("\n## ") if s.startswith("Parameter sweeps"))
     quoted = figures(section)
     assert len(quoted) > 10 and not quoted - figures((DOCS / "sweeps.md").read_text())
@@ -222,10 +225,10 @@ def test_the_sweep_figures_of_the_benchmarks_page_are_the_sweep_pages():
 def test_the_readme_rounds_the_latest_make_validate_times():
     rows = {row[0]: row[1] for row in table_rows((DOCS / "benchmarks.md").read_text(),
                                                  r"(?:first|second) `make validate`[^|]*")}
-    first = float(rows["first `make validate` in a fresh clone"].removesuffix(" s"))
-    second = float(rows["second `make validate`, nothing changed"].removesuffix(" s"))
+    first, second = (math.floor(float(rows[run].removesuffix(" s")) + 0.5) for run in
+                     ("first `make validate` in a fresh clone", "second `make validate`, nothing changed"))
     readme = " ".join((CHECKOUT / "README.md").read_text().split())
-    assert f"({round(first)} s measured)" in readme and f"unchanged: {round(second)} s on the same machine" in readme
+    assert f"({first} s measured)" in readme and f"unchanged: {second} s on the same machine" in readme
 
 
 # --- the snippets of README.md and docs/interfaces.md, run as written ---------------------

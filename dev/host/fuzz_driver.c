@@ -1,4 +1,4 @@
-/* The FMI call-sequence driver of the fuzz suite (tests/fuzz_*.py).
+/* The FMI call-sequence driver of the fuzz suite (dev/fuzz_*.py).
  *
  * It reads one command per line from stdin, makes exactly that FMI call and answers with
  * one line `R <status> [results...]`, after one line `L <status> <category> <message>` per

@@ -8,7 +8,7 @@ package, so the closed-loop reference stays written apart from the controller FM
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -119,9 +119,6 @@ class LoopMetrics:
     peak_effort: float       # max |u| (V or N.m)
     rms_effort: float        # sqrt(mean(u^2))
     iae: float               # rad.s, integral of |r - theta| (trapezoid over the samples)
-
-    def as_dict(self) -> dict[str, float | str]:
-        return asdict(self)
 
 
 # (field, heading, unit, format) for reports

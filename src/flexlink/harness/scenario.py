@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..catalog import CONTROLLERS, MODELS
-from ..closed_loop import DEFAULT_SETTLING_BAND, law_of
+from ..closed_loop import DEFAULT_SETTLING_BAND, LAWS, law_of
 from ..inputs.errors import InputError, at_key
 from ..inputs.signals import Grid, Signal, parse_signal, read_grid
 from ..inputs.toml_file import number, positive, read_toml, table_at
@@ -286,7 +286,6 @@ def _check_pair(path, plant, controller) -> None:
     try:
         law = law_of(controller)
     except KeyError:
-        from ..closed_loop import LAWS
         raise InputError(at_key(path, "controller", "model"), f"unknown controller {controller!r} "
                          f"(known: {', '.join(LAWS)})") from None
     if law.plant != plant:
