@@ -15,25 +15,16 @@ from flexlink.harness.scenario import find_scenarios, load_scenario
 from flexlink.paths import CHECKOUT
 from flexlink.runtime.interface import TIME_VALUE_REFERENCE
 from flexlink.ssp import ssp_cases
-
-DOCS = CHECKOUT / "docs"
-NUMBER_WORDS = {3: "Three", 6: "Six", 12: "Twelve"}
-
-
-def page(name: str) -> str:
-    """A page with its line breaks and runs of spaces as single spaces."""
-    return " ".join((CHECKOUT / name).read_text().split())
+from doc_support import DOCS, NUMBER_WORDS, page, table_rows
 
 
 def rows(name: str, first_cell: str, width: int) -> dict[str, list[str]]:
     """First cell (without backticks) -> the other cells of the first Markdown row it starts
     that has `width` cells."""
     found = {}
-    for line in (CHECKOUT / name).read_text().splitlines():
-        if re.match(rf"\|\s*`?{first_cell}`?\s*\|", line):
-            cells = [c.strip() for c in line.strip().strip("|").split("|")]
-            if len(cells) == width:
-                found.setdefault(cells[0].strip("`"), cells[1:])
+    for cells in table_rows((CHECKOUT / name).read_text(), rf"`?{first_cell}`?"):
+        if len(cells) == width:
+            found.setdefault(cells[0].strip("`"), cells[1:])
     return found
 
 

@@ -23,10 +23,9 @@ from flexlink.paths import CHECKOUT, HARNESS
 from flexlink.build import build_case_ssp
 from flexlink.ssp import ssp_cases
 from flexlink.build.toolchain import TARGETS
+from doc_support import DOCS, NUMBER_WORDS, page, table_rows
 
-DOCS = CHECKOUT / "docs"
 CHANGELOG = (CHECKOUT / "CHANGELOG.md").read_text()
-NUMBER_WORDS = {3: "Three", 5: "Five", 6: "Six", 9: "Nine", 10: "Ten", 12: "Twelve"}
 # the CHANGELOG's value-reference table: the causality each column holds
 COLUMNS = ("inputs", "outputs", "locals", "parameters", "start values", "Model Exchange")
 ITEM = re.compile(r"`(\w+)`(?:-`(\w+)`)? (\d+)(?:-(\d+))?")
@@ -39,12 +38,6 @@ def test_models_page_interface_tables_are_up_to_date():
 def test_controllers_page_interface_tables_are_up_to_date():
     begin = next(b for b in BLOCKS if "controller" in b)
     assert generated_block(begin) in (DOCS / "controllers.md").read_text(), "run `flexlink docs` to regenerate them"
-
-
-def table_rows(text: str, first_cell: str) -> list[list[str]]:
-    """The cells of every Markdown table row whose first cell matches `first_cell`."""
-    return [[cell.strip() for cell in line.strip().strip("|").split("|")] for line in text.splitlines()
-            if re.match(rf"\|\s*{first_cell}\s*\|", line)]
 
 
 def column_of(variable, model: str) -> str:
@@ -203,7 +196,7 @@ def test_the_summary_table_quotes_the_sections_runs():
 def test_the_amm_page_quotes_the_native_run_for_the_untruncated_model():
     native_run = {row[0]: row for row in table_rows((DOCS / "benchmarks.md").read_text(), r"flexlink_tlfm_amm[^|]*")}
     truncated, untruncated = native_run["flexlink_tlfm_amm (tolerance 1e-8)"], native_run["flexlink_tlfm_amm, `inertia_model = 1`"]
-    quoted = " ".join((DOCS / "amm.md").read_text().split())
+    quoted = page("docs/amm.md")
     assert (f"native FMU {truncated[1]} -> {untruncated[1]} per doStep in the C host, pythonfmu FMU "
             f"{truncated[4]} -> {untruncated[4]} in the same host") in quoted
 
@@ -227,7 +220,7 @@ def test_the_readme_rounds_the_latest_make_validate_times():
                                                  r"(?:first|second) `make validate`[^|]*")}
     first, second = (math.floor(float(rows[run].removesuffix(" s")) + 0.5) for run in
                      ("first `make validate` in a fresh clone", "second `make validate`, nothing changed"))
-    readme = " ".join((CHECKOUT / "README.md").read_text().split())
+    readme = page("README.md")
     assert f"({first} s measured)" in readme and f"unchanged: {second} s on the same machine" in readme
 
 

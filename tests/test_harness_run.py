@@ -13,9 +13,9 @@ from scipy.linalg import expm
 from flexlink.inputs.csvio import read_csv
 from flexlink.harness import cases as pairing
 from flexlink.harness.reference import continuous_model
-from flexlink.paths import CHECKOUT
 from flexlink.harness.scenario import find_scenarios, load_scenario
 from flexlink.inputs.signals import input_table, sampled_inputs
+from doc_support import page
 from harness_support import HARNESS, assert_same_reference_csv, copy_case, run_cli
 
 EVERY_SCENARIO = [load_scenario(p) for p in find_scenarios(HARNESS)]
@@ -35,6 +35,15 @@ def variants(python_fmus, native_fmus, fmi3_fmus):
             "fmi3": (fmi3_fmus, "3.0", ("CS", "ME"))}
 
 
+def linked_dist(dist: Path, fmus: dict[str, dict[str, Path]]) -> Path:
+    """A dist/ of links to the session's FMUs: dist/<variant>/<file>.fmu."""
+    for variant, built in fmus.items():
+        (dist / variant).mkdir(parents=True)
+        for path in built.values():
+            (dist / variant / path.name).symlink_to(path)
+    return dist
+
+
 @pytest.fixture(scope="module")
 def full_run(variants, tmp_path_factory):
     """One validation of every FMU variant (pythonfmu, native FMI 2.0 and 3.0) on every
@@ -42,11 +51,7 @@ def full_run(variants, tmp_path_factory):
     drawing code are bit for bit those of an earlier session comes from the session's figure
     store (harness/figure_cache.py, tests/conftest.py)."""
     root = tmp_path_factory.mktemp("validate")
-    dist = root / "dist"
-    for variant, (fmus, _, _) in variants.items():
-        (dist / variant).mkdir(parents=True)
-        for path in fmus.values():
-            (dist / variant / path.name).symlink_to(path)
+    dist = linked_dist(root / "dist", {variant: fmus for variant, (fmus, _, _) in variants.items()})
     before = tree_digest(HARNESS), tree_digest(dist)
     from flexlink.cli import main
     code = main(["validate", "--dist", str(dist), "--report", str(root / "report"), "--junit", str(root / "junit.xml")])
@@ -65,12 +70,8 @@ def test_the_pages_count_the_cases_make_validate_runs(variants, controller_fmus,
     dist/ like make validate's: the open-loop cases are every scenario on every variant and
     interface (expected_cases), the closed-loop ones every closed-loop scenario on both
     plant variants."""
-    dist = tmp_path / "dist"
-    for variant, fmus in {"python": variants["python"][0], "native": variants["native"][0] | controller_fmus,
-                          "fmi3": variants["fmi3"][0]}.items():
-        (dist / variant).mkdir(parents=True)
-        for path in fmus.values():
-            (dist / variant / path.name).symlink_to(path)
+    dist = linked_dist(tmp_path / "dist", {"python": variants["python"][0], "fmi3": variants["fmi3"][0],
+                                           "native": variants["native"][0] | controller_fmus})
     fmus = pairing.dist_fmus(dist)
     cases = pairing.pair(fmus, EVERY_SCENARIO, explicit=False, foreign=False,
                          controllers=pairing.controller_fmus(fmus))
@@ -79,8 +80,7 @@ def test_the_pages_count_the_cases_make_validate_runs(variants, controller_fmus,
                     and c.fmu.interface == "CoSimulation"]
     assert len(cases) - len(closed) == len(expected_cases(variants))
     assert len(closed) == 2 * len(CLOSED_LOOP)
-    readme = " ".join((CHECKOUT / "README.md").read_text().split())
-    benchmarks = " ".join((CHECKOUT / "docs" / "benchmarks.md").read_text().split())
+    readme, benchmarks = page("README.md"), page("docs/benchmarks.md")
     counts = f"{len(cases)} cases, {len(cases) - len(closed)} open-loop and {len(closed)} closed-loop"
     assert f"runs the {counts} (one line each)" in readme
     assert f"runs the {len(cases)} cases ({len(cases) - len(closed)} open-loop, {len(closed)} closed-loop)" in benchmarks
